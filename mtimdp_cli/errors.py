@@ -1,0 +1,38 @@
+"""The library's exceptions. The CLI turns every ``MtimdpError`` into a one-line message, exit 2."""
+
+from __future__ import annotations
+
+
+class MtimdpError(Exception):
+    """Base class: a problem the user can fix (bad input, missing tool), never a bug."""
+
+
+class ConfigError(MtimdpError):
+    """A config value is invalid. Message shape: ``FILE: KEY: expected ALLOWED, got RECEIVED``."""
+
+    def __init__(self, key: str, allowed: str, received: object = None, *, source: str = ""):
+        self.key, self.allowed, self.received, self.source = key, allowed, received, source
+        got = "" if received is None else f", got {_show(received)}"
+        prefix = f"{source}: " if source else ""
+        super().__init__(f"{prefix}{key}: expected {allowed}{got}")
+
+
+class InputError(MtimdpError):
+    """A data file (samples, PRISM model, controller) is malformed; names file and line."""
+
+    def __init__(self, path: object, message: str, line: int | None = None):
+        where = f"{path}:{line}" if line is not None else f"{path}"
+        super().__init__(f"{where}: {message}")
+
+
+class ModelError(MtimdpError):
+    """An interval MDP violates an invariant (negative bound, infeasible row, ...)."""
+
+
+class BackendError(MtimdpError):
+    """An external solver (PRISM, Storm) is missing or failed."""
+
+
+def _show(value: object, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
