@@ -1,0 +1,470 @@
+"""YAML config: one constraint table per section, validated once, at load time.
+
+Every problem raises :class:`ConfigError` with one message shape::
+
+    FILE: SECTION.KEY: expected WHAT IS ALLOWED, got WHAT WAS RECEIVED
+
+The tables below are also what the invalid-config tests are generated from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Field:
+    """One config key: its kind, shape (symbolic dims) and allowed values."""
+
+    kind: str  # float, int, bool, str, choice, vector, matrix, boxes, shapes, window, mapping
+    required: bool = False
+    default: Any = None
+    shape: tuple = ()  # symbols "n" (state dim), "m" (input dim), "k" (mixture size)
+    low: float | None = None  # inclusive unless low_open
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple = ()
+    doc: str = ""
+
+
+F = Field
+SCHEMA: dict[str, dict[str, Field]] = {
+    "": {
+        "name": F("str", doc="run name; default: the file name without extension"),
+        "seed": F("int", default=0, low=0, doc="master seed for everything random"),
+        "horizon": F("int", required=True, low=0, high=100000, doc="K, steps to reach the goal"),
+        "method": F("choice", default="mtp", choices=("stp", "mtp"),
+                    doc="single-target (STP) or multiple-target (MTP) abstraction"),
+    },
+    "system": {
+        "A": F("matrix", required=True, shape=("n", "n"), doc="state matrix"),
+        "B": F("matrix", required=True, shape=("n", "m"),
+               doc="input matrix; square and invertible (Assumption 1 of the paper)"),
+        "q": F("vector", shape=("n",), doc="constant drift, default 0"),
+    },
+    "domain": {
+        "lower": F("vector", required=True, shape=("n",)),
+        "upper": F("vector", required=True, shape=("n",)),
+    },
+    "partition": {
+        "cells": F("intvector", required=True, shape=("n",), low=1, high=10**6,
+                   doc="cells per axis"),
+    },
+    "inputs": {
+        "lower": F("vector", required=True, shape=("m",)),
+        "upper": F("vector", required=True, shape=("m",)),
+    },
+    "goal": {"boxes": F("boxes", required=True, doc="list of {lower, upper} boxes")},
+    "unsafe": {"boxes": F("boxes", default=(), doc="list of {lower, upper} boxes")},
+    "noise": {
+        "samples_file": F("str", doc=".npy or .csv file of recorded noise samples, Z x n"),
+        "generator": F("choice", choices=("gaussian", "uniform", "laplace", "gaussian_mixture",
+                                          "student_t"), doc="synthetic noise for experiments"),
+        "count": F("int", low=1, high=10**8, doc="Z, number of samples to generate"),
+        "seed": F("int", low=0, doc="seed of the generator; default: top-level seed"),
+        "mean": F("vector", shape=("n",)),
+        "cov": F("matrix", shape=("n", "n")),
+        "lower": F("vector", shape=("n",)),
+        "upper": F("vector", shape=("n",)),
+        "scale": F("vector", shape=("n",), low=0.0, low_open=True),
+        "df": F("float", low=0.0, low_open=True),
+        "weights": F("vector", shape=("k",), low=0.0),
+        "means": F("matrix", shape=("k", "n")),
+        "covs": F("tensor", shape=("k", "n", "n")),
+    },
+    "confidence": {
+        "beta": F("float", default=1e-8, low=0.0, high=1.0, low_open=True,
+                  doc="confidence parameter of each PAC interval"),
+    },
+    "targets": {
+        "shapes": F("shapes", default=(), doc="block shapes of multiple-target sets, e.g. [[2,1]]"),
+        "singletons": F("bool", default=False, doc="MTP: also keep single-cell targets"),
+    },
+    "unseen": {
+        "rule": F("choice", default="window", choices=("window", "drop"),
+                  doc="window: sound; drop: the paper's rule (not covered by the guarantee)"),
+        "window": F("window", doc="offset window per axis, [[lo, hi], ...] in cells"),
+        "pilot": F("int", default=1000, low=1,
+                   doc="samples set aside to choose the window when none is given"),
+        "margin": F("int", default=1, low=0, high=1000,
+                    doc="cells added on each side of the pilot's offset range"),
+    },
+    "labelling": {
+        "goal": F("choice", default="inner", choices=("inner", "overlap"),
+                  doc="inner: cells inside G (sound); overlap: cells touching G (paper's code)"),
+    },
+    "expect": {
+        "min_reach_fraction": F("float", low=0.0, high=1.0),
+        "min_lower_bound": F("float", low=0.0, high=1.0),
+        "at": F("vector", shape=("n",), doc="state where min_lower_bound must hold"),
+        "max_violations": F("int", low=0, doc="simulated starts allowed below their bound"),
+    },
+    "simulate": {
+        "runs": F("int", default=1000, low=1, high=10**7),
+        "starts": F("choice", default="centres", choices=("centres",)),
+    },
+}
+#: Sections whose YAML value is a list rather than a mapping (stored under one pseudo-key).
+LIST_SECTIONS = {"goal": "boxes", "unsafe": "boxes"}
+NOISE_PARAMS = {
+    "gaussian": ("mean", "cov"),
+    "uniform": ("lower", "upper"),
+    "laplace": ("mean", "scale"),
+    "gaussian_mixture": ("weights", "means", "covs"),
+    "student_t": ("df", "mean", "cov"),
+}
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Where the noise samples come from."""
+
+    samples_file: Path | None
+    generator: str | None
+    count: int
+    seed: int
+    params: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Config:
+    """A validated run description (arrays are float64, dims consistent)."""
+
+    name: str
+    source: str
+    seed: int
+    A: np.ndarray
+    B: np.ndarray
+    q: np.ndarray
+    domain_lower: np.ndarray
+    domain_upper: np.ndarray
+    cells: tuple[int, ...]
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    goal: np.ndarray  # (k, 2, n): lower/upper corners
+    unsafe: np.ndarray
+    horizon: int
+    method: str
+    noise: NoiseSpec
+    beta: float
+    target_shapes: tuple[tuple[int, ...], ...]
+    singletons: bool
+    unseen: str
+    window: np.ndarray | None  # (n, 2) int or None
+    pilot: int
+    margin: int
+    goal_rule: str
+    expect: dict
+    simulate: dict
+
+    @property
+    def ndim(self) -> int:
+        return len(self.cells)
+
+    def replace(self, **changes: Any) -> Config:
+        from dataclasses import replace
+
+        return replace(self, **changes)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a YAML config file."""
+    path = Path(path)
+    src = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError("file", "a readable YAML file", f"{exc.strerror}: {path}", source=src)
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f"line {line + 1}" if line is not None else "the file"
+        raise ConfigError("yaml", f"valid YAML ({where})", getattr(exc, "problem", str(exc)),
+                          source=src) from None
+    return parse_config(raw, source=src, base_dir=path.parent, default_name=path.stem)
+
+
+def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = None,
+                 default_name: str = "run") -> Config:
+    """Validate a config already parsed from YAML (a dict)."""
+    v = _Validator(source)
+    if not isinstance(raw, dict):
+        raise v.error("config", "a mapping of sections", type(raw).__name__)
+    sections = _split_sections(raw, v)
+    dims: dict[str, int] = {}
+    lower = sections["domain"].get("lower")
+    if isinstance(lower, list) and lower:
+        dims["n"] = len(lower)
+    B = sections["system"].get("B")
+    if isinstance(B, list) and B and isinstance(B[0], list):
+        dims["m"] = len(B[0])
+    weights = sections["noise"].get("weights")
+    if isinstance(weights, list):
+        dims["k"] = len(weights)
+    vals = {sec: v.section(sec, sections[sec], dims) for sec in SCHEMA}
+    top, sysv, dom = vals[""], vals["system"], vals["domain"]
+    n = dims.get("n", 0)
+
+    A, B = sysv["A"], sysv["B"]
+    if B.shape[0] != B.shape[1]:
+        raise v.error("system.B", "a square n x n input matrix (Assumption 1 of the paper: "
+                      "B square and invertible)", f"shape {B.shape[0]} x {B.shape[1]}")
+    if np.linalg.matrix_rank(B) < n or np.linalg.cond(B) > 1e12:
+        raise v.error("system.B", "an invertible matrix (Assumption 1 of the paper)",
+                      B.tolist())
+    q = sysv["q"] if sysv["q"] is not None else np.zeros(n)
+    lo, hi = dom["lower"], dom["upper"]
+    if np.any(hi <= lo):
+        raise v.error("domain", "lower < upper on every axis (a non-empty box)",
+                      f"lower {lo.tolist()}, upper {hi.tolist()}")
+    ulo, uhi = vals["inputs"]["lower"], vals["inputs"]["upper"]
+    if np.any(uhi < ulo):
+        raise v.error("inputs", "lower <= upper on every axis", f"lower {ulo.tolist()}, "
+                      f"upper {uhi.tolist()}")
+    if np.any(uhi - ulo <= 0):
+        raise v.error("inputs", "a box with non-empty interior (Assumption 1: Pre sets must "
+                      "have volume)", f"lower {ulo.tolist()}, upper {uhi.tolist()}")
+    goal = v.boxes_inside("goal", vals["goal"]["boxes"], lo, hi, allow_empty=False)
+    unsafe = v.boxes_inside("unsafe", vals["unsafe"]["boxes"], lo, hi, allow_empty=True)
+    noise = _noise_spec(v, vals["noise"], top["seed"], base_dir, n)
+    tg = vals["targets"]
+    if top["method"] == "mtp" and not tg["shapes"] and not tg["singletons"]:
+        raise v.error("targets.shapes", "at least one block shape for method mtp (e.g. [[2, 1]])",
+                      [])
+    for s in tg["shapes"]:
+        if len(s) != n:
+            raise v.error("targets.shapes", f"shapes with {n} entries (one per axis)", list(s))
+    un = vals["unseen"]
+    window = un["window"]
+    if window is not None and window.shape != (n, 2):
+        raise v.error("unseen.window", f"{n} pairs [lo, hi] (one per axis)", window.tolist())
+    if un["rule"] == "window" and window is None and un["pilot"] >= noise.count \
+            and noise.samples_file is None:
+        raise v.error("unseen.pilot", f"fewer than noise.count = {noise.count} samples",
+                      un["pilot"])
+    ex = vals["expect"]
+    if ex.get("min_lower_bound") is not None and ex.get("at") is None:
+        raise v.error("expect.at", "a state where expect.min_lower_bound must hold", None)
+    return Config(
+        name=top["name"] or default_name, source=source, seed=top["seed"], A=A, B=B, q=q,
+        domain_lower=lo, domain_upper=hi, cells=tuple(int(c) for c in vals["partition"]["cells"]),
+        u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe, horizon=top["horizon"],
+        method=top["method"], noise=noise, beta=vals["confidence"]["beta"],
+        target_shapes=tuple(tuple(s) for s in tg["shapes"]), singletons=tg["singletons"],
+        unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
+        goal_rule=vals["labelling"]["goal"],
+        expect={k: val for k, val in ex.items() if val is not None},
+        simulate=vals["simulate"],
+    )
+
+
+def _split_sections(raw: dict, v: _Validator) -> dict[str, dict]:
+    sections: dict[str, dict] = {sec: {} for sec in SCHEMA}
+    for key, value in raw.items():
+        if key in SCHEMA[""]:
+            sections[""][key] = value
+        elif key in LIST_SECTIONS:
+            sections[key] = {LIST_SECTIONS[key]: value}
+        elif key in SCHEMA and key:
+            if value is None:
+                value = {}
+            if not isinstance(value, dict):
+                raise v.error(key, "a mapping of " + ", ".join(sorted(SCHEMA[key])),
+                              type(value).__name__)
+            sections[key] = value
+        else:
+            valid = sorted([k for k in SCHEMA if k] + list(SCHEMA[""]))
+            raise v.error(str(key), "a known key (one of " + ", ".join(valid) + ")",
+                          "unknown key")
+    return sections
+
+
+def _noise_spec(v: _Validator, nz: dict, seed: int, base_dir: Path | None, n: int) -> NoiseSpec:
+    if (nz["samples_file"] is None) == (nz["generator"] is None):
+        raise v.error("noise", "exactly one of samples_file or generator", None)
+    if nz["samples_file"] is not None:
+        extra = [k for k in NOISE_PARAMS_ALL if nz.get(k) is not None] + \
+            [k for k in ("count",) if nz.get(k) is not None]
+        if extra:
+            raise v.error(f"noise.{extra[0]}", "no generator parameter next to samples_file",
+                          nz[extra[0]])
+        p = Path(nz["samples_file"])
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p
+        return NoiseSpec(samples_file=p, generator=None, count=0, seed=seed)
+    gen = nz["generator"]
+    needed = NOISE_PARAMS[gen]
+    for k in needed:
+        if nz.get(k) is None:
+            raise v.error(f"noise.{k}", f"a value (required by generator {gen})", None)
+    for k in NOISE_PARAMS_ALL:
+        if k not in needed and nz.get(k) is not None:
+            raise v.error(f"noise.{k}", f"only {', '.join(needed)} for generator {gen}",
+                          "unexpected key")
+    if nz["count"] is None:
+        raise v.error("noise.count", "the number of samples to generate (e.g. 20000)", None)
+    params = {k: nz[k] for k in needed}
+    for k in ("cov",) if "cov" in needed else ():
+        _check_psd(v, f"noise.{k}", params[k])
+    if gen == "gaussian_mixture":
+        w = params["weights"]
+        if not math.isclose(float(w.sum()), 1.0, rel_tol=1e-9) or np.any(w < 0):
+            raise v.error("noise.weights", "non-negative weights summing to 1", w.tolist())
+        for i, c in enumerate(params["covs"]):
+            _check_psd(v, f"noise.covs[{i}]", c)
+    if gen == "uniform" and np.any(params["upper"] <= params["lower"]):
+        raise v.error("noise.upper", "upper > lower on every axis", params["upper"].tolist())
+    seed_ = nz["seed"] if nz["seed"] is not None else seed
+    return NoiseSpec(samples_file=None, generator=gen, count=nz["count"], seed=seed_,
+                     params=params)
+
+
+NOISE_PARAMS_ALL = ("mean", "cov", "lower", "upper", "scale", "df", "weights", "means", "covs")
+
+
+def _check_psd(v: _Validator, key: str, m: np.ndarray) -> None:
+    if not np.allclose(m, m.T, atol=1e-12) or np.linalg.eigvalsh((m + m.T) / 2).min() < -1e-12:
+        raise v.error(key, "a symmetric positive semi-definite matrix", m.tolist())
+
+
+class _Validator:
+    def __init__(self, source: str):
+        self.source = source
+
+    def error(self, key: str, allowed: str, received: Any) -> ConfigError:
+        return ConfigError(key, allowed, received, source=self.source)
+
+    def section(self, sec: str, values: dict, dims: dict[str, int]) -> dict:
+        table = SCHEMA[sec]
+        prefix = f"{sec}." if sec else ""
+        if sec not in LIST_SECTIONS:
+            for key in values:
+                if key not in table:
+                    raise self.error(f"{prefix}{key}", "a known key (one of "
+                                     + ", ".join(sorted(table)) + ")", "unknown key")
+        out = {}
+        for key, f in table.items():
+            name = f"{prefix}{key}" if sec not in LIST_SECTIONS else sec
+            if key not in values or values[key] is None:
+                if f.required:
+                    raise self.error(name, f"a value ({f.doc or f.kind})", "nothing")
+                out[key] = f.default
+                continue
+            out[key] = self.value(name, f, values[key], dims)
+        return out
+
+    def value(self, name: str, f: Field, x: Any, dims: dict[str, int]) -> Any:
+        if f.kind == "str":
+            if not isinstance(x, str) or not x:
+                raise self.error(name, "a non-empty string", x)
+            return x
+        if f.kind == "bool":
+            if not isinstance(x, bool):
+                raise self.error(name, "true or false", x)
+            return x
+        if f.kind == "choice":
+            if x not in f.choices:
+                raise self.error(name, "one of " + ", ".join(f.choices), x)
+            return x
+        if f.kind == "int":
+            if isinstance(x, bool) or not isinstance(x, int):
+                raise self.error(name, "an integer" + _range_text(f), x)
+            self.in_range(name, f, x)
+            return int(x)
+        if f.kind == "float":
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.error(name, "a finite number" + _range_text(f), x)
+            self.in_range(name, f, float(x))
+            return float(x)
+        if f.kind in ("vector", "matrix", "tensor", "intvector"):
+            arr = self.array(name, f, x, dims)
+            if f.kind == "intvector":
+                if not np.all(arr == np.round(arr)):
+                    raise self.error(name, "whole numbers", x)
+                arr = arr.astype(np.int64)
+            for val in arr.ravel():
+                self.in_range(name, f, float(val), whole=x)
+            return arr
+        if f.kind == "boxes":
+            return self.boxes(name, x, dims)
+        if f.kind == "shapes":
+            if not isinstance(x, list) or not all(
+                    isinstance(s, list) and s and all(isinstance(i, int) and not isinstance(i, bool)
+                                                      and i >= 1 for i in s) for s in x):
+                raise self.error(name, "a list of block shapes, each a list of positive "
+                                 "integers (cells per axis), e.g. [[2, 1]]", x)
+            return tuple(tuple(s) for s in x)
+        if f.kind == "window":
+            arr = self.array(name, Field("matrix", shape=("n", 2)), x, dims)
+            if not np.all(arr == np.round(arr)) or np.any(arr[:, 0] > arr[:, 1]):
+                raise self.error(name, "integer pairs [lo, hi] with lo <= hi", x)
+            return arr.astype(np.int64)
+        raise AssertionError(f.kind)  # pragma: no cover - tables are static
+
+    def array(self, name: str, f: Field, x: Any, dims: dict[str, int]) -> np.ndarray:
+        want = tuple(dims.get(s, -1) if isinstance(s, str) else s for s in f.shape)
+        shape_text = " x ".join(str(w) if w >= 0 else str(s) for w, s in zip(want, f.shape))
+        what = {1: "a list of {} numbers", 2: "a {} matrix (list of rows)",
+                3: "a {} array (list of matrices)"}[len(f.shape)].format(shape_text)
+        try:
+            arr = np.array(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self.error(name, what, x) from None
+        if arr.ndim != len(want) or any(w >= 0 and a != w for a, w in zip(arr.shape, want)) \
+                or arr.size == 0:
+            raise self.error(name, what, x)
+        if not np.all(np.isfinite(arr)):
+            raise self.error(name, "finite numbers (no NaN or inf)", x)
+        return arr
+
+    def boxes(self, name: str, x: Any, dims: dict[str, int]) -> np.ndarray:
+        n = dims.get("n", -1)
+        what = "a list of boxes, each {lower: [..], upper: [..]}"
+        if not isinstance(x, list):
+            raise self.error(name, what, x)
+        out = []
+        for i, b in enumerate(x):
+            if not isinstance(b, dict) or set(b) != {"lower", "upper"}:
+                raise self.error(f"{name}[{i}]", "a box {lower: [..], upper: [..]}", b)
+            vec = Field("vector", shape=("n",))
+            lo = self.array(f"{name}[{i}].lower", vec, b["lower"], dims)
+            hi = self.array(f"{name}[{i}].upper", vec, b["upper"], dims)
+            if np.any(hi <= lo):
+                raise self.error(f"{name}[{i}]", "lower < upper on every axis",
+                                 {"lower": lo.tolist(), "upper": hi.tolist()})
+            out.append(np.stack([lo, hi]))
+        return np.array(out).reshape(len(out), 2, max(n, 0) if not out else out[0].shape[1])
+
+    def boxes_inside(self, name: str, boxes: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                     allow_empty: bool) -> np.ndarray:
+        if len(boxes) == 0 and not allow_empty:
+            raise self.error(name, "at least one box", [])
+        for i, b in enumerate(boxes):
+            if np.any(b[1] <= lo) or np.any(b[0] >= hi):
+                raise self.error(f"{name}[{i}]", f"a box that intersects the domain "
+                                 f"{lo.tolist()}..{hi.tolist()}",
+                                 {"lower": b[0].tolist(), "upper": b[1].tolist()})
+        return boxes
+
+    def in_range(self, name: str, f: Field, x: float, whole: Any = None) -> None:
+        bad = (f.low is not None and (x < f.low or (f.low_open and x == f.low))) or \
+              (f.high is not None and x > f.high)
+        if bad:
+            raise self.error(name, "a value" + _range_text(f), x if whole is None else whole)
+
+
+def _range_text(f: Field) -> str:
+    if f.low is None and f.high is None:
+        return ""
+    lo = "" if f.low is None else (f" > {f.low:g}" if f.low_open else f" >= {f.low:g}")
+    hi = "" if f.high is None else f" <= {f.high:g}"
+    return lo + ("," if lo and hi else "") + hi

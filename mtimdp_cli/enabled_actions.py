@@ -1,0 +1,233 @@
+"""Enabled actions, decided exactly, and the sub-partition induced by the c* rule.
+
+Action r is enabled in cell Q_i iff ``Q_i ⊆ ∪_{c in C_r} Pre(c)`` (paper, eq. contained-in-pre).
+In the coordinates z = G x (module :mod:`system`) each Pre(c) is an axis-aligned box and the cell
+is the zonotope ``G Q_i``. The box faces cut the zonotope's bounding box into at most
+``(2m+1)^n`` elementary boxes, each inside the union (with a *first* covering box = the c* of its
+points) or outside it. The cell is covered iff no uncovered elementary box meets the zonotope's
+interior, and the sub-regions Q_{i,l} are the first-cover indices of the elementary boxes that do.
+"Meets the interior" is exact: an open box E meets zonotope Z iff ``centre(E) - centre(Z)`` lies in
+the interior of the zonotope ``E ⊕ Z``, whose facet normals are the normals of every n-1 of its
+generators (the axes and the columns of G diag(half width)). Everything is vectorized over
+(cell, target set) pairs; the vertex filters of DESIGN.md are subsumed (their cases are decided
+by the same arrays at no extra cost).
+
+Tolerance (documented): a cell counts as covered when the cell shrunk by ``SHRINK`` (1e-9) of its
+width on every side is covered; comparisons use a numerical zero of ``NUM_TOL`` (1e-12) relative
+to the coordinates' scale. Exact tilings (Example 1: Pre sets meeting exactly on cell borders) are
+therefore accepted, and a gap thinner than ~1e-9 of a cell is ignored.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .partition import Grid
+from .system import LinearSystem
+from .target_sets import TargetSets
+
+SHRINK = 1e-9
+NUM_TOL = 1e-12
+#: Elementary-box tests processed at once (bounds peak memory, ~100 MB).
+CHUNK_ELEMENTS = 4_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class EnabledActions:
+    """Enabled (cell, target set) pairs with their sub-region reference cells.
+
+    Parameters
+    ----------
+    choice_state : (C,) int64, cell of each choice, sorted by cell then target id.
+    choice_action : (C,) int64, target-set id.
+    sub_ptr : (C+1,) int64; sub-regions of choice c are ``sub_refs[sub_ptr[c]:sub_ptr[c+1]]``.
+    sub_refs : (sum L,) int64, reference cell of each sub-region, increasing (c* order).
+    candidates : int, (cell, target) pairs examined.
+    """
+
+    choice_state: np.ndarray
+    choice_action: np.ndarray
+    sub_ptr: np.ndarray
+    sub_refs: np.ndarray
+    candidates: int = 0
+
+    @property
+    def n_choices(self) -> int:
+        return len(self.choice_state)
+
+    @property
+    def L(self) -> np.ndarray:
+        """(C,) number of sub-regions L_r of each choice."""
+        return np.diff(self.sub_ptr)
+
+
+def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
+                    active: np.ndarray) -> EnabledActions:
+    """Decide every enabled action of every active (non-absorbing) cell.
+
+    Parameters
+    ----------
+    grid, system, targets
+    active : (N,) bool, cells that get actions (not goal, not unsafe).
+    """
+    cells = np.flatnonzero(active)
+    n = grid.ndim
+    G = system.G
+    half = grid.width / 2
+    half_in = grid.width * (0.5 - SHRINK)
+    centre = grid.centres(cells)
+    z0 = centre @ G.T
+    radius = np.abs(G) @ half_in
+    normals = zonotope_normals(np.hstack([np.eye(n), G * half_in]))
+    support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
+    scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
+    tol = NUM_TOL * scale
+
+    # Candidate reference cells: centres inside the forward reachable box A Q + B U + q.
+    rlo, rhi = system.reach_box(centre, np.broadcast_to(half, centre.shape))
+    slack = 1e-9
+    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
+    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
+    idx_lo = np.maximum(idx_lo, 0)
+    idx_hi = np.minimum(idx_hi, grid.shape - 1)
+
+    parts = []
+    n_candidates = 0
+    for f, shape in enumerate(targets.shapes):
+        s = np.asarray(shape, np.int64)
+        a_lo = np.maximum(idx_lo - s + 1, 0)
+        a_hi = np.minimum(idx_hi, grid.shape - s)
+        owner, anchors = box_points(a_lo, a_hi)
+        n_candidates += len(owner)
+        offs = targets.block_offsets(f)
+        m = len(offs)
+        per_pair = (2 * m + 1) ** n * max(m, len(normals)) if m > 1 else 1
+        step = max(1, CHUNK_ELEMENTS // per_pair)
+        for start in range(0, len(owner), step):
+            own = owner[start:start + step]
+            anc = anchors[start:start + step]
+            members = anc[:, None, :] + offs[None]
+            flat = grid.flat_index(members)
+            blo, bhi = system.pre_box(grid.lower + (members + 0.5) * grid.width)
+            if m == 1:
+                q0 = z0[own][:, None, :]
+                ok = np.all((blo <= q0 - radius + tol) & (q0 + radius <= bhi + tol), axis=-1)
+                used = ok
+                enabled = ok[:, 0]
+            else:
+                enabled, used = cover_and_subregions(z0[own], radius, blo, bhi, normals,
+                                                     support_q, tol)
+            keep = np.flatnonzero(enabled)
+            if len(keep):
+                parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
+                              flat[keep]))
+    if not parts:
+        z = np.zeros(0, np.int64)
+        return EnabledActions(z, z, np.zeros(1, np.int64), z, n_candidates)
+    state = np.concatenate([p[0] for p in parts])
+    action = np.concatenate([p[1] for p in parts])
+    m_max = max(p[2].shape[1] for p in parts)
+    used = np.concatenate([_pad(p[2], m_max, False) for p in parts])
+    flat = np.concatenate([_pad(p[3], m_max, -1) for p in parts])
+    order = np.lexsort((action, state))
+    used, flat = used[order], flat[order]
+    sub_ptr = np.concatenate([[0], np.cumsum(used.sum(axis=1))]).astype(np.int64)
+    return EnabledActions(choice_state=state[order], choice_action=action[order],
+                          sub_ptr=sub_ptr, sub_refs=flat[used], candidates=n_candidates)
+
+
+def cover_and_subregions(z0: np.ndarray, radius: np.ndarray, blo: np.ndarray, bhi: np.ndarray,
+                         normals: np.ndarray, support_q: np.ndarray,
+                         tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact union containment of zonotopes in unions of boxes, vectorized over pairs.
+
+    Parameters
+    ----------
+    z0 : (P, n) zonotope centres; the zonotopes are ``z0 + Z0`` for one shared centred Z0.
+    radius : (n,) half-size of Z0's bounding box.
+    blo, bhi : (P, m, n) boxes, in the c* order.
+    normals : (K, n) unit facet normals of ``box ⊕ Z0`` (see :func:`zonotope_normals`).
+    support_q : (K,) support function of Z0 in each normal.
+    tol : numerical zero.
+
+    Returns
+    -------
+    covered : (P,) bool, the zonotope lies in the union of its m boxes.
+    used : (P, m) bool, box j is the first cover of a part of the zonotope with volume.
+    """
+    P, m, n = blo.shape
+    qlo, qhi = z0 - radius, z0 + radius
+    bl = np.clip(blo.transpose(0, 2, 1), qlo[..., None], qhi[..., None])
+    bh = np.clip(bhi.transpose(0, 2, 1), qlo[..., None], qhi[..., None])
+    cuts = np.sort(np.concatenate([qlo[..., None], qhi[..., None], bl, bh], axis=-1), axis=-1)
+    mids = (cuts[..., 1:] + cuts[..., :-1]) / 2  # (P, n, 2m+1)
+    halfw = (cuts[..., 1:] - cuts[..., :-1]) / 2
+    combos = np.array(list(itertools.product(range(2 * m + 1), repeat=n)), np.int64)  # (E, n)
+    axes = np.arange(n)
+    e = mids[:, axes, combos]  # (P, E, n)
+    ew = halfw[:, axes, combos]
+    solid = np.all(ew > tol, axis=-1)
+    inside = np.all((e[:, :, None, :] > blo[:, None]) & (e[:, :, None, :] < bhi[:, None]), -1)
+    first = np.where(inside.any(-1), inside.argmax(-1), m)  # (P, E); m = uncovered
+    d = e - z0[:, None, :]
+    reach = ew @ np.abs(normals).T + support_q  # support of E ⊕ Z0
+    hits = solid & np.all(np.abs(d @ normals.T) < reach - tol, axis=-1)
+    covered = ~np.any(hits & (first == m), axis=1)
+    used = np.any(hits[:, :, None] & (first[:, :, None] == np.arange(m)), axis=1)
+    return covered, used
+
+
+def zonotope_normals(gens: np.ndarray) -> np.ndarray:
+    """Unit normals of the hyperplanes spanned by every n-1 of the columns of ``gens`` (n, g).
+
+    These include every facet normal of the zonotope the columns generate.
+    """
+    n = gens.shape[0]
+    if n == 1:
+        return np.ones((1, 1))
+    out = []
+    for sub in itertools.combinations(range(gens.shape[1]), n - 1):
+        M = gens[:, sub]
+        nu = np.array([(-1) ** i * np.linalg.det(np.delete(M, i, axis=0)) for i in range(n)])
+        norm = np.linalg.norm(nu)
+        if norm > 1e-12 * max(1.0, np.abs(M).max()) ** (n - 1):
+            nu = nu / norm
+            k = np.flatnonzero(np.abs(nu) > 1e-15)[0]
+            out.append(nu * np.sign(nu[k]))
+    arr = np.unique(np.round(np.array(out), 15), axis=0)
+    return arr
+
+
+def box_points(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All integer points of the boxes ``[lo_p, hi_p]`` (inclusive), vectorized.
+
+    Parameters
+    ----------
+    lo, hi : (P, n) int64.
+
+    Returns
+    -------
+    owner : (T,) int64, the box of each point; points : (T, n) int64, in C order per box.
+    """
+    ext = np.maximum(hi - lo + 1, 0)
+    counts = np.prod(ext, axis=1)
+    owner = np.repeat(np.arange(len(lo)), counts)
+    local = np.arange(int(counts.sum()), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts,
+                                                                      counts)
+    pts = np.empty((len(owner), lo.shape[1]), np.int64)
+    e = ext[owner]
+    for a in range(lo.shape[1] - 1, -1, -1):  # mixed-radix decode, last axis fastest
+        pts[:, a] = lo[owner, a] + local % e[:, a]
+        local = local // e[:, a]
+    return owner, pts
+
+
+def _pad(a: np.ndarray, width: int, fill) -> np.ndarray:
+    if a.shape[1] == width:
+        return a
+    out = np.full((a.shape[0], width), fill, a.dtype)
+    out[:, : a.shape[1]] = a
+    return out

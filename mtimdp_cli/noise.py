@@ -1,0 +1,87 @@
+"""Noise samples: recorded (the data-driven use) or generated (for experiments)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .config import NoiseSpec
+from .errors import InputError
+
+
+def noise_samples(spec: NoiseSpec, n: int) -> np.ndarray:
+    """Return the Z x n noise samples a config describes.
+
+    Parameters
+    ----------
+    spec : NoiseSpec
+        From the config's ``noise`` section.
+    n : int
+        State dimension.
+
+    Returns
+    -------
+    (Z, n) float64 array.
+    """
+    if spec.samples_file is not None:
+        return load_samples(spec.samples_file, n)
+    return generate(spec.generator, spec.params, spec.count, np.random.default_rng(spec.seed), n)
+
+
+def generate(kind: str, params: dict, count: int, rng: np.random.Generator,
+             n: int) -> np.ndarray:
+    """Draw ``count`` samples from one of the built-in families (deterministic given ``rng``)."""
+    if kind == "gaussian":
+        return rng.multivariate_normal(params["mean"], params["cov"], size=count,
+                                       method="cholesky" if _pd(params["cov"]) else "eigh")
+    if kind == "uniform":
+        return rng.uniform(params["lower"], params["upper"], size=(count, n))
+    if kind == "laplace":
+        return rng.laplace(params["mean"], params["scale"], size=(count, n))
+    if kind == "gaussian_mixture":
+        comp = rng.choice(len(params["weights"]), size=count, p=params["weights"])
+        out = np.empty((count, n))
+        for k in range(len(params["weights"])):  # few components; vectorized within each
+            idx = np.flatnonzero(comp == k)
+            out[idx] = rng.multivariate_normal(params["means"][k], params["covs"][k],
+                                               size=len(idx), method="eigh")
+        return out
+    if kind == "student_t":
+        # Multivariate t: a Gaussian scaled by sqrt(df / chi2(df)).
+        z = rng.multivariate_normal(np.zeros(n), params["cov"], size=count, method="eigh")
+        g = rng.chisquare(params["df"], size=count)
+        return params["mean"] + z * np.sqrt(params["df"] / g)[:, None]
+    raise ValueError(f"unknown noise generator {kind!r}")  # pragma: no cover - validated
+
+
+def load_samples(path: str | Path, n: int) -> np.ndarray:
+    """Read recorded samples from ``.npy`` or ``.csv`` (one sample a row, n columns)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "noise samples file not found (noise.samples_file)")
+    try:
+        if path.suffix == ".npy":
+            data = np.load(path, allow_pickle=False)
+        elif path.suffix in (".csv", ".txt"):
+            data = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
+        else:
+            raise InputError(path, "noise samples must be a .npy or .csv file")
+    except ValueError as exc:
+        raise InputError(path, f"cannot read noise samples: {exc}") from None
+    data = np.asarray(data, dtype=np.float64)
+    if data.ndim == 1 and n == 1:
+        data = data[:, None]
+    if data.ndim != 2 or data.shape[1] != n:
+        raise InputError(path, f"noise samples must have {n} columns (the state dimension), "
+                         f"got shape {data.shape}")
+    if len(data) < 2:
+        raise InputError(path, f"need at least 2 noise samples, got {len(data)}")
+    bad = ~np.isfinite(data).all(axis=1)
+    if bad.any():
+        raise InputError(path, f"sample {int(np.flatnonzero(bad)[0])} is not finite (NaN or inf)")
+    return data
+
+
+def _pd(m: np.ndarray) -> bool:
+    return bool(np.linalg.eigvalsh(m).min() > 0)
