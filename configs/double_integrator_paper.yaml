@@ -1,0 +1,36 @@
+# Paper-compatible variant of double_integrator.yaml: reproduces Table I, not certified.
+# The paper's double integrator (Section V, Table I). 22x22 cells; the table's other partitions
+# are 11, 15, 18 and 20 cells per axis (`mtimdp compare stp mtp --partitions 11,15,18,20,22`).
+name: double_integrator_paper
+seed: 0
+horizon: 5
+method: mtp
+system:
+  A: [[1, 1], [0, 1]]
+  B: [[0.5, 0], [0, 1]]
+domain:
+  lower: [-11, -11]
+  upper: [11, 11]
+partition:
+  cells: [22, 22]
+inputs:
+  lower: [-2, -3]
+  upper: [4, 3]
+goal:
+  - {lower: [-2, -2], upper: [2, 2]}
+unsafe: []               # leaving the domain [-11, 11]^2 is the failure (the sink state)
+noise:
+  generator: gaussian
+  mean: [0, 0]
+  cov: [[0.15, 0], [0, 0.15]]
+  count: 20000
+  seed: 18               # a draw with the same seen offsets as the paper's run (9, 9, 13 at 18, 20, 22 cells)
+confidence:
+  beta: 1.0e-8
+targets:
+  shapes: [[2, 1], [1, 2]]   # pairs of edge-adjacent cells
+  singletons: false
+unseen:
+  rule: drop             # the paper's code: cells without a sample are dropped (NOT sound)
+labelling:
+  goal: overlap          # every cell touching the goal is goal (the paper's code; optimistic)

@@ -1,0 +1,218 @@
+"""The pipeline from a config to an interval MDP: partition -> labels -> target sets -> enabled
+actions -> PAC intervals -> iMDP (with per-sub-region rows for multiple-target models)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Config
+from .enabled_actions import EnabledActions, enabled_actions
+from .imdp import IMDP, _ranges
+from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
+from .noise import noise_samples
+from .partition import Grid, Labels, label_cells
+from .system import LinearSystem
+from .target_sets import TargetSets
+from .timing import Stages
+
+STAGES = ["noise", "partition", "target_sets", "actions", "intervals", "imdp"]
+
+
+@dataclass(frozen=True, eq=False)
+class Abstraction:
+    """Everything a build produces; ``imdp`` is what the solvers need.
+
+    Rows ``0 .. len(rows.refs)-1`` of the iMDP's row pool are the reference-point rows (the
+    sub-region rows), the rest are interval hulls of multiple-target choices.
+    """
+
+    config: Config
+    method: str
+    grid: Grid
+    system: LinearSystem
+    labels: Labels
+    targets: TargetSets
+    actions: EnabledActions
+    counts: OffsetCounts
+    rows: ReferenceRows
+    imdp: IMDP
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def L_max(self) -> int:
+        return int(self.actions.L.max(initial=0))
+
+    @property
+    def alpha_paper(self) -> float:
+        """Theorem 2 of the paper: ``beta * N * M * L_max`` (capped at 1)."""
+        c = self.config
+        return min(1.0, c.beta * self.grid.n_cells * self.targets.count * max(self.L_max, 1))
+
+    @property
+    def alpha_union(self) -> float:
+        """Union bound over the distinct events actually used (capped at 1)."""
+        return min(1.0, self.config.beta * self.rows.events)
+
+    @property
+    def guarantee(self) -> str:
+        notes = []
+        if self.config.unseen == "drop":
+            notes.append("unseen: drop (the paper's rule) — NOT covered by the PAC guarantee")
+        if self.config.goal_rule == "overlap" and self.labels.goal_partial:
+            notes.append("goal labelling 'overlap' — optimistic for the true goal set")
+        return "; ".join(notes) if notes else "covered"
+
+    def warnings(self) -> list[str]:
+        return self.labels.warnings()
+
+    def summary(self) -> dict:
+        """The contents of build.json."""
+        c, oc = self.config, self.counts
+        return {
+            "name": c.name,
+            "config": c.source,
+            "method": self.method,
+            "dimension": self.grid.ndim,
+            "cells": self.grid.n_cells,
+            "cells_per_axis": list(self.grid.cells),
+            "states": self.imdp.n_states,
+            "sink_state": self.grid.sink,
+            "goal_cells": int(self.labels.goal.sum()),
+            "unsafe_cells": int(self.labels.unsafe.sum()),
+            "goal_rule": c.goal_rule,
+            "target_sets": self.targets.count,
+            "target_shapes": [list(s) for s in self.targets.shapes],
+            "candidate_pairs": self.actions.candidates,
+            "state_actions": self.actions.n_choices,
+            "cells_with_actions": int(len(np.unique(self.actions.choice_state))),
+            "L_max": self.L_max,
+            "transitions": self.imdp.n_transitions,
+            "distinct_rows": self.imdp.n_rows,
+            "unseen": c.unseen,
+            "window": oc.window.tolist(),
+            "samples": oc.Z,
+            "pilot_samples": oc.pilot,
+            "samples_outside_window": oc.outside_window,
+            "beta": c.beta,
+            "alpha_paper": self.alpha_paper,
+            "alpha_union": self.alpha_union,
+            "events": self.rows.events,
+            "guarantee": self.guarantee,
+            "horizon": c.horizon,
+            "warnings": self.warnings(),
+            "timings": self.timings,
+        }
+
+
+def system_of(config: Config) -> LinearSystem:
+    return LinearSystem(A=config.A, B=config.B, q=config.q, u_lower=config.u_lower,
+                        u_upper=config.u_upper)
+
+
+def grid_of(config: Config) -> Grid:
+    return Grid(lower=config.domain_lower, upper=config.domain_upper, cells=config.cells)
+
+
+def build_abstraction(config: Config, method: str | None = None,
+                      samples: np.ndarray | None = None, progress: bool = False) -> Abstraction:
+    """Build the STP or MTP interval MDP of a config.
+
+    Parameters
+    ----------
+    config : Config
+    method : "stp" or "mtp"; default ``config.method``.
+    samples : (Z, n) noise samples; default: the config's noise source.
+    progress : show a progress bar.
+    """
+    method = method or config.method
+    st = Stages(STAGES, progress=progress, desc=f"build {method}")
+    with st.stage("noise"):
+        if samples is None:
+            samples = noise_samples(config.noise, config.ndim)
+    with st.stage("partition"):
+        grid = grid_of(config)
+        system = system_of(config)
+        labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
+    with st.stage("target_sets"):
+        targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons)
+    with st.stage("actions"):
+        actions = enabled_actions(grid, system, targets, ~(labels.goal | labels.unsafe))
+    with st.stage("intervals"):
+        oc = offset_counts(samples, grid, config.unseen, config.window, config.pilot,
+                           config.margin)
+        refs = np.unique(actions.sub_refs)
+        rows = reference_rows(grid, oc, refs, config.beta)
+    with st.stage("imdp"):
+        imdp = assemble_imdp(grid, labels, actions, rows, keep_subregions=(method == "mtp"))
+    timings = st.close()
+    return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
+                       targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
+                       timings=timings)
+
+
+def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: ReferenceRows,
+                  keep_subregions: bool) -> IMDP:
+    """Pool the reference rows and the interval hulls of multi-region choices into one iMDP."""
+    S = grid.n_cells + 1
+    ref_row = np.searchsorted(rows.refs, actions.sub_refs)  # sub-region -> its row
+    L = actions.L
+    choice_row = np.empty(actions.n_choices, np.int64)
+    single = L == 1
+    choice_row[single] = ref_row[actions.sub_ptr[:-1][single]]
+    multi = np.flatnonzero(~single)
+    row_ptr, cols, lo, hi = rows.row_ptr, rows.cols, rows.lo, rows.hi
+    if len(multi):
+        hull_ptr, h_cols, h_lo, h_hi, inverse = hull_rows(rows, ref_row, actions.sub_ptr, multi,
+                                                          S)
+        choice_row[multi] = len(rows.refs) + inverse
+        row_ptr = np.concatenate([row_ptr, row_ptr[-1] + hull_ptr[1:]])
+        cols = np.concatenate([cols, h_cols])
+        lo = np.concatenate([lo, h_lo])
+        hi = np.concatenate([hi, h_hi])
+    state_ptr = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(actions.choice_state, minlength=S), out=state_ptr[1:])
+    goal = np.append(labels.goal, False)
+    avoid = np.append(labels.unsafe, True)  # the sink: leaving the domain fails the task
+    return IMDP(state_ptr=state_ptr, choice_action=actions.choice_action, choice_row=choice_row,
+                row_ptr=row_ptr, cols=cols, lo=lo, hi=hi, goal=goal, avoid=avoid,
+                sub_ptr=actions.sub_ptr if keep_subregions else None,
+                sub_rows=ref_row if keep_subregions else None)
+
+
+def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, multi: np.ndarray,
+              S: int):
+    """Interval hull ``[min_l lo_l, max_l hi_l]`` of the sub-region rows of each choice in
+    ``multi``; a successor missing from some sub-region row gets lower bound 0 (its mass there
+    is inside that row's sink event). Choices with the same set of sub-regions share a row.
+
+    Returns
+    -------
+    hull_ptr : (U+1,), cols, lo, hi : hull rows of the U distinct sub-region sets;
+    inverse : (len(multi),) hull row of each choice.
+    """
+    L = np.diff(sub_ptr)[multi]
+    width = int(L.max())
+    sets = np.full((len(multi), width), -1, np.int64)
+    pos = _ranges(np.zeros(len(multi), np.int64), L)
+    sets[np.repeat(np.arange(len(multi)), L), pos] = ref_row[_ranges(sub_ptr[multi], L)]
+    uniq, inverse = np.unique(sets, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    n_sub = (uniq >= 0).sum(axis=1)
+    owner = np.repeat(np.arange(len(uniq)), n_sub)
+    members = uniq[uniq >= 0]  # row-major: sets in order
+    lens = np.diff(rows.row_ptr)[members]
+    entry = _ranges(rows.row_ptr[members], lens)
+    set_of_entry = np.repeat(owner, lens)
+    key = set_of_entry * S + rows.cols[entry]
+    order = np.argsort(key, kind="stable")
+    key, entry = key[order], entry[order]
+    start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    listed_by = np.diff(np.r_[start, len(key)])
+    lo = np.minimum.reduceat(rows.lo[entry], start)
+    hi = np.maximum.reduceat(rows.hi[entry], start)
+    group_set = key[start] // S
+    lo = np.where(listed_by == n_sub[group_set], lo, 0.0)
+    hull_ptr = np.concatenate([[0], np.cumsum(np.bincount(group_set, minlength=len(uniq)))])
+    return hull_ptr.astype(np.int64), key[start] % S, lo, hi, inverse

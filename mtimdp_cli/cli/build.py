@@ -1,0 +1,43 @@
+"""``mtimdp build``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..abstraction import build_abstraction
+from ..config import load_config
+from ..runs import save_build
+from .main import cli, common_options, emit, warn
+
+
+@cli.command()
+@click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
+              help="Single-target (every cell its own target) or multiple-target abstraction; "
+                   "default: the config's `method`.")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run folder to write (default: runs/<name>-<method>).")
+@common_options
+def build(config: Path, method: str | None, out: Path | None, quiet: bool,
+          as_json: bool) -> None:
+    """Build the interval MDP abstraction of CONFIG.
+
+    Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings) and a
+    copy of the config, all at once: a failed build leaves no partial folder.
+    """
+    cfg = load_config(config)
+    ab = build_abstraction(cfg, method, progress=not quiet)
+    out = out or Path("runs") / f"{cfg.name}-{ab.method}"
+    save_build(ab, out)
+    warn(ab.warnings(), quiet or as_json)
+    s = ab.summary()
+    emit({**s, "out": str(out)}, as_json,
+         f"{s['method'].upper()} abstraction of {s['name']}: {s['cells']} cells, "
+         f"{s['state_actions']} state-actions, {s['transitions']} transitions, "
+         f"{s['target_sets']} target sets, L_max {s['L_max']}\n"
+         f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
+         f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
+         f"guarantee: {s['guarantee']}\n"
+         f"time: {s['timings']['total']:.3f} s -> {out}")

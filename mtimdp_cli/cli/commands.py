@@ -1,0 +1,3 @@
+"""Import every command module so that they register on the group."""
+
+from . import build  # noqa: F401

@@ -1,0 +1,76 @@
+"""The ``mtimdp`` command: a thin layer over the library."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+
+import click
+
+from ..errors import MtimdpError
+from ..output import to_jsonable
+
+
+class UserError(click.ClickException):
+    """A library error shown as one line, exit status 2 (bad input, missing tool)."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        click.echo(f"Error: {self.format_message()}", err=True)
+
+
+def common_options(f: Callable) -> Callable:
+    """--quiet and --json, shared by every command; library errors become one-line errors."""
+
+    @click.option("--quiet", "-q", is_flag=True, help="No progress bars or warnings.")
+    @click.option("--json", "as_json", is_flag=True,
+                  help="Print the result as one JSON object on stdout (for machines).")
+    @functools.wraps(f)
+    def wrapper(*args, **kwargs):
+        try:
+            return f(*args, **kwargs)
+        except MtimdpError as exc:
+            raise UserError(str(exc)) from None
+
+    return wrapper
+
+
+def emit(result: dict, as_json: bool, text: str) -> None:
+    """Print the command's result: JSON for machines, ``text`` for people."""
+    if as_json:
+        click.echo(json.dumps(to_jsonable(result)))
+    else:
+        click.echo(text)
+
+
+def warn(messages: list[str], quiet: bool) -> None:
+    if not quiet:
+        for m in messages:
+            click.echo(f"warning: {m}", err=True)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="mtimdp-cli")
+def cli() -> None:
+    """Data-driven interval MDP abstractions and certified reach-avoid controllers.
+
+    A typical session:
+
+    \b
+      mtimdp build configs/double_integrator.yaml --out runs/di   # abstraction
+      mtimdp solve runs/di                                         # certified bounds + policy
+      mtimdp compare stp mtp configs/double_integrator.yaml        # the paper's Table I
+    """
+
+
+def main() -> None:
+    from . import commands  # noqa: F401  (registers the commands)
+
+    cli(prog_name="mtimdp")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""The run folder: what ``build`` writes and later stages read.
+
+``DIR/abstraction.npz`` (the iMDP), ``DIR/build.json`` (summary, grid, target sets, confidence,
+timings), ``DIR/config.yaml`` (the config the run came from, verbatim).
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from .abstraction import Abstraction
+from .config import Config, load_config
+from .errors import InputError
+from .imdp import IMDP
+from .output import atomic_dir, read_json, write_json
+
+MODEL_FILE = "abstraction.npz"
+BUILD_FILE = "build.json"
+CONFIG_FILE = "config.yaml"
+
+
+def save_build(ab: Abstraction, folder: str | Path) -> Path:
+    """Write a build to ``folder`` all at once (replacing an older run there)."""
+    folder = Path(folder)
+    with atomic_dir(folder) as tmp:
+        ab.imdp.save(tmp / MODEL_FILE)
+        write_json(tmp / BUILD_FILE, ab.summary())
+        src = Path(ab.config.source)
+        if src.is_file():
+            shutil.copyfile(src, tmp / CONFIG_FILE)
+    return folder
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """A build folder, loaded."""
+
+    folder: Path
+    imdp: IMDP
+    build: dict
+    config: Config
+
+
+def load_run(folder: str | Path) -> Run:
+    folder = Path(folder)
+    for name in (MODEL_FILE, BUILD_FILE):
+        if not (folder / name).is_file():
+            raise InputError(folder, f"not a build folder: {name} is missing "
+                             "(run `mtimdp build CONFIG --out DIR` first)")
+    build = read_json(folder / BUILD_FILE)
+    config = load_config(folder / CONFIG_FILE)
+    return Run(folder=folder, imdp=IMDP.load(folder / MODEL_FILE), build=build, config=config)
