@@ -1,0 +1,144 @@
+"""Independent, slow reference for the union-containment geometry (cross-checks only).
+
+* 2-D: shapely polygons — area of ``cell \\ ∪ Pre(c)``.
+* n-D: polytope difference with LP feasibility (scipy/HiGHS): the cell is split against each
+  Pre set's half-spaces; a piece survives while its Chebyshev ball has positive radius.
+
+Both work in x-space on the same shrunk cell as :mod:`enabled_actions`, so they decide the same
+question by different means. Used by the tests and by ``mtimdp build --verify-geometry``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linprog
+
+from .enabled_actions import SHRINK
+
+#: A piece thinner than this (relative to the cell width) counts as empty.
+RADIUS_TOL = 1e-9
+
+
+def pre_halfspaces(G: np.ndarray, zlo: np.ndarray, zhi: np.ndarray) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+    """H-representation ``{x : H x <= r}`` of ``{x : zlo <= G x <= zhi}``."""
+    return np.vstack([G, -G]), np.concatenate([zhi, -zlo])
+
+
+def box_halfspaces(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = len(lo)
+    return np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([hi, -lo])
+
+
+def chebyshev_radius(H: np.ndarray, r: np.ndarray) -> float:
+    """Radius of the largest ball inside ``{x : H x <= r}`` (0 if empty)."""
+    n = H.shape[1]
+    norms = np.linalg.norm(H, axis=1)
+    res = linprog(np.r_[np.zeros(n), -1.0], A_ub=np.c_[H, norms], b_ub=r,
+                  bounds=[(None, None)] * n + [(0, None)], method="highs")
+    return float(res.x[-1]) if res.status == 0 else 0.0
+
+
+def uncovered_pieces(H0: np.ndarray, r0: np.ndarray, pres: list[tuple[np.ndarray, np.ndarray]],
+                     tol: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Polytope difference ``P0 \\ ∪ pres`` as a list of full-dimensional pieces."""
+    pieces = [(H0, r0)]
+    for Hp, rp in pres:
+        nxt = []
+        for H, r in pieces:
+            if chebyshev_radius(np.vstack([H, Hp]), np.r_[r, rp]) <= tol:
+                nxt.append((H, r))  # the Pre set misses this piece
+                continue
+            # Split off, for each half-space of the Pre set, the part violating it and
+            # satisfying all previous ones: a disjoint cover of piece \ Pre.
+            for k in range(len(rp)):
+                Hk = np.vstack([H, -Hp[k:k + 1], Hp[:k]])
+                rk = np.r_[r, -rp[k], rp[:k]]
+                if chebyshev_radius(Hk, rk) > tol:
+                    nxt.append((Hk, rk))
+        pieces = nxt
+        if not pieces:
+            break
+    return pieces
+
+
+def reference_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray,
+                    zlo: np.ndarray, zhi: np.ndarray) -> tuple[bool, np.ndarray]:
+    """Is the (shrunk) cell covered by the Pre boxes, and which boxes are first covers?
+
+    Parameters
+    ----------
+    cell_lo, cell_hi : (n,) the cell.
+    G : (n, n) ``B^-1 A``.
+    zlo, zhi : (m, n) Pre sets in z = G x coordinates, in c* order.
+
+    Returns
+    -------
+    covered : bool; used : (m,) bool.
+    """
+    w = cell_hi - cell_lo
+    lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
+    if len(lo) == 2:
+        return _shapely_cover(lo, hi, G, zlo, zhi)
+    tol = RADIUS_TOL * float(w.min())
+    H0, r0 = box_halfspaces(lo, hi)
+    pres = [pre_halfspaces(G, a, b) for a, b in zip(zlo, zhi)]
+    covered = not uncovered_pieces(H0, r0, pres, tol)
+    used = np.zeros(len(pres), bool)
+    for k, (Hk, rk) in enumerate(pres):
+        start = (np.vstack([H0, Hk]), np.r_[r0, rk])
+        if chebyshev_radius(*start) > tol:
+            used[k] = bool(uncovered_pieces(*start, pres[:k], tol))
+    return covered, used
+
+
+def _shapely_cover(lo, hi, G, zlo, zhi) -> tuple[bool, np.ndarray]:
+    import shapely
+    from shapely.geometry import Polygon, box
+
+    cell = box(lo[0], lo[1], hi[0], hi[1])
+    Ginv = np.linalg.inv(G)
+    polys = []
+    for a, b in zip(zlo, zhi):
+        corners = np.array([[a[0], a[1]], [b[0], a[1]], [b[0], b[1]], [a[0], b[1]]])
+        polys.append(Polygon(corners @ Ginv.T))
+    eps = 1e-12 * cell.area
+    rest = cell.difference(shapely.union_all(polys)) if polys else cell
+    covered = rest.area <= eps
+    used = np.zeros(len(polys), bool)
+    for k, p in enumerate(polys):
+        part = cell.intersection(p)
+        if k:
+            part = part.difference(shapely.union_all(polys[:k]))
+        used[k] = part.area > eps
+    return covered, used
+
+
+def verify_actions(grid, system, targets, actions, cells: np.ndarray,
+                   target_ids: np.ndarray) -> list[str]:
+    """Re-decide the given (cell, target) pairs with the reference; list every disagreement.
+
+    Parameters
+    ----------
+    grid, system, targets : as for :func:`enabled_actions.enabled_actions`.
+    actions : EnabledActions to check.
+    cells, target_ids : (P,) the pairs to re-decide.
+    """
+    key = {(int(s), int(a)): actions.sub_refs[actions.sub_ptr[i]:actions.sub_ptr[i + 1]]
+           for i, (s, a) in enumerate(zip(actions.choice_state, actions.choice_action))}
+    members = targets.members(target_ids)
+    G = system.G
+    problems = []
+    for cell, tid, mem in zip(cells, target_ids, members):  # reference: slow by design
+        mem = mem[mem >= 0]
+        centre = grid.centres(np.array([cell]))[0]
+        zlo, zhi = system.pre_box(grid.centres(mem))
+        covered, used = reference_cover(centre - grid.width / 2, centre + grid.width / 2, G,
+                                        zlo, zhi)
+        got = key.get((int(cell), int(tid)))
+        if covered != (got is not None):
+            problems.append(f"cell {cell}, target {tid}: reference says covered={covered}")
+        elif covered and not np.array_equal(np.sort(got), np.sort(mem[used])):
+            problems.append(f"cell {cell}, target {tid}: sub-regions {got.tolist()} vs "
+                            f"reference {mem[used].tolist()}")
+    return problems
