@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import ConfigError
+from .errors import ConfigError, Text
 
 
 @dataclass(frozen=True)
@@ -201,12 +201,18 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         raise v.error("config", "a mapping of sections", type(raw).__name__)
     sections = _split_sections(raw, v)
     dims: dict[str, int] = {}
+    A = sections["system"].get("A")
     lower = sections["domain"].get("lower")
-    if isinstance(lower, list) and lower:
+    if isinstance(A, list) and A:  # n is fixed by A; every other n-sized value is checked
+        dims["n"] = len(A)
+    elif isinstance(lower, list) and lower:
         dims["n"] = len(lower)
     B = sections["system"].get("B")
     if isinstance(B, list) and B and isinstance(B[0], list):
         dims["m"] = len(B[0])
+        if len(B[0]) != len(B):
+            raise v.error("system.B", "a square n x n input matrix (Assumption 1 of the paper: "
+                          "B square and invertible)", Text(f"shape {len(B)} x {len(B[0])}"))
     weights = sections["noise"].get("weights")
     if isinstance(weights, list):
         dims["k"] = len(weights)
@@ -215,9 +221,6 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     n = dims.get("n", 0)
 
     A, B = sysv["A"], sysv["B"]
-    if B.shape[0] != B.shape[1]:
-        raise v.error("system.B", "a square n x n input matrix (Assumption 1 of the paper: "
-                      "B square and invertible)", f"shape {B.shape[0]} x {B.shape[1]}")
     if np.linalg.matrix_rank(B) < n or np.linalg.cond(B) > 1e12:
         raise v.error("system.B", "an invertible matrix (Assumption 1 of the paper)",
                       B.tolist())
@@ -225,14 +228,14 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     lo, hi = dom["lower"], dom["upper"]
     if np.any(hi <= lo):
         raise v.error("domain", "lower < upper on every axis (a non-empty box)",
-                      f"lower {lo.tolist()}, upper {hi.tolist()}")
+                      Text(f"lower {lo.tolist()}, upper {hi.tolist()}"))
     ulo, uhi = vals["inputs"]["lower"], vals["inputs"]["upper"]
     if np.any(uhi < ulo):
-        raise v.error("inputs", "lower <= upper on every axis", f"lower {ulo.tolist()}, "
-                      f"upper {uhi.tolist()}")
+        raise v.error("inputs", "lower <= upper on every axis",
+                      Text(f"lower {ulo.tolist()}, upper {uhi.tolist()}"))
     if np.any(uhi - ulo <= 0):
         raise v.error("inputs", "a box with non-empty interior (Assumption 1: Pre sets must "
-                      "have volume)", f"lower {ulo.tolist()}, upper {uhi.tolist()}")
+                      "have volume)", Text(f"lower {ulo.tolist()}, upper {uhi.tolist()}"))
     goal = v.boxes_inside("goal", vals["goal"]["boxes"], lo, hi, allow_empty=False)
     unsafe = v.boxes_inside("unsafe", vals["unsafe"]["boxes"], lo, hi, allow_empty=True)
     noise = _noise_spec(v, vals["noise"], top["seed"], base_dir, n)
@@ -284,7 +287,7 @@ def _split_sections(raw: dict, v: _Validator) -> dict[str, dict]:
         else:
             valid = sorted([k for k in SCHEMA if k] + list(SCHEMA[""]))
             raise v.error(str(key), "a known key (one of " + ", ".join(valid) + ")",
-                          "unknown key")
+                          Text("unknown key"))
     return sections
 
 
@@ -305,11 +308,11 @@ def _noise_spec(v: _Validator, nz: dict, seed: int, base_dir: Path | None, n: in
     needed = NOISE_PARAMS[gen]
     for k in needed:
         if nz.get(k) is None:
-            raise v.error(f"noise.{k}", f"a value (required by generator {gen})", None)
+            raise v.error(f"noise.{k}", f"a value (required by generator {gen})", Text("nothing"))
     for k in NOISE_PARAMS_ALL:
         if k not in needed and nz.get(k) is not None:
             raise v.error(f"noise.{k}", f"only {', '.join(needed)} for generator {gen}",
-                          "unexpected key")
+                          Text("unexpected key"))
     if nz["count"] is None:
         raise v.error("noise.count", "the number of samples to generate (e.g. 20000)", None)
     params = {k: nz[k] for k in needed}
@@ -350,13 +353,13 @@ class _Validator:
             for key in values:
                 if key not in table:
                     raise self.error(f"{prefix}{key}", "a known key (one of "
-                                     + ", ".join(sorted(table)) + ")", "unknown key")
+                                     + ", ".join(sorted(table)) + ")", Text("unknown key"))
         out = {}
         for key, f in table.items():
             name = f"{prefix}{key}" if sec not in LIST_SECTIONS else sec
             if key not in values or values[key] is None:
                 if f.required:
-                    raise self.error(name, f"a value ({f.doc or f.kind})", "nothing")
+                    raise self.error(name, f"a value ({f.doc or f.kind})", Text("nothing"))
                 out[key] = f.default
                 continue
             out[key] = self.value(name, f, values[key], dims)

@@ -33,6 +33,10 @@ class BackendError(MtimdpError):
     """An external solver (PRISM, Storm) is missing or failed."""
 
 
+class Text(str):
+    """A description of what was received (shown without quotes), e.g. ``Text("nothing")``."""
+
+
 def _show(value: object, limit: int = 80) -> str:
-    text = repr(value)
+    text = str(value) if isinstance(value, Text) else repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

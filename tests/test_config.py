@@ -1,0 +1,203 @@
+"""Config validation: invalid cases generated from the constraint tables, plus the named cases.
+Every error is a ConfigError naming the key, what is allowed and what was received."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from mtimdp_cli.config import LIST_SECTIONS, SCHEMA, load_config, parse_config
+from mtimdp_cli.errors import ConfigError, InputError
+from mtimdp_cli.noise import noise_samples
+
+from .conftest import CONFIGS
+
+BASE = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+
+
+def bad_values(f):
+    """Values that violate a field's table entry."""
+    if f.kind == "int":
+        yield from ["abc", 1.5, True]
+        if f.low is not None:
+            yield int(f.low) - 1
+        if f.high is not None:
+            yield int(f.high) + 1
+    elif f.kind == "float":
+        yield from ["abc", float("nan")]
+        if f.low is not None:
+            yield f.low if f.low_open else f.low - 1
+        if f.high is not None:
+            yield f.high + 1
+    elif f.kind == "choice":
+        yield "bogus"
+    elif f.kind == "bool":
+        yield "yes"
+    elif f.kind == "str":
+        yield from [5, ""]
+    elif f.kind in ("vector", "intvector"):
+        yield from [[1, 2, 3, 4, 5], ["a", "b"], [float("nan"), 1.0], 3]
+    elif f.kind == "matrix":
+        yield from [[[1, 2, 3]], [[1, 2], ["x", 3]], [1, 2]]
+    elif f.kind == "tensor":
+        yield [[1]]
+    elif f.kind == "boxes":
+        yield from ["x", [{"lower": [0, 0]}], [{"lower": [1, 1], "upper": [0, 0]}]]
+    elif f.kind == "shapes":
+        yield from ["x", [[0, 1]], [[1.5, 1]]]
+    elif f.kind == "window":
+        yield from [[[1, 0], [0, 0]], [[0.5, 1], [0, 1]], [[0, 1]]]
+
+
+CASES = [(sec, key, bad) for sec, table in SCHEMA.items() for key, f in table.items()
+         for bad in bad_values(f)]
+
+
+def with_value(sec, key, value):
+    raw = copy.deepcopy(BASE)
+    if sec == "":
+        raw[key] = value
+    elif sec in LIST_SECTIONS:
+        raw[sec] = value
+    else:
+        if not isinstance(raw.get(sec), dict):
+            raw[sec] = {}
+        raw[sec][key] = value
+    return raw
+
+
+def test_base_config_is_valid():
+    cfg = parse_config(copy.deepcopy(BASE), source="base.yaml")
+    assert cfg.cells == (22, 22) and cfg.B.shape == (2, 2)
+
+
+@pytest.mark.parametrize("sec,key,bad", CASES, ids=[f"{s}.{k}={b!r}" for s, k, b in CASES])
+def test_every_table_entry_rejects_bad_values(sec, key, bad):
+    name = sec if sec in LIST_SECTIONS else (f"{sec}.{key}" if sec else key)
+    with pytest.raises(ConfigError) as info:
+        parse_config(with_value(sec, key, bad), source="c.yaml")
+    msg = str(info.value)
+    assert msg.startswith("c.yaml: ") and "expected " in msg
+    assert name in msg  # the message names the key (or the box inside the list section)
+    assert "\n" not in msg
+
+
+@pytest.mark.parametrize("sec,key", [(s, k) for s, t in SCHEMA.items() for k, f in t.items()
+                                     if f.required])
+def test_missing_required_keys(sec, key):
+    raw = copy.deepcopy(BASE)
+    if sec == "":
+        del raw[key]
+    elif sec in LIST_SECTIONS:
+        del raw[sec]
+    else:
+        del raw[sec][key]
+    name = sec if sec in LIST_SECTIONS else (f"{sec}.{key}" if sec else key)
+    with pytest.raises(ConfigError, match=f"{name}: expected a value"):
+        parse_config(raw, source="c.yaml")
+
+
+NAMED = [
+    ("unknown top-level key", lambda r: r.update(horizn=5),
+     "c.yaml: horizn: expected a known key (one of confidence, domain, expect, goal, horizon, "
+     "inputs, labelling, method, name, noise, partition, seed, simulate, system, targets, "
+     "unsafe, unseen), got unknown key"),
+    ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
+     "c.yaml: system.C: expected a known key (one of A, B, q), got unknown key"),
+    ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),
+     "c.yaml: system.A: expected a 2 x 2 matrix (list of rows), got [[1, 1, 0], [0, 1, 0]]"),
+    ("non-invertible B", lambda r: r["system"].update(B=[[1, 2], [2, 4]]),
+     "c.yaml: system.B: expected an invertible matrix (Assumption 1 of the paper), "
+     "got [[1.0, 2.0], [2.0, 4.0]]"),
+    ("non-square B", lambda r: r["system"].update(B=[[1, 0, 0], [0, 1, 0]]),
+     "c.yaml: system.B: expected a square n x n input matrix (Assumption 1 of the paper: B "
+     "square and invertible), got shape 2 x 3"),
+    ("empty domain", lambda r: r["domain"].update(lower=[-11, 11], upper=[11, 11]),
+     "c.yaml: domain: expected lower < upper on every axis (a non-empty box), "
+     "got lower [-11.0, 11.0], upper [11.0, 11.0]"),
+    ("goal outside the domain", lambda r: r.update(goal=[{"lower": [20, 20],
+                                                           "upper": [30, 30]}]),
+     "c.yaml: goal[0]: expected a box that intersects the domain [-11.0, -11.0]..[11.0, 11.0], "
+     "got {'lower': [20.0, 20.0], 'upper': [30.0, 30.0]}"),
+    ("NaN in a matrix", lambda r: r["system"].update(A=[[1, float("nan")], [0, 1]]),
+     "c.yaml: system.A: expected finite numbers (no NaN or inf), got [[1, nan], [0, 1]]"),
+    ("both noise sources", lambda r: r["noise"].update(samples_file="w.npy"),
+     "c.yaml: noise: expected exactly one of samples_file or generator"),
+    ("generator parameter missing", lambda r: r["noise"].pop("cov"),
+     "c.yaml: noise.cov: expected a value (required by generator gaussian), got nothing"),
+    ("covariance not PSD", lambda r: r["noise"].update(cov=[[1, 2], [2, 1]]),
+     "c.yaml: noise.cov: expected a symmetric positive semi-definite matrix, "
+     "got [[1.0, 2.0], [2.0, 1.0]]"),
+    ("shape of wrong dimension", lambda r: r["targets"].update(shapes=[[2, 1, 1]]),
+     "c.yaml: targets.shapes: expected shapes with 2 entries (one per axis), got [2, 1, 1]"),
+]
+
+
+@pytest.mark.parametrize("what,mutate,message", NAMED, ids=[n[0] for n in NAMED])
+def test_named_bad_configs(what, mutate, message):
+    raw = copy.deepcopy(BASE)
+    mutate(raw)
+    with pytest.raises(ConfigError) as info:
+        parse_config(raw, source="c.yaml")
+    assert str(info.value) == message
+
+
+def write_config(tmp_path, **noise):
+    raw = copy.deepcopy(BASE)
+    raw["noise"] = noise
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    return p
+
+
+def test_samples_file_with_wrong_dimension(tmp_path):
+    np.save(tmp_path / "w.npy", np.zeros((100, 3)))
+    cfg = load_config(write_config(tmp_path, samples_file="w.npy"))
+    with pytest.raises(InputError) as info:
+        noise_samples(cfg.noise, cfg.ndim)
+    assert str(info.value) == (f"{tmp_path / 'w.npy'}: noise samples must have 2 columns (the "
+                               "state dimension), got shape (100, 3)")
+
+
+def test_samples_file_with_nan(tmp_path):
+    data = np.zeros((50, 2))
+    data[17, 1] = np.nan
+    np.savetxt(tmp_path / "w.csv", data, delimiter=",")
+    cfg = load_config(write_config(tmp_path, samples_file="w.csv"))
+    with pytest.raises(InputError, match="w.csv: sample 17 is not finite"):
+        noise_samples(cfg.noise, cfg.ndim)
+
+
+def test_samples_file_is_read_relative_to_the_config(tmp_path):
+    rng = np.random.default_rng(0)
+    data = rng.normal(size=(40, 2))
+    np.savetxt(tmp_path / "w.csv", data, delimiter=",")
+    cfg = load_config(write_config(tmp_path, samples_file="w.csv"))
+    assert np.allclose(noise_samples(cfg.noise, 2), data)
+
+
+def test_yaml_syntax_error_names_the_line(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("horizon: 5\nsystem: [1, 2\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: yaml: expected valid YAML \(line 3\)"):
+        load_config(p)
+
+
+@pytest.mark.parametrize("gen,params", [
+    ("gaussian", {"mean": [0, 0], "cov": [[0.2, 0], [0, 0.1]]}),
+    ("uniform", {"lower": [-1, -1], "upper": [1, 2]}),
+    ("laplace", {"mean": [0, 1], "scale": [0.5, 0.2]}),
+    ("gaussian_mixture", {"weights": [0.3, 0.7], "means": [[0, 0], [1, 1]],
+                          "covs": [[[0.1, 0], [0, 0.1]], [[0.2, 0], [0, 0.2]]]}),
+    ("student_t", {"df": 4, "mean": [0, 0], "cov": [[0.1, 0], [0, 0.1]]}),
+])
+def test_generators_are_deterministic_and_have_the_right_moments(tmp_path, gen, params):
+    cfg = load_config(write_config(tmp_path, generator=gen, count=40000, seed=5, **params))
+    a, b = noise_samples(cfg.noise, 2), noise_samples(cfg.noise, 2)
+    assert a.shape == (40000, 2) and np.array_equal(a, b)
+    mean = {"gaussian": [0, 0], "uniform": [0, 0.5], "laplace": [0, 1],
+            "gaussian_mixture": [0.7, 0.7], "student_t": [0, 0]}[gen]
+    assert np.allclose(a.mean(axis=0), mean, atol=0.03)

@@ -1,0 +1,67 @@
+"""The model type: invariants checked once in the constructor, exact .npz round trip,
+deterministic files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mtimdp_cli.abstraction import build_abstraction
+from mtimdp_cli.config import load_config
+from mtimdp_cli.errors import ModelError
+from mtimdp_cli.imdp import IMDP, from_entries
+
+from .conftest import CONFIGS
+
+
+def tiny(**change):
+    base = dict(n_states=3, choice_state=[0, 0], choice_action=[0, 1],
+                entry_choice=[0, 0, 1], entry_col=[1, 2, 2], entry_lo=[0.3, 0.4, 1.0],
+                entry_hi=[0.6, 0.7, 1.0], goal=[False, False, True], avoid=[False, True, False])
+    base.update(change)
+    return from_entries(**{k: np.asarray(v) for k, v in base.items()})
+
+
+def test_valid_model_sizes():
+    m = tiny()
+    assert (m.n_states, m.n_choices, m.n_rows, m.n_transitions) == (3, 2, 2, 3)
+    assert m.choice_state.tolist() == [0, 0]
+
+
+@pytest.mark.parametrize("change,message", [
+    (dict(entry_lo=[-0.1, 0.4, 1.0]), "not an interval inside"),
+    (dict(entry_hi=[0.6, 1.2, 1.0]), "not an interval inside"),
+    (dict(entry_lo=[0.7, 0.4, 1.0]), "not an interval inside"),
+    (dict(entry_lo=[0.6, 0.5, 1.0]), "sum of lower bounds 1.1"),
+    (dict(entry_hi=[0.3, 0.6, 1.0], entry_lo=[0.1, 0.2, 1.0]), "sum of upper bounds 0.9"),
+    (dict(entry_col=[2, 1, 2]), "strictly increasing"),
+    (dict(entry_col=[1, 3, 2]), "outside 0..n_states-1"),
+    (dict(choice_action=[1, 1]), "action labels must be strictly increasing"),
+])
+def test_invariants_are_enforced(change, message):
+    with pytest.raises(ModelError, match=message):
+        tiny(**change)
+
+
+def test_npz_round_trip_is_exact_and_bytes_are_deterministic(tmp_path):
+    cfg = load_config(CONFIGS / "double_integrator.yaml").replace(cells=(15, 15))
+    m = build_abstraction(cfg, "mtp").imdp
+    assert m.has_subregions
+    m.save(tmp_path / "a.npz")
+    back = IMDP.load(tmp_path / "a.npz")
+    assert back.same_as(m)
+    back.save(tmp_path / "b.npz")
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+    # a second build from the same config and seed gives the same bytes
+    build_abstraction(cfg, "mtp").imdp.save(tmp_path / "c.npz")
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "c.npz").read_bytes()
+
+
+def test_wrong_format_version_is_refused(tmp_path):
+    m = tiny()
+    m.save(tmp_path / "m.npz")
+    data = dict(np.load(tmp_path / "m.npz"))
+    data["format_version"] = np.array(99)
+    np.savez(tmp_path / "old.npz", **data)
+    with pytest.raises(ModelError, match="format version 99"):
+        IMDP.load(tmp_path / "old.npz")
