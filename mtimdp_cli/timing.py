@@ -19,7 +19,7 @@ class Stages:
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
-        self._bar.set_postfix_str(name)
+        self._bar.set_postfix_str(name, refresh=False)
         t0 = time.perf_counter()
         try:
             yield

@@ -9,7 +9,7 @@ import click
 from ..abstraction import build_abstraction
 from ..config import load_config
 from ..runs import save_build
-from .main import cli, common_options, emit, warn
+from .main import cli, common_options, emit, show_progress, warn
 
 
 @cli.command()
@@ -28,7 +28,7 @@ def build(config: Path, method: str | None, out: Path | None, quiet: bool,
     copy of the config, all at once: a failed build leaves no partial folder.
     """
     cfg = load_config(config)
-    ab = build_abstraction(cfg, method, progress=not quiet)
+    ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
     out = out or Path("runs") / f"{cfg.name}-{ab.method}"
     save_build(ab, out)
     warn(ab.warnings(), quiet or as_json)

@@ -46,6 +46,11 @@ def emit(result: dict, as_json: bool, text: str) -> None:
         click.echo(text)
 
 
+def show_progress(quiet: bool, as_json: bool) -> bool:
+    """Progress bars only for people watching a terminal."""
+    return not (quiet or as_json) and sys.stderr.isatty()
+
+
 def warn(messages: list[str], quiet: bool) -> None:
     if not quiet:
         for m in messages:

@@ -1,0 +1,98 @@
+"""`mtimdp build` through click's CliRunner: exit codes, exact error text, the effect on disk."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import yaml
+from click.testing import CliRunner
+
+from mtimdp_cli.cli.commands import build as _registered  # noqa: F401
+from mtimdp_cli.cli.main import cli
+from mtimdp_cli.imdp import IMDP
+
+from .conftest import CONFIGS
+
+REQUIRED = ["method", "states", "state_actions", "transitions", "target_sets", "alpha_paper",
+            "alpha_union", "unseen", "samples", "timings"]
+
+
+def run(*args):
+    return CliRunner().invoke(cli, list(args), catch_exceptions=False)
+
+
+def test_build_writes_the_model_and_summary(tmp_path):
+    out = tmp_path / "di"
+    res = run("build", str(CONFIGS / "double_integrator.yaml"), "--method", "stp", "--out",
+              str(out), "--quiet")
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "build.json").read_text())
+    assert all(k in summary for k in REQUIRED)
+    m = IMDP.load(out / "abstraction.npz")
+    assert summary["method"] == "stp"
+    assert summary["states"] == m.n_states == 22 * 22 + 1
+    assert summary["state_actions"] == m.n_choices == 1664
+    assert summary["transitions"] == m.n_transitions
+    assert set(summary["timings"]) >= {"partition", "actions", "intervals", "imdp", "total"}
+    assert (out / "config.yaml").read_text() == (CONFIGS / "double_integrator.yaml").read_text()
+    assert "STP abstraction of double_integrator: 484 cells, 1664 state-actions" in res.output
+
+
+def test_build_json_output_and_determinism(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    ra = run("build", str(CONFIGS / "example1.yaml"), "--out", str(a), "--json")
+    run("build", str(CONFIGS / "example1.yaml"), "--out", str(b), "--quiet")
+    data = json.loads(ra.output)
+    assert data["state_actions"] == 2401 and data["L_max"] == 2 and data["out"] == str(a)
+    assert (a / "abstraction.npz").read_bytes() == (b / "abstraction.npz").read_bytes()
+    ja, jb = (json.loads((d / "build.json").read_text()) for d in (a, b))
+    ja.pop("timings"), jb.pop("timings")
+    assert ja == jb
+
+
+def test_bad_config_is_one_line_exit_2_and_writes_nothing(tmp_path):
+    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    bad = copy.deepcopy(raw)
+    bad["system"]["B"] = [[1, 2], [2, 4]]
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(yaml.safe_dump(bad))
+    out = tmp_path / "never"
+    res = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(out)])
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {cfg}: system.B: expected an invertible matrix (Assumption 1 "
+                          "of the paper), got [[1.0, 2.0], [2.0, 4.0]]\n")
+    assert not out.exists() and list(tmp_path.iterdir()) == [cfg]
+
+
+def test_missing_samples_file_is_reported_without_traceback(tmp_path):
+    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    raw["noise"] = {"samples_file": "nowhere.npy"}
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    res = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {tmp_path / 'nowhere.npy'}: noise samples file not found "
+                          "(noise.samples_file)\n")
+    assert not (tmp_path / "o").exists()
+
+
+def test_recorded_samples_are_used(tmp_path):
+    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    rng = np.random.default_rng(2)
+    np.save(tmp_path / "w.npy", rng.normal(0, 0.387, size=(5000, 2)))
+    raw["noise"] = {"samples_file": "w.npy"}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    res = run("build", str(cfg), "--out", str(tmp_path / "o"), "--json")
+    data = json.loads(res.output)
+    assert data["samples"] == 5000 and data["pilot_samples"] == 0
+    assert data["window"] == [[-2, 2], [-2, 2]]
+
+
+def test_help_teaches():
+    res = run("build", "--help")
+    assert "Build the interval MDP abstraction of CONFIG" in res.output
+    assert "--method [stp|mtp]" in res.output and "--json" in res.output
