@@ -1,0 +1,130 @@
+"""``mtimdp simulate``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ..config import Config, load_config
+from ..controller import CONTROLLER_FILE, Controller
+from ..errors import InputError, MtimdpError
+from ..output import atomic_files, write_json
+from ..runs import CONFIG_FILE
+from ..simulation import default_starts, fresh_seed, noise_source, simulate
+from .main import cli, common_options, emit, warn
+
+SIMULATION_FILE = "simulation.json"
+
+
+def load_controller(folder: Path) -> Controller:
+    """DIR/controller.json, with errors that name the folder or file."""
+    if not folder.is_dir():
+        raise InputError(folder, "no such run folder")
+    return Controller.load(folder / CONTROLLER_FILE)
+
+
+def load_run_config(folder: Path, controller: Controller) -> Config:
+    """DIR/config.yaml (the noise description), checked against the controller."""
+    path = folder / CONFIG_FILE
+    if not path.is_file():
+        raise InputError(path, "config file not found (a build folder keeps a copy of its "
+                         "config)")
+    config = load_config(path)
+    if config.ndim != controller.ndim:
+        raise InputError(path, f"config has dimension {config.ndim}, the controller "
+                         f"{controller.ndim}")
+    return config
+
+
+def parse_x0(texts: tuple[str, ...], n: int) -> np.ndarray:
+    """``("x1,x2", ...)`` -> (P, n) float64; one-line MtimdpError for a malformed state."""
+    out = []
+    for text in texts:
+        parts = [p.strip() for p in text.split(",")]
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise MtimdpError(f"--x0 {text!r}: expected {n} comma-separated numbers") from None
+        if len(values) != n:
+            raise MtimdpError(f"--x0 {text!r}: expected {n} comma-separated numbers (the state "
+                              f"dimension), got {len(values)}")
+        if not all(math.isfinite(v) for v in values):
+            raise MtimdpError(f"--x0 {text!r}: expected finite numbers")
+        out.append(values)
+    return np.array(out, np.float64).reshape(len(out), n)
+
+
+def _fmt_state(x: list[float]) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in x) + ")"
+
+
+@cli.command("simulate")
+@click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--x0", "x0", multiple=True, metavar='"x1,x2,..."',
+              help="Start state (repeatable). Default: the centre of every cell with an action "
+                   "at k = 0.")
+@click.option("--all-cells", is_flag=True,
+              help="Start from the centre of every cell (goal, unsafe and no-action cells too).")
+@click.option("--runs", type=click.IntRange(min=1), default=None,
+              help="Trajectories per start (default: the config's simulate.runs).")
+@click.option("--seed", type=int, default=None,
+              help="Simulation seed (default: the config's noise seed + 1000003, a stream the "
+                   "build did not use).")
+@click.option("--noise", "noise", default="config", show_default=True, metavar="config|file:PATH",
+              help="Noise: the config's generator, or held-out samples (.npy/.csv) drawn with "
+                   "replacement.")
+@click.option("--delta", type=click.FloatRange(0, 1, min_open=True, max_open=True),
+              default=1e-3, show_default=True,
+              help="Level of the Clopper-Pearson intervals (1 - delta).")
+@common_options
+def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int | None,
+                 seed: int | None, noise: str, delta: float, quiet: bool,
+                 as_json: bool) -> None:
+    """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
+
+    Reads FOLDER/controller.json (from `mtimdp solve`) and FOLDER/config.yaml, writes
+    FOLDER/simulation.json. A start VIOLATES its bound when the upper end of its confidence
+    interval lies below the certified lower bound; the exit status is 0 either way.
+    """
+    ctl = load_controller(folder)
+    cfg = load_run_config(folder, ctl)
+    starts = parse_x0(x0, ctl.ndim) if x0 else default_starts(ctl, all_cells=all_cells)
+    source = noise_source(cfg, noise)
+    seed = fresh_seed(cfg) if seed is None else seed
+    runs = runs or int(cfg.simulate["runs"])
+    warnings = list(source.warnings)
+    if noise == "config" and seed == cfg.noise.seed:
+        warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "
+                        "training samples and is not an independent check")
+    warn(warnings, quiet or as_json)
+    res = simulate(ctl, source, starts, runs, seed, delta, progress=not quiet and not as_json)
+    data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
+            "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,
+            "status": "violations" if res.n_violations else "ok"}
+    limit = cfg.expect.get("max_violations")
+    if limit is not None:
+        data["expect_max_violations"] = limit
+    with atomic_files(folder) as tmp:
+        write_json(tmp / SIMULATION_FILE, data)
+    v = res.n_violations
+    head = f"{'start':<24} {'cell':>7} {'bound':>8} {'rate':>8}  {'CI':<19} "
+    rows = [head.rstrip()] + [
+        f"{_fmt_state(s['start']):<24} {s['cell']:>7} {s['bound']:>8.4f} {s['rate']:>8.4f}  "
+        f"[{s['ci'][0]:.4f}, {s['ci'][1]:.4f}] " + ("VIOLATION" if s["violation"] else "")
+        for s in data["per_start"]]
+    verdict = (f"VIOLATIONS: {v} of {res.n_starts} starts have an empirical rate significantly "
+               f"below the certified bound" if v else "no violation")
+    summary = (f"{res.n_starts} starts x {runs} runs, K = {res.horizon}, seed {seed}, noise "
+               f"{source.description}: {verdict} (CI upper < bound at delta = {delta:g}; "
+               f"false-alarm bound {data['false_alarm_bound']:.2g}); "
+               f"{res.seconds:.2f} s -> {folder / SIMULATION_FILE}")
+    if limit is not None and v > limit:
+        summary += f"\nexpect.max_violations = {limit} EXCEEDED"
+    emit(data, as_json, "\n".join(r.rstrip() for r in rows) + "\n" + summary)
+    if v:
+        # Loud on stderr too, whatever --quiet/--json say: this is the result, not chatter.
+        click.echo(f"warning: {v} simulation VIOLATIONS of the certified bound in {folder}",
+                   err=True)

@@ -1,0 +1,607 @@
+"""The refined feedback controller ``u(x, k)``: the iMDP policy turned back into inputs.
+
+The policy says, for cell ``Q_i`` at step ``k``, which target set ``T_r`` to steer to. The paper's
+control law (eq. ref-point-star, eq. control-law) makes that an input: ``c*(x, r)`` is the reference
+point (centre) of the member cell of ``T_r`` with the LOWEST cell index whose Pre set contains x,
+and ``u*(x, r) = B^-1 (c* - q - A x)``, so that the nominal successor ``A x + B u* + q`` is exactly
+``c*``. This is the rule the abstraction's sub-regions (and hence its intervals) were computed for.
+
+Tolerance (consistent with :mod:`enabled_actions`): a cell was accepted as covered when the cell
+shrunk by ``SHRINK`` (1e-9) of its width on every side is covered. Membership ``x in Pre(c)`` is
+tested in the coordinates ``z = G x`` (Pre sets are boxes there) with a numerical slack of
+``NUM_TOL`` times the coordinates' scale. A point of the accepted cell that lies in no Pre set of
+the members can only be in the documented 1e-9 sliver at the cell's border; it gets the member with
+the least violation and its input is clipped into U. A clip larger than the sliver's worst case
+would mean the policy uses an action that is not enabled — a bug, and it raises.
+
+The controller file ``controller.json`` holds everything needed to compute ``u(x, k)`` without the
+abstraction: grid, dynamics, input box, horizon, policy table, the members of every target set the
+policy uses, the certified bounds and the confidence figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, fields
+from enum import IntEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .enabled_actions import NUM_TOL, SHRINK
+from .errors import BackendError, InputError, ModelError
+from .partition import Grid
+from .system import LinearSystem
+from .target_sets import TargetSets
+
+FORMAT_VERSION = 1
+#: Name of the controller file in a run folder.
+CONTROLLER_FILE = "controller.json"
+
+
+class Status(IntEnum):
+    """Outcome of a controller query, one per point.
+
+    When several apply, the first in this order wins: OUTSIDE, UNSAFE, GOAL, DONE, NO_ACTION, OK
+    (what the state *is* matters more than what time it is).
+    """
+
+    OK = 0
+    NO_ACTION = 1  # cell has no action at this step (no enabled action, or value 0 everywhere)
+    OUTSIDE = 2  # point outside the domain (or not finite)
+    GOAL = 3  # point in a goal cell: the task is done, no input needed
+    UNSAFE = 4  # point in an unsafe cell: the task has failed
+    DONE = 5  # k >= K: the horizon is over
+
+
+@dataclass(frozen=True, eq=False)
+class ControlResult:
+    """Inputs for P query points. Check ``status`` before using ``u``.
+
+    Parameters
+    ----------
+    u : (P, n) float64
+        Input, inside U; NaN where ``status != OK``.
+    action : (P,) int64
+        Target-set id the policy chose, -1 where there is none.
+    cell : (P,) int64
+        Cell of the point, ``N`` (the sink) outside the domain.
+    reference : (P, n) float64
+        The reference point c* steered to; NaN where ``status != OK``.
+    target_cell : (P,) int64
+        Cell whose centre is c*, -1 where ``status != OK``.
+    status : (P,) int8
+        :class:`Status` codes.
+    """
+
+    u: np.ndarray
+    action: np.ndarray
+    cell: np.ndarray
+    reference: np.ndarray
+    target_cell: np.ndarray
+    status: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        """(P,) bool, points with a valid input."""
+        return self.status == Status.OK
+
+
+@dataclass(frozen=True, eq=False)
+class Controller:
+    """A time-dependent feedback controller with its certified lower bounds.
+
+    Parameters
+    ----------
+    name, method, model, backend : str
+        Run name, "stp"/"mtp", solved model "imdp"/"rmdp", solver backend.
+    horizon : int
+        K; the policy has rows for steps ``0 .. K-1``.
+    domain_lower, domain_upper : (n,) float64
+        The grid's box.
+    cells : tuple of int
+        Cells per axis (C order, as :class:`partition.Grid`).
+    A, B : (n, n) float64; q : (n,) float64
+        Dynamics ``x+ = A x + B u + q + w``, B invertible.
+    u_lower, u_upper : (n,) float64
+        Input box U.
+    policy : (K, N) int64
+        Target-set id per step and cell, -1 = no action.
+    target_ids : (T,) int64
+        Strictly increasing ids of every target set the policy uses.
+    target_members : (T, m) int64
+        Their member cells, lowest index first (the c* order), padded with -1.
+    lower_bound, upper_bound : (N,) float64
+        Certified (pessimistic) and optimistic reach-avoid probability per cell at time 0.
+    goal, unsafe : (N,) bool
+        Cell labels (disjoint).
+    alpha_union, alpha_paper : float
+        Confidence figures of the abstraction (union bound over the events used; the paper's
+        ``beta N M L_max``): the lower bounds hold with probability at least ``1 - alpha``.
+    guarantee : str
+        "covered", or why the bounds are not covered by the PAC guarantee.
+    format_version : int
+    """
+
+    name: str
+    method: str
+    model: str
+    backend: str
+    horizon: int
+    domain_lower: np.ndarray
+    domain_upper: np.ndarray
+    cells: tuple[int, ...]
+    A: np.ndarray
+    B: np.ndarray
+    q: np.ndarray
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    policy: np.ndarray
+    target_ids: np.ndarray
+    target_members: np.ndarray
+    lower_bound: np.ndarray
+    upper_bound: np.ndarray
+    goal: np.ndarray
+    unsafe: np.ndarray
+    alpha_union: float
+    alpha_paper: float
+    guarantee: str
+    format_version: int = FORMAT_VERSION
+    # Derived once (not saved): grid, system, G, tolerances, id -> row map, member tables.
+    _grid: Grid = field(init=False, repr=False)
+    _system: LinearSystem = field(init=False, repr=False)
+    _G: np.ndarray = field(init=False, repr=False)
+    _tol: tuple[float, float] = field(init=False, repr=False)
+    _row_of: np.ndarray = field(init=False, repr=False)
+    _target_h: np.ndarray = field(init=False, repr=False)  # (n, T, m) h(c) of each member
+    _target_c: np.ndarray = field(init=False, repr=False)  # (n, T, m) its centre
+    _padded: bool = field(init=False, repr=False)
+    _cell_status: np.ndarray = field(init=False, repr=False)  # (N+1,) status by cell alone
+
+    def __post_init__(self) -> None:
+        conv = {"domain_lower": np.float64, "domain_upper": np.float64, "A": np.float64,
+                "B": np.float64, "q": np.float64, "u_lower": np.float64, "u_upper": np.float64,
+                "policy": np.int64, "target_ids": np.int64, "target_members": np.int64,
+                "lower_bound": np.float64, "upper_bound": np.float64, "goal": bool,
+                "unsafe": bool}
+        for name, dtype in conv.items():
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype))
+        object.__setattr__(self, "cells", tuple(int(c) for c in self.cells))
+        object.__setattr__(self, "horizon", int(self.horizon))
+        object.__setattr__(self, "alpha_union", float(self.alpha_union))
+        object.__setattr__(self, "alpha_paper", float(self.alpha_paper))
+        self._check()
+        object.__setattr__(self, "_grid", Grid(self.domain_lower, self.domain_upper, self.cells))
+        system = LinearSystem(self.A, self.B, self.q, self.u_lower, self.u_upper)
+        object.__setattr__(self, "_system", system)
+        object.__setattr__(self, "_G", system.G)
+        object.__setattr__(self, "_tol", self.tolerances())
+        ids = self.target_ids
+        row_of = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
+        row_of[ids] = np.arange(len(ids))
+        object.__setattr__(self, "_row_of", row_of)
+        mem = self.target_members
+        c = self._grid.centres(np.where(mem >= 0, mem, 0).ravel())
+        for name, v in (("_target_c", c), ("_target_h", system.h(c))):
+            v = np.where((mem >= 0)[..., None], v.reshape(mem.shape + (self.ndim,)), np.nan)
+            object.__setattr__(self, name, np.ascontiguousarray(np.moveaxis(v, -1, 0)))
+        object.__setattr__(self, "_padded", bool(np.any(mem < 0)))
+        cs = np.full(self.n_cells + 1, Status.OK, np.int8)
+        cs[:-1][self.goal] = Status.GOAL
+        cs[:-1][self.unsafe] = Status.UNSAFE
+        cs[-1] = Status.OUTSIDE
+        object.__setattr__(self, "_cell_status", cs)
+
+    # -- derived ------------------------------------------------------------------------------
+    @property
+    def grid(self) -> Grid:
+        return self._grid
+
+    @property
+    def system(self) -> LinearSystem:
+        return self._system
+
+    @property
+    def ndim(self) -> int:
+        return len(self.cells)
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.prod(self.cells))
+
+    def enabled_cells(self, k: int = 0) -> np.ndarray:
+        """(E,) cells with a policy action at step ``k``, increasing (none when ``k >= K``)."""
+        if not 0 <= k < self.horizon:
+            return np.zeros(0, np.int64)
+        return np.flatnonzero(self.policy[k] >= 0)
+
+    def tolerances(self) -> tuple[float, float]:
+        """``(member_slack, clip_tol)`` in input units (see the module docstring).
+
+        ``member_slack`` is the numerical zero of the Pre-membership test, ``NUM_TOL`` times a
+        bound on ``|G x|`` over the domain (never smaller than the scale enabled_actions used).
+        ``clip_tol`` is the largest clip accepted: the sliver's worst case ``|G| SHRINK width``
+        (the gap left by the shrunk-cell cover) plus the slack, doubled for rounding.
+        """
+        G = self.system.G
+        centre = (self.domain_lower + self.domain_upper) / 2
+        half = (self.domain_upper - self.domain_lower) / 2
+        width = self.grid.width
+        scale = 1.0 + float(np.max(np.abs(G @ centre) + np.abs(G) @ half)) + \
+            float(np.max(np.abs(G) @ width))
+        slack = NUM_TOL * scale
+        sliver = float(np.max(np.abs(G) @ (SHRINK * width)))
+        return slack, 2.0 * (sliver + slack)
+
+    # -- the control law ----------------------------------------------------------------------
+    def input(self, x: np.ndarray, k: int | np.ndarray,
+              cell: np.ndarray | None = None) -> ControlResult:
+        """The input ``u*(x, pi(cell(x), k))`` of the paper's control law, vectorized.
+
+        Parameters
+        ----------
+        x : (P, n) float
+            States.
+        k : int or (P,) int
+            Time steps, ``k >= 0``; ``k >= K`` gives status DONE.
+        cell : (P,) int, optional
+            ``grid.locate(x)`` when the caller already has it (saves the lookup).
+
+        Returns
+        -------
+        ControlResult
+            ``u`` (P, n) in U where ``status == OK``, NaN elsewhere.
+
+        Raises
+        ------
+        ValueError
+            Wrong shapes or a negative step.
+        AssertionError
+            A required clip exceeds the documented tolerance (the policy would use an action that
+            is not enabled in the cell: a bug, never a user error).
+        """
+        n, K = self.ndim, self.horizon
+        x = np.asarray(x, np.float64)
+        if x.ndim != 2 or x.shape[1] != n:
+            raise ValueError(f"x must have shape (P, {n}), got {x.shape}")
+        P = len(x)
+        k_arr = np.asarray(k)
+        if not np.issubdtype(k_arr.dtype, np.integer) or k_arr.ndim > 1 or \
+                (k_arr.ndim == 1 and len(k_arr) != P):
+            raise ValueError(f"k must be an integer or ({P},) integers, got {k!r}")
+        if np.any(k_arr < 0):
+            raise ValueError("k must be >= 0")
+        if cell is None:
+            finite = np.all(np.isfinite(x), axis=1)
+            # Non-finite points are outside; a point below the domain keeps locate() clean.
+            cell = self.grid.locate(np.where(finite[:, None], x, self.domain_lower - 1.0))
+        else:
+            cell = np.asarray(cell, np.int64)
+        status = self._cell_status[cell]  # OUTSIDE / UNSAFE / GOAL / OK by the cell alone
+        live = status == Status.OK
+        action = np.full(P, -1, np.int64)
+        if k_arr.ndim == 0:
+            if int(k_arr) >= K:
+                status[live] = Status.DONE
+                live[:] = False
+            else:
+                action[live] = self.policy[int(k_arr)][cell[live]]
+        else:
+            done = live & (k_arr >= K)
+            status[done] = Status.DONE
+            live &= ~done
+            action[live] = self.policy[k_arr[live], cell[live]]
+        status[live & (action < 0)] = Status.NO_ACTION
+
+        ok = status == Status.OK
+        if ok.all():  # the common case in closed loop: no gather/scatter copies
+            target, ref, u = self._steer(x, action)
+        else:
+            u = np.full((P, n), np.nan)
+            ref = np.full((P, n), np.nan)
+            target = np.full(P, -1, np.int64)
+            if ok.any():
+                target[ok], ref[ok], u[ok] = self._steer(x[ok], action[ok])
+        return ControlResult(u=u, action=action, cell=cell, reference=ref, target_cell=target,
+                             status=status)
+
+    def _steer(self, x: np.ndarray, action: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """c* rule and input for (P, n) points with valid actions (P,).
+
+        In ``z = G x`` coordinates ``u = h(c) - z`` with ``h(c) = B^-1 (c - q)``, and
+        ``x in Pre(c)`` iff ``h(c) - z in U``: one subtraction per member gives both the
+        membership violation and the input ``B^-1 (c - q - A x)``.
+
+        Returns
+        -------
+        target_cell (P,), reference (P, n), u (P, n).
+        """
+        P, n = x.shape
+        row = self._row_of[action]
+        m = self.target_members.shape[1]
+        z = self._G @ x.T  # (n, P)
+        slack, clip_tol = self._tol
+        viol = np.zeros((P, m))
+        cand = np.empty((n, P, m))  # the input that steers to each member
+        # Loops over the few members and axes; reductions over a short last axis are slow.
+        for a in range(n):
+            np.subtract(self._target_h[a][row], z[a][:, None], out=cand[a])
+            np.maximum(viol, self.u_lower[a] - cand[a], out=viol)
+            np.maximum(viol, cand[a] - self.u_upper[a], out=viol)
+        if self._padded:
+            viol[self.target_members[row] < 0] = np.inf
+        inpre = viol <= slack
+        # argmax of a bool row = first True = lowest-index member whose Pre contains x.
+        first = inpre.argmax(axis=1)
+        none = ~inpre.any(axis=1)
+        if np.any(none):  # the documented sliver: take the least violation, clip below
+            first[none] = viol[none].argmin(axis=1)
+        flat = row * m + first
+        t_cell = self.target_members.ravel()[flat]
+        u = np.empty((P, n))
+        ref = np.empty((P, n))
+        for a in range(n):
+            u[:, a] = cand[a].ravel()[np.arange(P) * m + first]
+            ref[:, a] = self._target_c[a].ravel()[flat]
+        clipped = np.minimum(np.maximum(u, self.u_lower), self.u_upper)
+        excess = np.max(np.abs(u - clipped), axis=1, initial=0.0)
+        if np.any(excess > clip_tol):
+            p = int(np.argmax(excess))
+            raise AssertionError(
+                f"controller: x = {x[p].tolist()} (action {int(action[p])}) lies in no Pre set of "
+                f"its target set: clip {excess[p]:.3g} > tolerance {clip_tol:.3g}; the policy "
+                "uses an action that is not enabled in this cell")
+        return t_cell, ref, clipped
+
+    # -- persistence --------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able contents, in the file's key order (small fields first, tables last)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            if f.name.startswith("_"):
+                continue
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else \
+                list(v) if isinstance(v, tuple) else v
+        order = ["format_version"] + [k for k in out if k != "format_version"]
+        return {k: out[k] for k in order}
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``controller.json`` atomically; equal controllers give equal bytes.
+
+        One top-level key per line, values compact; floats are written by ``repr`` (shortest
+        round-tripping form), so :meth:`load` gives back exactly the same arrays.
+        """
+        path = Path(path)
+        lines = [f"  {json.dumps(k)}: {json.dumps(v, separators=(',', ':'), allow_nan=False)}"
+                 for k, v in self.to_dict().items()]
+        text = "{\n" + ",\n".join(lines) + "\n}\n"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Controller:
+        """Read a controller file written by :meth:`save`.
+
+        Raises
+        ------
+        InputError
+            Missing/unreadable file, invalid JSON, wrong ``format_version``, a missing field or a
+            field of the wrong type, shape or range; the message names the file and the field.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "controller file not found (run `mtimdp solve DIR` first)")
+        try:
+            raw = json.loads(path.read_text())
+        except OSError as exc:
+            raise InputError(path, f"cannot read controller file: {exc.strerror}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            line = getattr(exc, "lineno", None)
+            raise InputError(path, f"not valid JSON ({getattr(exc, 'msg', exc)})",
+                             line=line) from None
+        if not isinstance(raw, dict):
+            raise InputError(path, f"expected a JSON object, got {type(raw).__name__}")
+        if "format_version" not in raw:
+            raise InputError(path, "missing field 'format_version' (not a controller file?)")
+        version = raw["format_version"]
+        if version != FORMAT_VERSION or isinstance(version, bool):
+            raise InputError(path, f"controller format_version {version!r}, this mtimdp reads "
+                             f"version {FORMAT_VERSION}")
+        kwargs: dict[str, Any] = {}
+        for name, kind in _FIELD_KINDS.items():
+            if name not in raw:
+                raise InputError(path, f"missing field '{name}'")
+            try:
+                kwargs[name] = _convert(raw[name], kind)
+            except ValueError as exc:
+                raise InputError(path, f"field '{name}': {exc}") from None
+        if kwargs["policy"].size == 0:  # K = 0: JSON's [] does not carry the column count
+            kwargs["policy"] = kwargs["policy"].reshape(0, int(np.prod(kwargs["cells"])))
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            raise InputError(path, str(exc)) from None
+
+    # -- invariants ---------------------------------------------------------------------------
+    def _check(self) -> None:
+        """Raise ValueError (naming the field) unless every array fits the others."""
+        n = len(self.domain_lower)
+        if n < 1:
+            raise ValueError("field 'domain_lower': expected at least one axis")
+        N, K = int(np.prod(self.cells)), self.horizon
+        if self.target_members.ndim != 2:
+            raise ValueError("field 'target_members': expected a list of rows")
+        T, m = self.target_members.shape
+        shapes = {"domain_upper": (n,), "cells": (n,), "A": (n, n), "B": (n, n), "q": (n,),
+                  "u_lower": (n,), "u_upper": (n,), "policy": (K, N),
+                  "target_ids": (len(self.target_ids),), "target_members": (T, m),
+                  "lower_bound": (N,), "upper_bound": (N,), "goal": (N,), "unsafe": (N,)}
+        for name, shape in shapes.items():
+            got = np.shape(getattr(self, name))
+            if got != shape:
+                raise ValueError(f"field '{name}': expected shape {list(shape)}, got {list(got)}")
+        if len(self.target_ids) != T:
+            raise ValueError(f"field 'target_members': expected {len(self.target_ids)} rows (one "
+                             f"per target id), got {T}")
+        for name in ("domain_lower", "domain_upper", "A", "B", "q", "u_lower", "u_upper",
+                     "lower_bound", "upper_bound"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"field '{name}': expected finite numbers")
+        if K < 0:
+            raise ValueError(f"field 'horizon': expected >= 0, got {K}")
+        if min(self.cells) < 1:
+            raise ValueError(f"field 'cells': expected positive counts, got {list(self.cells)}")
+        if np.any(self.domain_upper <= self.domain_lower):
+            raise ValueError("field 'domain_upper': expected upper > lower on every axis")
+        if np.any(self.u_upper < self.u_lower):
+            raise ValueError("field 'u_upper': expected u_upper >= u_lower on every axis")
+        if np.linalg.matrix_rank(self.B) < n:
+            raise ValueError("field 'B': expected an invertible matrix (Assumption 1)")
+        for name in ("lower_bound", "upper_bound"):
+            v = getattr(self, name)
+            if np.any((v < 0) | (v > 1)):
+                raise ValueError(f"field '{name}': expected probabilities in [0, 1]")
+        if T and np.any(np.diff(self.target_ids) <= 0):
+            raise ValueError("field 'target_ids': expected strictly increasing ids")
+        mem = self.target_members
+        if T and (mem[:, 0].min() < 0 or mem.max() >= N or mem.min() < -1):
+            raise ValueError(f"field 'target_members': expected cells 0..{N - 1} (-1 = padding) "
+                             "and at least one member per target set")
+        if T and m > 1:
+            # Members increase (the c* order) and padding comes last: -1 never precedes a cell.
+            a, b = mem[:, :-1], mem[:, 1:]
+            if np.any((b >= 0) & ((a < 0) | (b <= a))):
+                raise ValueError("field 'target_members': expected increasing cells per row, "
+                                 "padding last")
+        used = self.policy[self.policy >= 0]
+        if np.any(self.policy < -1) or not np.all(np.isin(used, self.target_ids)):
+            raise ValueError("field 'policy': expected -1 or an id listed in target_ids")
+        if np.any(self.goal & self.unsafe):
+            raise ValueError("fields 'goal'/'unsafe': a cell cannot be both")
+
+
+#: How each file field is read: scalar kinds, or (dtype, ndim) for arrays.
+_FIELD_KINDS: dict[str, Any] = {
+    "name": "str", "method": "str", "model": "str", "backend": "str", "horizon": "int",
+    "domain_lower": ("float", 1), "domain_upper": ("float", 1), "cells": ("int", 1),
+    "A": ("float", 2), "B": ("float", 2), "q": ("float", 1), "u_lower": ("float", 1),
+    "u_upper": ("float", 1), "policy": ("int", 2), "target_ids": ("int", 1),
+    "target_members": ("int", 2), "lower_bound": ("float", 1), "upper_bound": ("float", 1),
+    "goal": ("bool", 1), "unsafe": ("bool", 1), "alpha_union": "float",
+    "alpha_paper": "float", "guarantee": "str",
+}
+
+
+def _convert(value: Any, kind: Any) -> Any:
+    """One JSON value -> the field's Python/numpy value; ValueError says what was expected."""
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ValueError(f"expected a string, got {_short(value)}")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"expected an integer, got {_short(value)}")
+        return value
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not math.isfinite(value):
+            raise ValueError(f"expected a finite number, got {_short(value)}")
+        return float(value)
+    dtype, ndim = kind
+    what = {1: "a list", 2: "a list of rows"}[ndim] + f" of {dtype} values"
+    if not isinstance(value, list):
+        raise ValueError(f"expected {what}, got {_short(value)}")
+    try:
+        arr = np.array(value)
+    except (ValueError, OverflowError):  # ragged nesting
+        raise ValueError(f"expected {what} (rows of equal length)") from None
+    if arr.size == 0:
+        return np.zeros((0,) * ndim, {"float": np.float64, "int": np.int64, "bool": bool}[dtype])
+    if arr.ndim != ndim:
+        raise ValueError(f"expected {what}, got nesting depth {arr.ndim}")
+    # numpy's inferred kind says what the JSON held: b bools, i ints, f floats, else mixed/other.
+    allowed = {"float": "if", "int": "i", "bool": "b"}[dtype]
+    if arr.dtype.kind not in allowed:
+        hint = {"int": " (whole numbers)", "bool": " (true/false)"}.get(dtype, "")
+        raise ValueError(f"expected {what}{hint}")
+    return arr.astype({"float": np.float64, "int": np.int64, "bool": bool}[dtype])
+
+
+def _short(value: Any, limit: int = 40) -> str:
+    text = json.dumps(value) if not isinstance(value, float) else repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def build_controller(run: Any, solution: Any) -> Controller:
+    """The controller of a solved run.
+
+    Parameters
+    ----------
+    run : runs.Run
+        From :func:`runs.load_run` (its iMDP, build.json summary and config).
+    solution : solvers.solution.Solution
+        A solution of ``run.imdp`` with a policy; states ``0..N-1`` are the cells, state ``N``
+        (the sink) is dropped.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    BackendError
+        The solution has no policy.
+    ModelError
+        The solution, the model and build.json do not describe the same abstraction.
+    """
+    from .abstraction import grid_of
+
+    cfg, build = run.config, run.build
+    grid = grid_of(cfg)
+    N = grid.n_cells
+    if solution.policy is None:
+        raise BackendError(f"the {solution.backend} solution has no policy "
+                           f"({solution.policy_source}): solve with the bundled solver or PRISM")
+    S = run.imdp.n_states
+    K = int(solution.horizon)
+    if S != N + 1 or build.get("cells") != N or \
+            list(build.get("cells_per_axis", grid.cells)) != list(grid.cells):
+        raise ModelError(f"{run.folder}: model has {S} states, build.json {build.get('cells')} "
+                         f"cells, config {N} cells: expected cells + 1 (sink) states")
+    if np.shape(solution.policy) != (K, S) or np.shape(solution.lower) != (S,):
+        raise ModelError(f"solution shapes policy {np.shape(solution.policy)}, lower "
+                         f"{np.shape(solution.lower)} do not fit {K} steps x {S} states")
+    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]))
+    if targets.count != build.get("target_sets"):
+        raise ModelError(f"{run.folder}: build.json lists {build.get('target_sets')} target sets, "
+                         f"its shapes give {targets.count}")
+    policy = np.asarray(solution.policy, np.int64)[:, :N]
+    ids = np.unique(policy[policy >= 0])
+    members = targets.members(ids) if len(ids) else np.zeros((0, 0), np.int64)
+    goal = run.imdp.goal[:N]
+    # A cell labelled both is absorbing with value 1 in the solver (goal wins there).
+    unsafe = run.imdp.avoid[:N] & ~goal
+    return Controller(
+        name=str(build.get("name", cfg.name)), method=str(build.get("method", cfg.method)),
+        model=solution.model, backend=solution.backend, horizon=K,
+        domain_lower=grid.lower, domain_upper=grid.upper, cells=grid.cells, A=cfg.A, B=cfg.B,
+        q=cfg.q, u_lower=cfg.u_lower, u_upper=cfg.u_upper, policy=policy, target_ids=ids,
+        target_members=members, lower_bound=np.asarray(solution.lower)[:N],
+        upper_bound=np.asarray(solution.upper)[:N], goal=goal, unsafe=unsafe,
+        alpha_union=float(build["alpha_union"]), alpha_paper=float(build["alpha_paper"]),
+        guarantee=str(build.get("guarantee", "")))

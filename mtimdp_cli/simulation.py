@@ -1,0 +1,326 @@
+"""Closed-loop Monte Carlo check of the certified bounds.
+
+Every start is simulated ``runs`` times under the refined controller for K steps with noise drawn
+from a source independent of the build's samples. A trajectory SUCCEEDS iff it is in a goal cell at
+some time ``t in 0..K`` before it enters an unsafe cell or leaves the domain (a start in a goal
+cell succeeds at t = 0): the iMDP's reach-avoid semantics (``V_K = 1_goal``, avoid and the sink
+absorbing with value 0). A trajectory in a cell where the policy has no action at that step FAILS:
+it cannot be steered, and the iMDP gives such a state value 0, so counting it as a failure is what
+the bound is about.
+
+Per start, the success count gives a two-sided Clopper-Pearson interval at level ``1 - delta``;
+``violation`` means its upper end lies below the certified lower bound of the start's cell, i.e.
+the data contradict the bound at significance delta. With S starts tested, false alarms occur with
+probability at most ``S * delta`` even when every bound holds (and the bounds themselves hold with
+confidence ``1 - alpha`` over the build's samples).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import beta as beta_dist
+from tqdm import tqdm
+
+from .config import Config
+from .controller import Controller, Status
+from .errors import InputError, MtimdpError
+from .noise import generate, load_samples
+
+#: Added to the config's noise seed for the default simulation seed: the build drew its samples
+#: from ``default_rng(noise.seed)``, and reusing that stream would replay the training noise.
+FRESH_SEED_OFFSET = 1_000_003
+#: Trajectories advanced together; bounds peak memory (a few hundred MB at most).
+CHUNK = 1 << 18
+
+#: Outcome codes of a trajectory.
+GOAL, UNSAFE, OUTSIDE, NO_ACTION, TIMEOUT = 0, 1, 2, 3, 4
+OUTCOMES = ("goal", "unsafe", "outside", "no_action", "timeout")
+
+NoiseDraw = Callable[[np.random.Generator, int], np.ndarray]
+
+
+@dataclass(frozen=True)
+class NoiseSource:
+    """A noise sampler ``draw(rng, count) -> (count, n)`` with a description for reports."""
+
+    draw: NoiseDraw
+    description: str
+    warnings: tuple[str, ...] = ()
+
+    def __call__(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        return self.draw(rng, count)
+
+
+def fresh_seed(config: Config) -> int:
+    """Default simulation seed: the config's noise seed + ``FRESH_SEED_OFFSET``."""
+    return int(config.noise.seed) + FRESH_SEED_OFFSET
+
+
+def noise_source(config: Config, spec: str | None = None) -> NoiseSource:
+    """The noise the closed loop is simulated with.
+
+    Parameters
+    ----------
+    config : Config
+    spec : str or None
+        ``None`` or ``"config"``: the config's generator (then simulate with a fresh seed, see
+        :func:`fresh_seed`; not available when the config records samples_file).
+        ``"file:PATH"``: held-out recorded samples (.npy/.csv, one per row), drawn uniformly with
+        replacement.
+
+    Returns
+    -------
+    NoiseSource
+
+    Raises
+    ------
+    MtimdpError
+        Unknown spec, or ``config`` with a samples-file config.
+    InputError
+        Unreadable or malformed samples file.
+    """
+    n = config.ndim
+    nz = config.noise
+    if spec is None or spec == "config":
+        if nz.generator is None:
+            raise MtimdpError(
+                f"noise source: {config.source} records its noise as samples "
+                f"(noise.samples_file), not a generator: give held-out samples as 'file:PATH'")
+        kind, params = nz.generator, nz.params
+        return NoiseSource(draw=lambda rng, count: generate(kind, params, count, rng, n),
+                           description=f"the config's {kind} generator")
+    if spec.startswith("file:") and len(spec) > len("file:"):
+        path = Path(spec[len("file:"):])
+        if not path.is_file():
+            raise InputError(path, "held-out noise samples file not found")
+        data = load_samples(path, n)
+        warnings: tuple[str, ...] = ()
+        if nz.samples_file is not None and path.resolve() == Path(nz.samples_file).resolve():
+            warnings = (f"{path} is the file the abstraction was built from: the simulation "
+                        "reuses the training samples and is not an independent check",)
+        return NoiseSource(draw=lambda rng, count: data[rng.integers(0, len(data), size=count)],
+                           description=f"samples {path} ({len(data)}, with replacement)",
+                           warnings=warnings)
+    raise MtimdpError(f"noise source: expected 'config' or 'file:PATH', got {spec!r}")
+
+
+def default_starts(controller: Controller, all_cells: bool = False) -> np.ndarray:
+    """Centres of the cells with an action at k = 0 (or of every cell), increasing cell index.
+
+    Returns
+    -------
+    (P, n) float64
+    """
+    cells = np.arange(controller.n_cells) if all_cells else controller.enabled_cells(0)
+    return controller.grid.centres(cells)
+
+
+def clopper_pearson(successes: np.ndarray, runs: np.ndarray | int,
+                    delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Two-sided Clopper-Pearson interval at level ``1 - delta``.
+
+    Parameters
+    ----------
+    successes : (P,) int
+    runs : int or (P,) int
+    delta : float in (0, 1)
+
+    Returns
+    -------
+    lo, hi : (P,) float64 (``lo = 0`` at 0 successes, ``hi = 1`` at all successes).
+    """
+    k = np.asarray(successes, np.float64)
+    n = np.broadcast_to(np.asarray(runs, np.float64), k.shape)
+    with np.errstate(invalid="ignore"):
+        lo = np.where(k > 0, beta_dist.ppf(delta / 2, np.maximum(k, 1), n - k + 1), 0.0)
+        hi = np.where(k < n, beta_dist.ppf(1 - delta / 2, k + 1, np.maximum(n - k, 1)), 1.0)
+    return lo, hi
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Per-start Monte Carlo estimates against the certified bounds.
+
+    Parameters
+    ----------
+    starts : (P, n) float64
+    cell : (P,) int64, cell of each start (``N`` = outside the domain).
+    runs : int, trajectories per start.
+    successes : (P,) int64
+    outcomes : (P, 5) int64, counts per outcome (:data:`OUTCOMES` order).
+    rate : (P,) float64, ``successes / runs``.
+    ci_lower, ci_upper : (P,) float64, Clopper-Pearson interval at level ``1 - delta``.
+    bound : (P,) float64, certified lower bound of the start's cell (0 outside the domain).
+    violation : (P,) bool, ``ci_upper < bound``.
+    delta, seed, horizon : the settings.
+    noise : str, description of the noise source.
+    seconds : float, wall time.
+    """
+
+    starts: np.ndarray
+    cell: np.ndarray
+    runs: int
+    successes: np.ndarray
+    outcomes: np.ndarray
+    rate: np.ndarray
+    ci_lower: np.ndarray
+    ci_upper: np.ndarray
+    bound: np.ndarray
+    violation: np.ndarray
+    delta: float
+    seed: int
+    horizon: int
+    noise: str = ""
+    seconds: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_starts(self) -> int:
+        return len(self.starts)
+
+    @property
+    def n_violations(self) -> int:
+        return int(self.violation.sum())
+
+    def to_dict(self) -> dict:
+        """The contents of simulation.json."""
+        per_start = [
+            {"start": self.starts[i].tolist(), "cell": int(self.cell[i]),
+             "bound": float(self.bound[i]), "successes": int(self.successes[i]),
+             "runs": self.runs, "rate": float(self.rate[i]),
+             "ci": [float(self.ci_lower[i]), float(self.ci_upper[i])],
+             "outcomes": dict(zip(OUTCOMES, self.outcomes[i].tolist(), strict=True)),
+             "violation": bool(self.violation[i])}
+            for i in range(self.n_starts)
+        ]
+        return {"starts": self.n_starts, "runs": self.runs, "seed": self.seed,
+                "horizon": self.horizon, "delta": self.delta, "noise": self.noise,
+                "violations": self.n_violations,
+                "false_alarm_bound": min(1.0, self.n_starts * self.delta),
+                "seconds": round(self.seconds, 6), **self.extra, "per_start": per_start}
+
+
+def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
+             seed: int, delta: float = 1e-3, progress: bool = False) -> SimulationResult:
+    """Monte Carlo estimate of the reach-avoid probability of each start under the controller.
+
+    Parameters
+    ----------
+    controller : Controller
+    noise_draw : callable ``(rng, count) -> (count, n)``
+        Noise sampler (see :func:`noise_source`).
+    starts : (P, n) float
+        Initial states.
+    runs : int >= 1
+        Trajectories per start.
+    seed : int
+        Seed of the simulation's generator; equal inputs give equal results (trajectories are
+        advanced in fixed chunks of ``CHUNK``, so the draws do not depend on the machine).
+    delta : float in (0, 1)
+        Level of the Clopper-Pearson intervals.
+    progress : bool
+        Show a progress bar over the trajectory chunks on stderr.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    import time
+
+    t0 = time.perf_counter()
+    starts = np.asarray(starts, np.float64)
+    n = controller.ndim
+    if starts.ndim != 2 or starts.shape[1] != n:
+        raise ValueError(f"starts must have shape (P, {n}), got {starts.shape}")
+    if runs < 1:
+        raise ValueError("runs must be >= 1")
+    if not 0 < delta < 1:
+        raise ValueError("delta must be in (0, 1)")
+    if not np.all(np.isfinite(starts)):
+        raise ValueError("starts must be finite")
+    rng = np.random.default_rng(seed)
+    P = len(starts)
+    total = P * runs
+    outcome = np.empty(total, np.int8)
+    # Start-major order: trajectory i belongs to start i // runs, so per-start counts are a reshape.
+    chunks = range(0, total, CHUNK)
+    for lo in tqdm(chunks, desc="simulate", unit="chunk", disable=not progress, leave=False,
+                   delay=0.5):
+        idx = np.arange(lo, min(lo + CHUNK, total))
+        outcome[idx], _ = rollout(controller, noise_draw, starts[idx // runs], rng)
+    key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
+    counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
+    successes = counts[:, GOAL]
+    ci_lo, ci_hi = clopper_pearson(successes, runs, delta)
+    cell = controller.grid.locate(starts)
+    bound = np.where(cell < controller.n_cells,
+                     controller.lower_bound[np.minimum(cell, controller.n_cells - 1)], 0.0)
+    return SimulationResult(starts=starts, cell=cell, runs=int(runs), successes=successes,
+                            outcomes=counts, rate=successes / runs, ci_lower=ci_lo,
+                            ci_upper=ci_hi, bound=bound, violation=ci_hi < bound,
+                            delta=float(delta), seed=int(seed), horizon=controller.horizon,
+                            seconds=time.perf_counter() - t0)
+
+
+def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
+            rng: np.random.Generator, record: bool = False
+            ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Run R closed-loop trajectories for K steps (vectorized over trajectories).
+
+    Parameters
+    ----------
+    controller, noise_draw
+    x0 : (R, n) initial states.
+    rng : generator; noise is drawn only for trajectories still running.
+    record : also return the visited states.
+
+    Returns
+    -------
+    outcome : (R,) int8, :data:`OUTCOMES` codes.
+    path : (R, K+1, n) float64 with NaN after a trajectory ended, or None.
+    """
+    R, K = len(x0), controller.horizon
+    grid, N = controller.grid, controller.n_cells
+    x = np.array(x0, np.float64)
+    outcome = np.full(R, TIMEOUT, np.int8)
+    path = np.full((R, K + 1, x.shape[1]), np.nan) if record else None
+    alive = np.arange(R)
+
+    def settle(ids: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Record terminal outcomes; return the mask of running trajectories and all cells."""
+        cell = grid.locate(states)
+        out = cell >= N
+        safe = np.where(out, 0, cell)
+        unsafe = ~out & controller.unsafe[safe]
+        goal = ~out & controller.goal[safe]
+        outcome[ids[out]] = OUTSIDE
+        outcome[ids[unsafe]] = UNSAFE
+        outcome[ids[goal]] = GOAL
+        return ~(out | unsafe | goal), cell
+
+    if record:
+        path[:, 0] = x
+    keep, cell = settle(alive, x)
+    alive, x, cell = alive[keep], x[keep], cell[keep]
+    for k in range(K):  # loop over time steps; everything within a step is vectorized
+        if not len(alive):
+            break
+        res = controller.input(x, k, cell=cell)
+        stuck = res.status == Status.NO_ACTION
+        if np.any((res.status != Status.OK) & ~stuck):  # pragma: no cover - settle() removed them
+            raise AssertionError("simulation: a running trajectory is terminal")
+        outcome[alive[stuck]] = NO_ACTION
+        go = ~stuck
+        alive, x, u = alive[go], x[go], res.u[go]
+        if not len(alive):
+            break
+        x = controller.system.step(x, u, noise_draw(rng, len(alive)))
+        if record:
+            path[alive, k + 1] = x
+        keep, cell = settle(alive, x)
+        alive, x, cell = alive[keep], x[keep], cell[keep]
+    return outcome, path
