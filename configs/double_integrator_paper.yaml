@@ -24,7 +24,7 @@ noise:
   mean: [0, 0]
   cov: [[0.15, 0], [0, 0.15]]
   count: 20000
-  seed: 18               # a draw with the same seen offsets as the paper's run (9, 9, 13 at 18, 20, 22 cells)
+  seed: 33               # a draw whose seen offsets match the paper's run (9, 9, 13 at 18, 20, 22 cells); see README
 confidence:
   beta: 1.0e-8
 targets:

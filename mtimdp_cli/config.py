@@ -182,7 +182,8 @@ def load_config(path: str | Path) -> Config:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ConfigError("file", "a readable YAML file", f"{exc.strerror}: {path}", source=src)
+        raise ConfigError("file", "a readable YAML file", f"{exc.strerror}: {path}",
+                          source=src) from None
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:

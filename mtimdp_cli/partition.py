@@ -156,7 +156,8 @@ class Labels:
 
 
 def label_cells(grid: Grid, goal: np.ndarray, unsafe: np.ndarray, goal_rule: str) -> Labels:
-    """Label cells: goal = inside G (``inner``) or overlapping G (``overlap``), unsafe = overlapping S.
+    """Label cells: goal = inside G (``inner``) or overlapping G (``overlap``); unsafe =
+    overlapping S.
 
     A cell that is both goal and unsafe is unsafe (avoid wins: the sound choice).
     """
