@@ -9,7 +9,6 @@ import numpy as np
 import yaml
 from click.testing import CliRunner
 
-from mtimdp_cli.cli.commands import build as _registered  # noqa: F401
 from mtimdp_cli.cli.main import cli
 from mtimdp_cli.imdp import IMDP
 

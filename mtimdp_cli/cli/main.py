@@ -72,10 +72,8 @@ def cli() -> None:
 
 
 def main() -> None:
-    from . import commands  # noqa: F401  (registers the commands)
-
     cli(prog_name="mtimdp")
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+# Registers every command on the group (the modules import `cli` from here, so this comes last).
+from . import commands  # noqa: E402,F401
