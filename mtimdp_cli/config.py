@@ -174,6 +174,43 @@ class Config:
 
         return replace(self, **changes)
 
+    def to_raw(self) -> dict:
+        """The YAML mapping of this (validated, possibly modified) config.
+
+        ``parse_config(cfg.to_raw())`` gives the same config back; run folders store this, so a
+        run records the config it was actually built from.
+        """
+        nz = self.noise
+        if nz.samples_file is not None:
+            noise: dict[str, Any] = {"samples_file": str(Path(nz.samples_file).resolve())}
+        else:
+            noise = {"generator": nz.generator, **{k: _plain(v) for k, v in nz.params.items()},
+                     "count": nz.count, "seed": nz.seed}
+        unseen: dict[str, Any] = {"rule": self.unseen, "pilot": self.pilot, "margin": self.margin}
+        if self.window is not None:
+            unseen["window"] = _plain(self.window)
+        return {
+            "name": self.name, "seed": self.seed, "horizon": self.horizon, "method": self.method,
+            "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q)},
+            "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
+            "partition": {"cells": list(self.cells)},
+            "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
+            "goal": [{"lower": _plain(b[0]), "upper": _plain(b[1])} for b in self.goal],
+            "unsafe": [{"lower": _plain(b[0]), "upper": _plain(b[1])} for b in self.unsafe],
+            "noise": noise,
+            "confidence": {"beta": self.beta},
+            "targets": {"shapes": [list(t) for t in self.target_shapes],
+                        "singletons": self.singletons},
+            "unseen": unseen,
+            "labelling": {"goal": self.goal_rule},
+            "expect": {k: _plain(v) for k, v in self.expect.items()},
+            "simulate": dict(self.simulate),
+        }
+
+
+def _plain(x: Any) -> Any:
+    return np.asarray(x).tolist() if isinstance(x, np.ndarray) else x
+
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a YAML config file."""

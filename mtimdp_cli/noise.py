@@ -59,7 +59,7 @@ def load_samples(path: str | Path, n: int) -> np.ndarray:
     """Read recorded samples from ``.npy`` or ``.csv`` (one sample a row, n columns)."""
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "noise samples file not found (noise.samples_file)")
+        raise InputError(path, "noise samples file not found")
     try:
         if path.suffix == ".npy":
             data = np.load(path, allow_pickle=False)

@@ -67,12 +67,15 @@ class Grid:
         """(k, n) points -> (k,) cell index, or ``sink`` for points outside the domain.
 
         Cells are half-open ``[lo, hi)`` except the last one per axis, which includes ``upper``.
+        Non-finite points are outside.
         """
         x = np.asarray(x, np.float64)
-        coord = np.floor((x - self.lower) / self.width).astype(np.int64)
+        finite = np.all(np.isfinite(x), axis=-1)
+        rel = np.where(np.isfinite(x), (x - self.lower) / self.width, -1.0)
+        coord = np.floor(rel).astype(np.int64)
         on_top = x == self.upper
         coord = np.where(on_top, coord - 1, coord)
-        inside = np.all((coord >= 0) & (coord < self.shape), axis=-1)
+        inside = finite & np.all((coord >= 0) & (coord < self.shape), axis=-1)
         flat = np.full(x.shape[:-1], self.sink, np.int64)
         flat[inside] = self.flat_index(coord[inside])
         return flat

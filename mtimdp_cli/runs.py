@@ -1,14 +1,15 @@
 """The run folder: what ``build`` writes and later stages read.
 
 ``DIR/abstraction.npz`` (the iMDP), ``DIR/build.json`` (summary, grid, target sets, confidence,
-timings), ``DIR/config.yaml`` (the config the run came from, verbatim).
+timings), ``DIR/config.yaml`` (the effective config of the run, overrides included).
 """
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
+
+import yaml
 
 from .abstraction import Abstraction
 from .config import Config, load_config
@@ -27,9 +28,9 @@ def save_build(ab: Abstraction, folder: str | Path) -> Path:
     with atomic_dir(folder) as tmp:
         ab.imdp.save(tmp / MODEL_FILE)
         write_json(tmp / BUILD_FILE, ab.summary())
-        src = Path(ab.config.source)
-        if src.is_file():
-            shutil.copyfile(src, tmp / CONFIG_FILE)
+        (tmp / CONFIG_FILE).write_text(
+            f"# effective config of this run (from {ab.config.source})\n"
+            + yaml.safe_dump(ab.config.to_raw(), sort_keys=False))
     return folder
 
 

@@ -10,6 +10,7 @@ import yaml
 from click.testing import CliRunner
 
 from mtimdp_cli.cli.main import cli
+from mtimdp_cli.config import load_config
 from mtimdp_cli.imdp import IMDP
 
 from .conftest import CONFIGS
@@ -35,7 +36,8 @@ def test_build_writes_the_model_and_summary(tmp_path):
     assert summary["state_actions"] == m.n_choices == 1664
     assert summary["transitions"] == m.n_transitions
     assert set(summary["timings"]) >= {"partition", "actions", "intervals", "imdp", "total"}
-    assert (out / "config.yaml").read_text() == (CONFIGS / "double_integrator.yaml").read_text()
+    saved = load_config(out / "config.yaml")
+    assert saved.to_raw() == load_config(CONFIGS / "double_integrator.yaml").to_raw()
     assert "STP abstraction of double_integrator: 484 cells, 1664 state-actions" in res.output
 
 
@@ -72,8 +74,7 @@ def test_missing_samples_file_is_reported_without_traceback(tmp_path):
     cfg.write_text(yaml.safe_dump(raw))
     res = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
-    assert res.output == (f"Error: {tmp_path / 'nowhere.npy'}: noise samples file not found "
-                          "(noise.samples_file)\n")
+    assert res.output == f"Error: {tmp_path / 'nowhere.npy'}: noise samples file not found\n"
     assert not (tmp_path / "o").exists()
 
 

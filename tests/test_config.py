@@ -201,3 +201,12 @@ def test_generators_are_deterministic_and_have_the_right_moments(tmp_path, gen, 
     mean = {"gaussian": [0, 0], "uniform": [0, 0.5], "laplace": [0, 1],
             "gaussian_mixture": [0.7, 0.7], "student_t": [0, 0]}[gen]
     assert np.allclose(a.mean(axis=0), mean, atol=0.03)
+
+
+@pytest.mark.parametrize("name", ["example1.yaml", "example1_paper.yaml", "double_integrator.yaml",
+                                  "double_integrator_paper.yaml"])
+def test_to_raw_round_trips(name):
+    cfg = load_config(CONFIGS / name).replace(cells=(7, 9), horizon=3)
+    back = parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_raw())), source="x")
+    assert back.to_raw() == cfg.to_raw()
+    assert back.cells == (7, 9) and back.horizon == 3 and back.name == cfg.name
