@@ -70,6 +70,13 @@ def solve(imdp: IMDP, horizon: int, *, model: str = "imdp", kernel: str = "auto"
         Unknown ``model`` or ``kernel`` name, or a negative horizon.
     BackendError
         ``kernel="numba"`` without numba installed.
+
+    Notes
+    -----
+    A state labelled both goal and avoid counts as goal (value 1). Values are capped at 1: rows
+    whose lower bounds sum to slightly more than 1 (within ``FEASIBILITY_TOL``) could otherwise
+    exceed it by rounding. The first call with the numba kernel compiles it (a few seconds, once;
+    the result is cached on disk), and that time is included in ``timings["solve"]``.
     """
     start = time.perf_counter()
     lower, upper, policy, _ = _iterate(imdp, horizon, model, kernel, progress, keep_table=False)
@@ -110,7 +117,8 @@ class _Plan:
     counts: np.ndarray  # (A,) int64 choices per active state
     seg: np.ndarray  # (A,) int64 start of each active state's choices, in 0..Ca-1
     labels: np.ndarray  # (Ca,) int64 action label of each active choice
-    gather: np.ndarray  # (N,) int64 position in the evaluated rows of each (choice, row) pair
+    gather: np.ndarray | None  # (N,) int64 position in the evaluated rows of each (choice, row)
+    # pair; None when that is the identity (every pair has its own row, in order)
     sub_starts: np.ndarray | None  # (Ca,) int64 start of each choice's pairs (rmdp only)
     rows: np.ndarray  # (R_sel,) int64 rows of the pool to evaluate
 
@@ -131,10 +139,15 @@ def _plan(imdp: IMDP, model: str) -> _Plan:
         used = imdp.choice_row[choices]
     # Only rows reachable from active choices are evaluated; rows of goal/avoid states' choices
     # (and pooled rows no choice of this model uses) cost nothing.
-    rows, gather = np.unique(used, return_inverse=True)
+    if np.all(used[1:] > used[:-1]):
+        # Every (choice, row) pair has its own row, in pool order: no gather needed.
+        rows, gather = used, None
+    else:
+        rows, gather = np.unique(used, return_inverse=True)
+        gather = gather.astype(np.int64).ravel()
     return _Plan(terminal=terminal, active=active, counts=counts, seg=seg,
-                 labels=imdp.choice_action[choices], gather=gather.astype(np.int64).ravel(),
-                 sub_starts=sub_starts, rows=rows.astype(np.int64))
+                 labels=imdp.choice_action[choices], gather=gather, sub_starts=sub_starts,
+                 rows=rows.astype(np.int64))
 
 
 def _iterate(imdp: IMDP, horizon: int, model: str, kernel: str, progress: bool,
@@ -163,9 +176,10 @@ def _iterate(imdp: IMDP, horizon: int, model: str, kernel: str, progress: bool,
         table[K] = v
     for t in _steps(K, progress):
         if len(plan.active):
-            row_lo, row_hi = kern.evaluate(v, u)
-            choice_lo = row_lo[plan.gather]
-            choice_hi = row_hi[plan.gather]
+            choice_lo, choice_hi = kern.evaluate(v, u)
+            if plan.gather is not None:
+                choice_lo = choice_lo[plan.gather]
+                choice_hi = choice_hi[plan.gather]
             if plan.sub_starts is not None:
                 # Nature picks the sub-region: worst row for the pessimistic value, best row for
                 # the optimistic one.

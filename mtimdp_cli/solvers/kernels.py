@@ -12,10 +12,11 @@ The value does not depend on how successors of equal value are ordered, so ties 
 Two interchangeable kernels evaluate a fixed set of rows for a pair of value vectors (one for the
 pessimistic sequence, one for the optimistic sequence) in one call:
 
-* :class:`NumpyKernel` groups the rows by length once, so each group is a dense ``(rows, L)``
-  matrix; a step is then a handful of whole-array operations per group (sort along axis 1,
-  cumulative sum along axis 1).  Cumulative sums never run across rows, so no rounding error
-  accumulates over the whole model (a global ``cumsum`` over millions of gaps would lose ~1e-10).
+* :class:`NumpyKernel` groups the rows by (padded) length once, so each group is a dense
+  ``(rows, L)`` matrix; a step is then a handful of whole-array operations per group (sort along
+  axis 1, cumulative sum along axis 1). Cumulative sums never run across rows, so no rounding
+  error accumulates over the whole model (one global ``cumsum`` over millions of gaps, minus each
+  row's offset, would lose ~1e-10 and break the 1e-12 agreement with the other kernel).
 * :class:`NumbaKernel` (when numba is importable) runs one compiled parallel loop over rows with a
   small per-row sort and allocates nothing per transition.
 
@@ -40,12 +41,16 @@ KERNELS = ("auto", "numpy", "numba")
 # float64 arrays of this size) independently of the model size, and keeps them cache-friendly.
 _NUMPY_CHUNK_ENTRIES = 1 << 20
 
-# Rows up to this length are sorted by insertion sort in the numba kernel (no allocation, fast for
-# the short rows of grid abstractions); longer rows fall back to ``np.argsort``.
+# Rows up to this length are sorted by insertion sort in the numba kernel (quadratic, but without
+# allocation and fast for the short rows of grid abstractions); longer rows use ``np.argsort``.
 _INSERTION_MAX = 32
 
 # Rows per parallel work item of the numba kernel: each item allocates its sort buffers once.
 _NUMBA_CHUNK_ROWS = 512
+
+# Below this many entries the numba kernel runs single-threaded: waking the thread pool costs
+# from microseconds to milliseconds (on a busy machine), more than a small model's whole step.
+_NUMBA_PARALLEL_MIN_ENTRIES = 1 << 17
 
 
 def numba_available() -> bool:
@@ -112,7 +117,7 @@ def make_kernel(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.nd
 
 
 class NumpyKernel:
-    """Vectorized numpy kernel (rows grouped by length into dense matrices).
+    """Vectorized numpy kernel (rows grouped by padded length into dense matrices).
 
     Parameters
     ----------
@@ -121,8 +126,9 @@ class NumpyKernel:
 
     Notes
     -----
-    The set-up copies the selected entries into per-length matrices (``cols``, ``lo``, ``gap``:
-    24 bytes per entry); a step then needs about six float64 temporaries per entry of one chunk.
+    The set-up copies the selected entries into per-width matrices (``cols``, ``lo``, ``gap``:
+    24 bytes per entry, plus padding of at most ~20% for rows longer than 16); a step then needs
+    about six float64 temporaries per entry of one chunk.
     """
 
     name = "numpy"
@@ -133,22 +139,24 @@ class NumpyKernel:
         self.n_rows = len(rows)
         starts = row_ptr[rows]
         lengths = row_ptr[rows + 1] - starts
-        # One block per (row length, chunk of rows): Python loops over these blocks only,
-        # whose number depends on the spread of row lengths, not on the model size.
+        width = _block_widths(lengths)
+        # One block per (padded width, chunk of rows): Python loops over these blocks only, and
+        # their number grows with the logarithm of the longest row, not with the model size.
+        # Padding entries have lo = gap = 0, so they take no mass wherever they sort to.
         self._blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        for length in np.unique(lengths):
-            length = int(length)
-            if length == 0:
-                continue  # an empty row is infeasible and never selected; its value stays 0
-            sel = np.flatnonzero(lengths == length)
-            per_chunk = max(1, _NUMPY_CHUNK_ENTRIES // length)
+        for w in np.unique(width[lengths > 0]):  # empty rows are infeasible: never selected
+            w = int(w)
+            sel = np.flatnonzero((width == w) & (lengths > 0))
+            per_chunk = max(1, _NUMPY_CHUNK_ENTRIES // w)
             for k in range(0, len(sel), per_chunk):
                 part = sel[k:k + per_chunk]
-                ent = starts[part][:, None] + np.arange(length)
-                blo = lo[ent]
-                gap = hi[ent] - blo
+                pos = np.arange(w)
+                real = pos < lengths[part][:, None]
+                ent = np.where(real, starts[part][:, None] + pos, 0)
+                blo = np.where(real, lo[ent], 0.0)
+                gap = np.where(real, hi[ent] - lo[ent], 0.0)
                 rem = 1.0 - blo.sum(axis=1)
-                self._blocks.append((part, cols[ent], blo, gap, rem))
+                self._blocks.append((part, np.where(real, cols[ent], 0), blo, gap, rem))
 
     def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pessimistic row values under ``v`` and optimistic row values under ``u``.
@@ -170,9 +178,25 @@ class NumpyKernel:
         return lower, upper
 
 
+def _block_widths(lengths: np.ndarray) -> np.ndarray:
+    """Padded block width of each row: its length up to 16, then the next of a geometric
+    sequence (ratio ~1.2), so padding adds at most ~20% entries to a long row."""
+    widths = np.asarray(lengths, np.int64).copy()
+    longest = int(widths.max()) if len(widths) else 0
+    if longest <= 16:
+        return widths
+    steps = [16]
+    while steps[-1] < longest:
+        steps.append(int(np.ceil(steps[-1] * 1.2)))
+    steps = np.array(steps, np.int64)
+    long_rows = widths > 16
+    widths[long_rows] = steps[np.searchsorted(steps, widths[long_rows])]
+    return widths
+
+
 def _block_value(vals: np.ndarray, lo: np.ndarray, gap: np.ndarray, rem: np.ndarray,
                  descending: bool) -> np.ndarray:
-    """O-maximization of a dense block of equally long rows.
+    """O-maximization of a dense block of (padded) rows of equal width.
 
     Parameters
     ----------
@@ -187,9 +211,12 @@ def _block_value(vals: np.ndarray, lo: np.ndarray, gap: np.ndarray, rem: np.ndar
     -------
     (n,) float64
     """
+    n, length = vals.shape
     order = np.argsort(-vals if descending else vals, axis=1)
-    sv = np.take_along_axis(vals, order, axis=1)
-    sg = np.take_along_axis(gap, order, axis=1)
+    # Flat positions + np.take: about twice as fast as take_along_axis on short rows.
+    order += (np.arange(n, dtype=np.int64) * length)[:, None]
+    sv = np.take(vals, order)
+    sg = np.take(gap, order)
     before = np.cumsum(sg, axis=1)
     before -= sg
     fill = np.subtract(rem[:, None], before, out=before)
@@ -198,19 +225,22 @@ def _block_value(vals: np.ndarray, lo: np.ndarray, gap: np.ndarray, rem: np.ndar
 
 
 class NumbaKernel:
-    """Compiled parallel kernel (one loop over rows, per-row insertion sort).
+    """Compiled kernel: one (parallel) loop over rows, per-row insertion sort.
 
     Parameters
     ----------
     row_ptr, cols, lo, hi, rows
         As in :func:`make_kernel`. The arrays are referenced, not copied: the kernel adds no
         memory per transition.
+    parallel : bool, optional
+        Use the thread pool; by default only for rows with at least
+        ``_NUMBA_PARALLEL_MIN_ENTRIES`` entries in total.
     """
 
     name = "numba"
 
     def __init__(self, row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 rows: np.ndarray) -> None:
+                 rows: np.ndarray, parallel: bool | None = None) -> None:
         if _numba is None:  # pragma: no cover - guarded by resolve_kernel
             raise BackendError("numba is not installed")
         self._row_ptr = np.ascontiguousarray(row_ptr, np.int64)
@@ -221,6 +251,9 @@ class NumbaKernel:
         self.n_rows = len(self._rows)
         lengths = self._row_ptr[self._rows + 1] - self._row_ptr[self._rows]
         self._maxlen = int(lengths.max()) if self.n_rows else 0
+        if parallel is None:
+            parallel = int(lengths.sum()) >= _NUMBA_PARALLEL_MIN_ENTRIES
+        self._run = _numba_rows if parallel else _numba_rows_serial
 
     def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pessimistic row values under ``v`` and optimistic row values under ``u``.
@@ -234,57 +267,45 @@ class NumbaKernel:
         -------
         lower, upper : (R_sel,) float64
         """
-        lower = np.zeros(self.n_rows)
-        upper = np.zeros(self.n_rows)
+        lower = np.empty(self.n_rows)  # every entry is written
+        upper = np.empty(self.n_rows)
         if self.n_rows:
-            _numba_rows(self._row_ptr, self._cols, self._lo, self._hi, self._rows,
-                        np.ascontiguousarray(v, np.float64), np.ascontiguousarray(u, np.float64),
-                        lower, upper, max(self._maxlen, 1))
+            self._run(self._row_ptr, self._cols, self._lo, self._hi, self._rows,
+                      np.ascontiguousarray(v, np.float64), np.ascontiguousarray(u, np.float64),
+                      lower, upper, max(self._maxlen, 1))
         return lower, upper
 
 
-def _row_value_py(start, n, cols, lo, hi, v, sign, keys, idx):  # pragma: no cover - compiled
-    """O-maximization of one row; ``sign`` +1 for the min (ascending), -1 for the max.
+def _sort_pairs_py(n, keys, gaps):  # pragma: no cover - compiled
+    """Insertion sort of the first ``n`` (key, gap) pairs by key: no allocation, and fast on the
+    short, often nearly sorted rows of grid abstractions (successor values vary smoothly)."""
+    for k in range(1, n):
+        key = keys[k]
+        gap = gaps[k]
+        m = k - 1
+        while m >= 0 and keys[m] > key:
+            keys[m + 1] = keys[m]
+            gaps[m + 1] = gaps[m]
+            m -= 1
+        keys[m + 1] = key
+        gaps[m + 1] = gap
 
-    ``keys``/``idx`` are scratch buffers of at least ``n`` entries.
-    """
-    acc = 0.0
-    slo = 0.0
-    for k in range(n):
-        e = start + k
-        x = v[cols[e]]
-        acc += lo[e] * x
-        slo += lo[e]
-        keys[k] = sign * x
-        idx[k] = e
-    left = 1.0 - slo
-    if left <= 0.0:
-        return acc
-    if n <= _INSERTION_MAX:
-        for k in range(1, n):
-            key = keys[k]
-            ent = idx[k]
-            m = k - 1
-            while m >= 0 and keys[m] > key:
-                keys[m + 1] = keys[m]
-                idx[m + 1] = idx[m]
-                m -= 1
-            keys[m + 1] = key
-            idx[m + 1] = ent
-        for k in range(n):
-            e = idx[k]
-            g = hi[e] - lo[e]
-            x = sign * keys[k]  # exact: sign is +-1
-            if g >= left:
-                return acc + left * x
-            acc += g * x
-            left -= g
-        return acc
+
+def _sort_long_py(n, keys, gaps):  # pragma: no cover - compiled
+    """Sort the first ``n`` (key, gap) pairs by key with ``np.argsort``; a separate function so
+    that its allocation stays out of the short-row path, which the compiler inlines."""
     perm = np.argsort(keys[:n])
+    sorted_keys = keys[:n][perm]
+    sorted_gaps = gaps[:n][perm]
+    keys[:n] = sorted_keys
+    gaps[:n] = sorted_gaps
+
+
+def _fill_py(n, keys, gaps, left, acc, sign):  # pragma: no cover - compiled
+    """Hand ``left`` to the sorted (key, gap) pairs in order; ``value = sign * key``."""
     for k in range(n):
-        e = idx[perm[k]]
-        g = hi[e] - lo[e]
-        x = v[cols[e]]
+        g = gaps[k]
+        x = sign * keys[k]  # exact: sign is +-1
         if g >= left:
             return acc + left * x
         acc += g * x
@@ -292,23 +313,76 @@ def _row_value_py(start, n, cols, lo, hi, v, sign, keys, idx):  # pragma: no cov
     return acc
 
 
-def _numba_rows_py(row_ptr, cols, lo, hi, rows, v, u, lower, upper,
+def _rows_chunk_py(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper,
                    maxlen):  # pragma: no cover - compiled
-    n_rows = rows.shape[0]
-    n_chunks = (n_rows + _NUMBA_CHUNK_ROWS - 1) // _NUMBA_CHUNK_ROWS
+    """Pessimistic values under ``v`` and optimistic values under ``u`` of the rows in chunk
+    ``c`` (positions ``c * _NUMBA_CHUNK_ROWS ..`` of ``rows``).
+
+    Both are computed in one visit of each row, so its entries are read from memory once; the
+    optimistic order (decreasing ``u``) is an increasing sort of ``-u``. Sorting (key, gap) pairs
+    rather than entry indices keeps the fill loop free of indirect loads.
+    """
+    key_v = np.empty(maxlen, np.float64)
+    gap_v = np.empty(maxlen, np.float64)
+    key_u = np.empty(maxlen, np.float64)
+    gap_u = np.empty(maxlen, np.float64)
+    stop = min(rows.shape[0], (c + 1) * _NUMBA_CHUNK_ROWS)
+    for i in range(c * _NUMBA_CHUNK_ROWS, stop):
+        r = rows[i]
+        start = row_ptr[r]
+        n = row_ptr[r + 1] - start
+        acc_v = 0.0
+        acc_u = 0.0
+        slo = 0.0
+        for k in range(n):
+            e = start + k
+            col = cols[e]
+            low = lo[e]
+            gap = hi[e] - low
+            x = v[col]
+            y = u[col]
+            acc_v += low * x
+            acc_u += low * y
+            slo += low
+            key_v[k] = x
+            key_u[k] = -y
+            gap_v[k] = gap
+            gap_u[k] = gap
+        left = 1.0 - slo
+        if left > 0.0:
+            if n > _INSERTION_MAX:
+                _sort_long(n, key_v, gap_v)
+                _sort_long(n, key_u, gap_u)
+            else:
+                _sort_pairs(n, key_v, gap_v)
+                _sort_pairs(n, key_u, gap_u)
+            acc_v = _fill(n, key_v, gap_v, left, acc_v, 1.0)
+            acc_u = _fill(n, key_u, gap_u, left, acc_u, -1.0)
+        lower[i] = acc_v
+        upper[i] = acc_u
+
+
+# Two drivers with distinct source: numba's on-disk cache is keyed by function and signature,
+# not by the ``parallel`` flag, so one function compiled both ways would share a cache entry.
+def _rows_parallel_py(row_ptr, cols, lo, hi, rows, v, u, lower, upper,
+                      maxlen):  # pragma: no cover - compiled
+    n_chunks = (rows.shape[0] + _NUMBA_CHUNK_ROWS - 1) // _NUMBA_CHUNK_ROWS
     for c in _prange(n_chunks):
-        keys = np.empty(maxlen, np.float64)
-        idx = np.empty(maxlen, np.int64)
-        stop = min(n_rows, (c + 1) * _NUMBA_CHUNK_ROWS)
-        for i in range(c * _NUMBA_CHUNK_ROWS, stop):
-            r = rows[i]
-            start = row_ptr[r]
-            n = row_ptr[r + 1] - start
-            lower[i] = _row_value(start, n, cols, lo, hi, v, 1.0, keys, idx)
-            upper[i] = _row_value(start, n, cols, lo, hi, u, -1.0, keys, idx)
+        _rows_chunk(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper, maxlen)
+
+
+def _rows_serial_py(row_ptr, cols, lo, hi, rows, v, u, lower, upper,
+                    maxlen):  # pragma: no cover - compiled
+    n_chunks = (rows.shape[0] + _NUMBA_CHUNK_ROWS - 1) // _NUMBA_CHUNK_ROWS
+    for c in range(n_chunks):
+        _rows_chunk(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper, maxlen)
 
 
 if _numba is not None:
     _prange = _numba.prange
-    _row_value = _numba.njit(cache=True, nogil=True)(_row_value_py)
-    _numba_rows = _numba.njit(parallel=True, cache=True, nogil=True)(_numba_rows_py)
+    _sort_pairs = _numba.njit(cache=True, nogil=True, inline="always")(_sort_pairs_py)
+    _sort_long = _numba.njit(cache=True, nogil=True)(_sort_long_py)
+    _fill = _numba.njit(cache=True, nogil=True, inline="always")(_fill_py)
+    _rows_chunk = _numba.njit(cache=True, nogil=True, inline="always")(_rows_chunk_py)
+    _numba_rows = _numba.njit(parallel=True, cache=True, nogil=True)(_rows_parallel_py)
+    _numba_rows_serial = _numba.njit(cache=True, nogil=True)(_rows_serial_py)
