@@ -7,9 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arrays import distance_to_boxes, ranges
 from .config import Config
-from .enabled_actions import EnabledActions, enabled_actions
-from .imdp import IMDP, _ranges
+from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
+from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
 from .noise import noise_samples
 from .partition import Grid, Labels, label_cells
@@ -136,9 +137,13 @@ def build_abstraction(config: Config, method: str | None = None,
         system = system_of(config)
         labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
     with st.stage("target_sets"):
-        targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons)
+        targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons,
+                                        config.lattice)
     with st.stage("actions"):
         actions = enabled_actions(grid, system, targets, ~(labels.goal | labels.unsafe))
+        if config.max_per_cell is not None:
+            actions = keep_nearest(actions, goal_distance(grid, targets, actions, config.goal),
+                                   config.max_per_cell)
     with st.stage("intervals"):
         oc = offset_counts(samples, grid, config.unseen, config.window, config.pilot,
                            config.margin)
@@ -150,6 +155,17 @@ def build_abstraction(config: Config, method: str | None = None,
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
                        timings=timings)
+
+
+def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,
+                  goal: np.ndarray) -> np.ndarray:
+    """(C,) distance from the centroid of each choice's target set to the goal set."""
+    tids, inverse = np.unique(actions.choice_action, return_inverse=True)
+    members = targets.members(tids)
+    centres = grid.centres(np.where(members >= 0, members, 0))
+    valid = (members >= 0)[..., None]
+    centroid = (centres * valid).sum(axis=1) / valid.sum(axis=1)
+    return distance_to_boxes(centroid, goal)[inverse.ravel()]
 
 
 def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: ReferenceRows,
@@ -195,15 +211,15 @@ def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, mul
     L = np.diff(sub_ptr)[multi]
     width = int(L.max())
     sets = np.full((len(multi), width), -1, np.int64)
-    pos = _ranges(np.zeros(len(multi), np.int64), L)
-    sets[np.repeat(np.arange(len(multi)), L), pos] = ref_row[_ranges(sub_ptr[multi], L)]
+    pos = ranges(np.zeros(len(multi), np.int64), L)
+    sets[np.repeat(np.arange(len(multi)), L), pos] = ref_row[ranges(sub_ptr[multi], L)]
     uniq, inverse = np.unique(sets, axis=0, return_inverse=True)
     inverse = inverse.ravel()
     n_sub = (uniq >= 0).sum(axis=1)
     owner = np.repeat(np.arange(len(uniq)), n_sub)
     members = uniq[uniq >= 0]  # row-major: sets in order
     lens = np.diff(rows.row_ptr)[members]
-    entry = _ranges(rows.row_ptr[members], lens)
+    entry = ranges(rows.row_ptr[members], lens)
     set_of_entry = np.repeat(owner, lens)
     key = set_of_entry * S + rows.cols[entry]
     order = np.argsort(key, kind="stable")

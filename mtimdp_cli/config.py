@@ -87,6 +87,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "targets": {
         "shapes": F("shapes", default=(), doc="block shapes of multiple-target sets, e.g. [[2,1]]"),
         "singletons": F("bool", default=False, doc="MTP: also keep single-cell targets"),
+        "lattice": F("intvector", shape=("n",), low=1, high=10**6,
+                     doc="anchor target sets only every k-th cell per axis (fine grids)"),
+        "max_per_cell": F("int", low=1, high=10**6,
+                          doc="keep per cell the k enabled actions nearest to the goal"),
     },
     "unseen": {
         "rule": F("choice", default="window", choices=("window", "drop"),
@@ -157,6 +161,8 @@ class Config:
     beta: float
     target_shapes: tuple[tuple[int, ...], ...]
     singletons: bool
+    lattice: tuple[int, ...] | None
+    max_per_cell: int | None
     unseen: str
     window: np.ndarray | None  # (n, 2) int or None
     pilot: int
@@ -200,7 +206,9 @@ class Config:
             "noise": noise,
             "confidence": {"beta": self.beta},
             "targets": {"shapes": [list(t) for t in self.target_shapes],
-                        "singletons": self.singletons},
+                        "singletons": self.singletons,
+                        **({"lattice": list(self.lattice)} if self.lattice else {}),
+                        **({"max_per_cell": self.max_per_cell} if self.max_per_cell else {})},
             "unseen": unseen,
             "labelling": {"goal": self.goal_rule},
             "expect": {k: _plain(v) for k, v in self.expect.items()},
@@ -301,6 +309,8 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe, horizon=top["horizon"],
         method=top["method"], noise=noise, beta=vals["confidence"]["beta"],
         target_shapes=tuple(tuple(s) for s in tg["shapes"]), singletons=tg["singletons"],
+        lattice=None if tg["lattice"] is None else tuple(int(v) for v in tg["lattice"]),
+        max_per_cell=tg["max_per_cell"],
         unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import ranges
 from .partition import Grid
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -98,9 +99,11 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     n_candidates = 0
     for f, shape in enumerate(targets.shapes):
         s = np.asarray(shape, np.int64)
-        a_lo = np.maximum(idx_lo - s + 1, 0)
-        a_hi = np.minimum(idx_hi, grid.shape - s)
+        t = targets.stride
+        a_lo = -(-np.maximum(idx_lo - s + 1, 0) // t)  # anchors on the lattice, in lattice units
+        a_hi = np.minimum(idx_hi, grid.shape - s) // t
         owner, anchors = box_points(a_lo, a_hi)
+        anchors = anchors * t
         n_candidates += len(owner)
         offs = targets.block_offsets(f)
         m = len(offs)
@@ -137,6 +140,27 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     sub_ptr = np.concatenate([[0], np.cumsum(used.sum(axis=1))]).astype(np.int64)
     return EnabledActions(choice_state=state[order], choice_action=action[order],
                           sub_ptr=sub_ptr, sub_refs=flat[used], candidates=n_candidates)
+
+
+def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledActions:
+    """Keep, per cell, the ``k`` choices with the lowest ``score`` (ties: lower target id).
+
+    Parameters
+    ----------
+    actions : EnabledActions
+    score : (C,) float, e.g. the distance of each choice's target set to the goal.
+    k : int >= 1.
+    """
+    order = np.lexsort((actions.choice_action, score, actions.choice_state))
+    state = actions.choice_state[order]
+    first = np.searchsorted(state, state)  # index of the first choice of the same cell
+    keep = np.sort(order[np.arange(len(order)) - first < k])
+    L = actions.L[keep]
+    refs = actions.sub_refs[ranges(actions.sub_ptr[keep], L)]
+    return EnabledActions(choice_state=actions.choice_state[keep],
+                          choice_action=actions.choice_action[keep],
+                          sub_ptr=np.concatenate([[0], np.cumsum(L)]).astype(np.int64),
+                          sub_refs=refs, candidates=actions.candidates)
 
 
 def cover_and_subregions(z0: np.ndarray, radius: np.ndarray, blo: np.ndarray, bhi: np.ndarray,

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import ranges
+from .arrays import ranges as _ranges  # noqa: F401  (old name; callers move to arrays.ranges)
 from .errors import ModelError
 
 #: Slack allowed on the feasibility checks ``sum lo <= 1 <= sum hi`` (floating-point rounding).
@@ -126,7 +128,7 @@ class IMDP:
         """
         lengths = self.row_lengths[self.choice_row]
         choice = np.repeat(np.arange(self.n_choices), lengths)
-        idx = _ranges(self.row_ptr[self.choice_row], lengths)
+        idx = ranges(self.row_ptr[self.choice_row], lengths)
         return choice, self.cols[idx], self.lo[idx], self.hi[idx]
 
     # -- invariants, checked once ---------------------------------------------------------------
@@ -237,17 +239,6 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 def _monotone(name: str, ptr: np.ndarray, total: int) -> None:
     if ptr.ndim != 1 or len(ptr) < 1 or ptr[0] != 0 or ptr[-1] != total or np.any(np.diff(ptr) < 0):
         raise ModelError(f"{name} must start at 0, never decrease and end at {total}")
-
-
-def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Concatenate ``arange(s, s + l)`` for every pair, vectorized."""
-    lengths = np.asarray(lengths, np.int64)
-    total = int(lengths.sum())
-    if total == 0:
-        return np.zeros(0, np.int64)
-    offsets = np.cumsum(lengths) - lengths
-    idx = np.arange(total, dtype=np.int64) - np.repeat(offsets, lengths)
-    return idx + np.repeat(np.asarray(starts, np.int64), lengths)
 
 
 def from_entries(n_states: int, choice_state: np.ndarray, choice_action: np.ndarray,

@@ -3,6 +3,10 @@
 A family is a block shape ``s`` (cells per axis); its target sets are all blocks of that shape that
 fit in the grid, numbered by their anchor (lowest corner) in C order. Singletons are the family
 ``(1, ..., 1)``: STP uses only them. Ids of all families are concatenated in order.
+
+On fine grids the number of target sets per cell grows fast; ``lattice`` keeps only the blocks
+whose anchor lies on a coarser lattice (every ``lattice[a]``-th cell along axis a), as peers do
+with grids of target points. Fewer actions can only lower the certified bound, never void it.
 """
 
 from __future__ import annotations
@@ -27,9 +31,16 @@ class TargetSets:
 
     grid: Grid
     shapes: tuple[tuple[int, ...], ...]
+    lattice: tuple[int, ...] | None = None
+
+    @property
+    def stride(self) -> np.ndarray:
+        """(n,) anchor spacing (1 = every cell)."""
+        return np.asarray(self.lattice or (1,) * self.grid.ndim, np.int64)
 
     @classmethod
-    def for_method(cls, grid: Grid, method: str, shapes, singletons: bool) -> TargetSets:
+    def for_method(cls, grid: Grid, method: str, shapes, singletons: bool,
+                   lattice: tuple[int, ...] | None = None) -> TargetSets:
         one = (1,) * grid.ndim
         if method == "stp":
             fams = [one]
@@ -42,11 +53,14 @@ class TargetSets:
 
                 raise ConfigError("targets.shapes", f"blocks that fit in the grid {grid.cells}",
                                   list(s))
-        return cls(grid=grid, shapes=tuple(unique))
+        return cls(grid=grid, shapes=tuple(unique),
+                   lattice=tuple(lattice) if lattice is not None and any(v > 1 for v in lattice)
+                   else None)
 
     def anchor_shape(self, f: int) -> tuple[int, ...]:
-        """Number of anchors per axis of family ``f``."""
-        return tuple(c - s + 1 for c, s in zip(self.grid.cells, self.shapes[f]))
+        """Number of anchors per axis of family ``f`` (on the lattice)."""
+        return tuple(-(-(c - s + 1) // t) for c, s, t in zip(self.grid.cells, self.shapes[f],
+                                                             self.stride))
 
     @property
     def family_offsets(self) -> np.ndarray:
@@ -64,8 +78,8 @@ class TargetSets:
         return np.array(list(itertools.product(*[range(s) for s in self.shapes[f]])), np.int64)
 
     def ids(self, f: int, anchors: np.ndarray) -> np.ndarray:
-        """(k, n) anchors of family ``f`` -> (k,) target ids."""
-        a = np.asarray(anchors, np.int64)
+        """(k, n) anchors of family ``f`` (on the lattice) -> (k,) target ids."""
+        a = np.asarray(anchors, np.int64) // self.stride
         local = np.ravel_multi_index(tuple(a[:, i] for i in range(a.shape[1])),
                                      self.anchor_shape(f))
         return self.family_offsets[f] + local
@@ -80,11 +94,12 @@ class TargetSets:
         out = np.full((len(ids), m_max), -1, np.int64)
         for f in np.unique(fam):  # few families; vectorized within each
             sel = np.flatnonzero(fam == f)
-            anchors = np.stack(np.unravel_index(ids[sel] - offs[f], self.anchor_shape(f)), -1)
+            anchors = np.stack(np.unravel_index(ids[sel] - offs[f], self.anchor_shape(f)),
+                               -1) * self.stride
             cells = anchors[:, None, :] + self.block_offsets(f)[None]
             out[sel, : cells.shape[1]] = self.grid.flat_index(cells)
         return out
 
     def to_dict(self) -> dict:
         return {"shapes": [list(s) for s in self.shapes], "count": self.count,
-                "family_offsets": self.family_offsets.tolist()}
+                "lattice": self.stride.tolist(), "family_offsets": self.family_offsets.tolist()}
