@@ -210,3 +210,43 @@ def test_paper_configs_agree_with_reference_on_all_candidates():
     cells = np.repeat(np.flatnonzero(active), targets.count)
     tids = np.tile(np.arange(targets.count), int(active.sum()))
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
+
+
+def _choices_by_anchor(ab):
+    """{(cell, family, anchor tuple)} of every enabled choice, from target ids."""
+    t = ab.targets
+    out = set()
+    fam = np.searchsorted(t.family_offsets, ab.actions.choice_action, side="right") - 1
+    for cell, f, tid in zip(ab.actions.choice_state, fam, ab.actions.choice_action):
+        local = np.unravel_index(tid - t.family_offsets[f], t.anchor_shape(f))
+        out.add((int(cell), int(f), tuple(int(v) * int(s) for v, s in zip(local, t.stride))))
+    return out
+
+
+def test_lattice_keeps_exactly_the_anchors_on_the_lattice():
+    cfg = load_config(CONFIGS / "example1.yaml").replace(cells=(100, 100), singletons=True)
+    full = _choices_by_anchor(build_abstraction(cfg, "mtp"))
+    coarse_ab = build_abstraction(cfg.replace(lattice=(2, 3)), "mtp")
+    coarse = _choices_by_anchor(coarse_ab)
+    expected = {c for c in full if c[2][0] % 2 == 0 and c[2][1] % 3 == 0}
+    assert coarse == expected and len(coarse) < len(full)
+    assert coarse_ab.targets.count < build_abstraction(cfg, "mtp").targets.count
+
+
+def test_cap_keeps_the_choices_nearest_to_the_goal():
+    cfg = load_config(CONFIGS / "example1.yaml").replace(cells=(100, 100), singletons=True)
+    full = build_abstraction(cfg, "mtp")
+    capped = build_abstraction(cfg.replace(max_per_cell=3), "mtp")
+    assert np.bincount(capped.actions.choice_state).max() == 3
+    goal = cfg.goal[0]
+    for cell in np.unique(full.actions.choice_state)[::97]:  # brute force on a sample of cells
+        sel = np.flatnonzero(full.actions.choice_state == cell)
+        scored = []
+        for c in sel:
+            mem = full.targets.members(full.actions.choice_action[[c]])[0]
+            centroid = full.grid.centres(mem[mem >= 0]).mean(axis=0)
+            gap = np.maximum(np.maximum(goal[0] - centroid, centroid - goal[1]), 0)
+            scored.append((float(np.hypot(*gap)), int(full.actions.choice_action[c])))
+        want = sorted(a for _, a in sorted(scored)[:3])
+        got = capped.actions.choice_action[capped.actions.choice_state == cell].tolist()
+        assert got == want
