@@ -83,10 +83,19 @@ class IMDP:
             object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), np.float64))
         for name in ("goal", "avoid"):
             object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), bool))
+        if (self.sub_ptr is None) != (self.sub_rows is None):
+            raise ModelError("sub_ptr and sub_rows go together: give both or neither")
         if self.sub_ptr is not None:
             object.__setattr__(self, "sub_ptr", np.ascontiguousarray(self.sub_ptr, np.int64))
             object.__setattr__(self, "sub_rows", np.ascontiguousarray(self.sub_rows, np.int64))
         self._check()
+        for name in _ARRAYS + ("sub_ptr", "sub_rows"):  # frozen means the arrays too
+            arr = getattr(self, name)
+            if arr is not None:
+                if not arr.flags.owndata and arr.base is not None:
+                    arr = arr.copy()
+                    object.__setattr__(self, name, arr)
+                arr.flags.writeable = False
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -183,6 +192,31 @@ class IMDP:
                 raise ModelError("every choice needs at least one sub-region row")
             if len(self.sub_rows) and (self.sub_rows.min() < 0 or self.sub_rows.max() >= R):
                 raise ModelError("sub_rows points outside the row pool")
+            self._check_hulls()
+
+    def _check_hulls(self) -> None:
+        """Every sub-region set must lie inside its choice's row: then the hull ("imdp") model
+        contains the exact ("rmdp") one, and its value is never above it (soundness of both)."""
+        hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
+        pairs = np.unique(np.stack([hull, self.sub_rows], 1)[hull != self.sub_rows], axis=0)
+        if not len(pairs):
+            return
+        S, lens = self.n_states, self.row_lengths
+        h_idx = ranges(self.row_ptr[pairs[:, 0]], lens[pairs[:, 0]])
+        s_idx = ranges(self.row_ptr[pairs[:, 1]], lens[pairs[:, 1]])
+        h_key = np.repeat(np.arange(len(pairs)), lens[pairs[:, 0]]) * S + self.cols[h_idx]
+        s_key = np.repeat(np.arange(len(pairs)), lens[pairs[:, 1]]) * S + self.cols[s_idx]
+        pos = np.minimum(np.searchsorted(h_key, s_key), len(h_key) - 1)
+        found = h_key[pos] == s_key
+        inside = found & (self.lo[h_idx[pos]] <= self.lo[s_idx]) & \
+            (self.hi[h_idx[pos]] >= self.hi[s_idx])
+        listed = np.zeros(len(h_key), bool)
+        listed[pos[found]] = True
+        if not inside.all() or np.any(~listed & (self.lo[h_idx] > 0)):
+            bad = pairs[int(s_key[~inside][0] // S) if not inside.all() else
+                        int(h_key[~listed & (self.lo[h_idx] > 0)][0] // S)]
+            raise ModelError(f"row {bad[0]} does not contain its sub-region row {bad[1]} "
+                             "(the choice's row must be the interval hull of its sub-regions)")
 
     # -- persistence ----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:

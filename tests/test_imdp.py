@@ -65,3 +65,32 @@ def test_wrong_format_version_is_refused(tmp_path):
     np.savez(tmp_path / "old.npz", **data)
     with pytest.raises(ModelError, match="format version 99"):
         IMDP.load(tmp_path / "old.npz")
+
+
+def test_sub_region_rows_must_lie_inside_the_choice_row():
+    # row 1 = sub-region A over {1, 2}; row 2 = sub-region B, all mass on 1;
+    # row 0 = their hull: successor 2 is missing from B, so its hull lower bound must be 0.
+    def model(hull_lo, hull_hi, **change):
+        args = dict(state_ptr=[0, 1, 1, 1], choice_action=[0], choice_row=[0],
+                    row_ptr=[0, 2, 4, 5], cols=[1, 2, 1, 2, 1],
+                    lo=hull_lo + [0.3, 0.4, 1.0], hi=hull_hi + [0.6, 0.7, 1.0],
+                    goal=[False, False, True], avoid=[False, True, False],
+                    sub_ptr=[0, 2], sub_rows=[1, 2])
+        args.update(change)
+        return IMDP(**args)
+
+    assert model([0.3, 0.0], [1.0, 0.7]).has_subregions
+    with pytest.raises(ModelError, match="row 0 does not contain its sub-region row 1"):
+        model([0.35, 0.0], [1.0, 0.7])  # lower bound above sub-region A's
+    with pytest.raises(ModelError, match="row 0 does not contain its sub-region row 2"):
+        model([0.3, 0.0], [0.9, 0.7])  # upper bound below sub-region B's 1.0
+    with pytest.raises(ModelError, match="row 0 does not contain its sub-region row 2"):
+        model([0.3, 0.2], [1.0, 0.7])  # positive lower bound where B puts no mass
+    with pytest.raises(ModelError, match="sub_ptr and sub_rows go together"):
+        model([0.3, 0.0], [1.0, 0.7], sub_rows=None)
+
+
+def test_arrays_are_read_only():
+    m = tiny()
+    with pytest.raises(ValueError):
+        m.lo[0] = 0.5

@@ -29,8 +29,9 @@ from operator import index
 
 import numpy as np
 
+from ..arrays import ranges as _ranges
 from ..errors import ModelError
-from ..imdp import IMDP, _ranges
+from ..imdp import IMDP
 from .kernels import make_kernel
 from .solution import NO_ACTION, Solution
 
