@@ -83,6 +83,7 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     z0 = centre @ G.T
     radius = np.abs(G) @ half_in
     normals = zonotope_normals(np.hstack([np.eye(n), G * half_in]))
+    vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
     support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
     scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
     tol = NUM_TOL * scale
@@ -121,8 +122,8 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
                 used = ok
                 enabled = ok[:, 0]
             else:
-                enabled, used = cover_and_subregions(z0[own], radius, blo, bhi, normals,
-                                                     support_q, tol)
+                enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
+                                                support_q, tol)
             keep = np.flatnonzero(enabled)
             if len(keep):
                 parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
@@ -161,6 +162,28 @@ def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledA
                           choice_action=actions.choice_action[keep],
                           sub_ptr=np.concatenate([[0], np.cumsum(L)]).astype(np.int64),
                           sub_refs=refs, candidates=actions.candidates)
+
+
+def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, blo: np.ndarray,
+                    bhi: np.ndarray, normals: np.ndarray, support_q: np.ndarray,
+                    tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`cover_and_subregions` behind the two cheap filters of DESIGN.md: a vertex of the
+    cell in no Pre set means not covered; the lowest-index Pre set covering the whole cell means
+    covered with L = 1. Only the remaining pairs need the elementary-box test."""
+    P, m, _ = blo.shape
+    zv = z0[:, None, :] + vertices[None]  # (P, 2^n, n)
+    in_box = np.all((zv[:, :, None] >= blo[:, None] - tol) & (zv[:, :, None] <= bhi[:, None] + tol),
+                    axis=-1)  # (P, 2^n, m)
+    reject = ~np.all(in_box.any(axis=2), axis=1)
+    first_full = np.all((blo[:, 0] <= z0 - radius + tol) & (z0 + radius <= bhi[:, 0] + tol), -1)
+    covered = first_full.copy()
+    used = np.zeros((P, m), bool)
+    used[first_full, 0] = True
+    rest = np.flatnonzero(~reject & ~first_full)
+    if len(rest):
+        covered[rest], used[rest] = cover_and_subregions(z0[rest], radius, blo[rest], bhi[rest],
+                                                         normals, support_q, tol)
+    return covered, used
 
 
 def cover_and_subregions(z0: np.ndarray, radius: np.ndarray, blo: np.ndarray, bhi: np.ndarray,
