@@ -1,0 +1,303 @@
+"""The Storm backend (stormpy, in memory) and DRN export.
+
+The model is the explicit encoding of :func:`mtimdp_cli.solvers.prism.explicit_model` with
+``eps = 0`` (Storm accepts zero lower bounds for bounded properties, so the model is exact): every
+state without a choice gets a sure self-loop, and ``model="rmdp"`` uses the intermediate-state
+encoding (one system step = two model steps, ``U<=2K``).
+
+Values: ``Pmax=? [ !"unsafe" U<=K' "goal" ]`` checked twice, with
+``UncertaintyResolutionMode.ROBUST`` (nature against the controller: the certified lower bound)
+and ``COOPERATIVE`` (the optimistic upper value).
+
+Policy: Storm returns no scheduler for step-bounded properties (``res.has_scheduler()`` is
+False), and recovering a time-dependent policy from ``V_0`` alone is impossible (the greedy step
+needs every ``V_t``; running Storm once per ``k = 1..K`` would cost K model checks). So
+:func:`solve_storm` returns ``policy=None`` with ``policy_source`` saying so; ``mtimdp solve
+--backend storm`` then takes the controller's policy from the bundled solver and says so in
+``solution.json``.
+
+Construction: the model reaches Storm through a UMB archive written straight from the CSR arrays
+(``build_model_from_umb``: about 10x faster than the matrix builder on millions of transitions).
+That layout is a reconstruction of what Storm's own UMB export writes, not a documented format,
+so the tests check that it gives the same values as the ``SparseMatrixBuilder`` path bit for
+bit, and :func:`storm_model` falls back to the builder if the archive is rejected.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..arrays import ranges
+from ..errors import BackendError, ModelError
+from ..imdp import IMDP
+from .prism import Explicit, _horizon, choice_blocks, choice_labels, explicit_model
+from .solution import Solution
+
+POLICY_UNAVAILABLE = "unavailable: Storm gives no scheduler for bounded properties"
+CONSTRUCTIONS = ("auto", "umb", "builder")
+
+
+def import_stormpy() -> Any:
+    """``stormpy``, or a BackendError saying how to install it."""
+    try:
+        import stormpy
+        import stormpy.io  # noqa: F401  (UMB import lives here)
+    except ImportError:
+        raise BackendError("stormpy is not installed: pip install 'mtimdp-cli[storm]'") from None
+    return stormpy
+
+
+def solve_storm(imdp: IMDP, horizon: int, *, model: str = "imdp",
+                construction: str = "auto") -> Solution:
+    """Robust and optimistic finite-horizon reach-avoid values from Storm.
+
+    Parameters
+    ----------
+    imdp : IMDP
+        S states.
+    horizon : int
+        K >= 0 (system steps).
+    model : str
+        ``"imdp"`` or ``"rmdp"``.
+    construction : str
+        ``"auto"`` (UMB archive, builder if Storm rejects it), ``"umb"`` or ``"builder"``.
+
+    Returns
+    -------
+    Solution
+        ``lower`` / ``upper`` (S,), ``policy=None``, ``policy_source=POLICY_UNAVAILABLE``,
+        ``timings`` with ``build`` and ``check`` seconds.
+
+    Raises
+    ------
+    BackendError
+        stormpy missing, or Storm failed.
+    """
+    K = _horizon(horizon)
+    import_stormpy()  # a clear error before any work
+    t0 = time.perf_counter()
+    ex = explicit_model(imdp, model, eps=0.0)
+    sm, _ = storm_model(ex, construction)
+    t1 = time.perf_counter()
+    lower = check(sm, ex, K, "robust")
+    upper = check(sm, ex, K, "cooperative")
+    t2 = time.perf_counter()
+    S = ex.n_states
+    lower = np.minimum(lower[:S], 1.0)
+    upper = np.maximum(np.minimum(upper[:S], 1.0), lower)
+    return Solution(backend="storm", model=model, horizon=K, lower=lower, upper=upper,
+                    policy=None, policy_source=POLICY_UNAVAILABLE,
+                    timings={"build": t1 - t0, "check": t2 - t1, "solve": t2 - t0})
+
+
+def check(sm: Any, ex: Explicit, horizon: int, mode: str) -> np.ndarray:
+    """Values of every encoded state for ``Pmax=? [ !"unsafe" U<=K' "goal" ]``.
+
+    ``mode``: ``"robust"`` (nature minimises) or ``"cooperative"`` (nature maximises).
+    """
+    import stormpy
+
+    resolution = {"robust": stormpy.UncertaintyResolutionMode.ROBUST,
+                  "cooperative": stormpy.UncertaintyResolutionMode.COOPERATIVE}[mode]
+    prop = stormpy.parse_properties(ex.property_text(horizon, "Pmax"))[0]
+    try:
+        res = stormpy.model_checking(sm, prop, uncertainty_resolution_mode=resolution)
+    except RuntimeError as exc:
+        raise BackendError(f"Storm failed: {exc}") from None
+    values = np.asarray(res.get_value_vector(), dtype=np.float64)
+    if values.shape != (ex.model.n_states,):
+        raise BackendError(f"Storm returned {values.shape} values for {ex.model.n_states} "
+                           "states")
+    return values
+
+
+def storm_model(ex: Explicit, construction: str = "auto") -> tuple[Any, str]:
+    """The encoded model as a stormpy ``SparseMdp[Interval]``.
+
+    Returns
+    -------
+    model, str
+        The model and the construction used (``"umb"`` or ``"builder"``).
+    """
+    if construction not in CONSTRUCTIONS:
+        raise ModelError(f"unknown construction {construction!r}: expected one of "
+                         f"{', '.join(CONSTRUCTIONS)}")
+    if construction in ("auto", "umb"):
+        try:
+            return _from_umb(ex), "umb"
+        except (RuntimeError, OSError, ValueError) as exc:
+            if construction == "umb":
+                raise BackendError(f"Storm rejected the UMB archive: {exc}") from None
+    return _from_builder(ex), "builder"
+
+
+def _expanded(m: IMDP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per choice, its row's entries: ``(choice_ptr (C+1,), cols, lo, hi)``."""
+    lens = m.row_lengths[m.choice_row]
+    choice_ptr = np.zeros(m.n_choices + 1, np.int64)
+    np.cumsum(lens, out=choice_ptr[1:])
+    idx = ranges(m.row_ptr[m.choice_row], lens)
+    return choice_ptr, m.cols[idx], m.lo[idx], m.hi[idx]
+
+
+def _bits(mask: np.ndarray) -> bytes:
+    """Bit vector as UMB stores it: little-endian bits packed in uint64 words."""
+    raw = np.packbits(np.asarray(mask, bool), bitorder="little").tobytes()
+    return raw + b"\0" * (((len(mask) + 63) // 64) * 8 - len(raw))
+
+
+def _labels(ex: Explicit) -> dict[str, np.ndarray]:
+    m = ex.model
+    init = np.zeros(m.n_states, bool)
+    init[:ex.n_states] = True
+    return {"init": init, "goal": m.goal & True, "unsafe": m.avoid & True}
+
+
+def write_umb(ex: Explicit, path: str | Path) -> None:
+    """An uncompressed UMB archive of the encoded model (see the module docstring)."""
+    m = ex.model
+    choice_ptr, cols, lo, hi = _expanded(m)
+    labels = _labels(ex)
+    prob = np.empty((len(cols), 2), "<f8")
+    prob[:, 0] = lo
+    prob[:, 1] = hi
+    aps = {k: v for k, v in labels.items() if k != "init"}
+    index = {
+        "format-version": 1, "format-revision": 0, "file-data": {"tool": "mtimdp"},
+        "transition-system": {
+            "time": "discrete", "#players": 1, "#states": m.n_states, "#choices": m.n_choices,
+            "#branches": len(cols), "#initial-states": int(labels["init"].sum()),
+            "#observations": 0, "#choice-actions": 0, "#branch-actions": 0,
+            "branch-probability-type": {"type": "double-interval", "size": 128}},
+        "annotations": {"aps": {k: {"alias": k, "applies-to": ["states"],
+                                    "type": {"type": "bool", "size": 1}} for k in aps}},
+    }
+    files = {
+        "index.json": json.dumps(index).encode(),
+        "state-to-choices.bin": m.state_ptr.astype("<u8").tobytes(),
+        "state-is-initial.bin": _bits(labels["init"]),
+        "choice-to-branches.bin": choice_ptr.astype("<u8").tobytes(),
+        "branch-to-target.bin": cols.astype("<u8").tobytes(),
+        "branch-to-probability.bin": prob.tobytes(),
+    }
+    for k, mask in aps.items():
+        files[f"annotations/aps/{k}/states/values.bin"] = _bits(mask)
+    with tarfile.open(path, "w") as tf:
+        for name, data in files.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            tf.addfile(info, io.BytesIO(data))
+
+
+def _from_umb(ex: Explicit) -> Any:
+    import stormpy
+    import stormpy.io
+
+    with tempfile.TemporaryDirectory(prefix="mtimdp-storm-") as tmp:
+        path = Path(tmp) / "model.umb"
+        write_umb(ex, path)
+        opts = stormpy.io.UmbImportOptions()
+        opts.build_state_valuations = False  # there are none (and it avoids a warning)
+        sm = stormpy.build_model_from_umb(str(path), options=opts)
+    m = ex.model
+    if (sm.nr_states, sm.nr_choices, sm.nr_transitions) != (m.n_states, m.n_choices,
+                                                            m.n_transitions):
+        raise ValueError(f"UMB model has {sm.nr_states} states, {sm.nr_choices} choices, "
+                         f"{sm.nr_transitions} transitions; expected {m.n_states}, "
+                         f"{m.n_choices}, {m.n_transitions}")
+    return sm
+
+
+def _from_builder(ex: Explicit) -> Any:
+    """The documented path: ``SparseMatrixBuilder[Interval]`` (one Interval object per
+    transition, hence slower)."""
+    from stormpy import Interval
+    from stormpy.datastructures import BitVector, SparseMatrixBuilder
+    from stormpy.models import SparseMdp, SparseModelComponents, StateLabeling
+
+    m = ex.model
+    choice_ptr, cols, lo, hi = _expanded(m)
+    rows = np.repeat(np.arange(m.n_choices), np.diff(choice_ptr))
+    b = SparseMatrixBuilder[Interval](rows=m.n_choices, columns=m.n_states, entries=len(cols),
+                                      force_dimensions=True, has_custom_row_grouping=True,
+                                      row_groups=m.n_states)
+    values = [Interval(a, c) for a, c in zip(lo.tolist(), hi.tolist(), strict=True)]
+    b.add_next_values(rows.tolist(), cols.tolist(), values, m.state_ptr[:-1].tolist())
+    matrix = b.build()
+    labeling = StateLabeling(m.n_states)
+    for name, mask in _labels(ex).items():
+        labeling.add_label(name)
+        labeling.set_states(name, BitVector(m.n_states, np.flatnonzero(mask).tolist()))
+    comps = SparseModelComponents[Interval](transition_matrix=matrix, state_labeling=labeling)
+    return SparseMdp[Interval](comps)
+
+
+def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
+               model: str = "imdp") -> Path:
+    """Write the encoded model as Storm's explicit DRN text (``@value_type: double-interval``).
+
+    Parameters
+    ----------
+    imdp : IMDP
+    path : path
+        The ``.drn`` file (its folder is created).
+    horizon : int, optional
+        If given, also write ``<path>.props`` beside it with
+        ``Pmax=? [ !"unsafe" U<=K' "goal" ]`` (check it with robust uncertainty resolution for
+        the lower bound, cooperative for the upper).
+    model : str
+        ``"imdp"`` or ``"rmdp"`` (intermediate-state encoding, ``K' = 2K``).
+
+    Returns
+    -------
+    Path
+        The ``.drn`` file. Deterministic text: states in order, labels after the state number
+        (``init`` on every original state, ``goal``, ``unsafe``), ``action a<id>`` (``absorb``
+        for added self-loops, ``sub`` for intermediate states), successors ``dst : [lo, hi]``
+        in increasing order, numbers in shortest round-trip form.
+    """
+    ex = explicit_model(imdp, model, eps=0.0)
+    m = ex.model
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    labels = _labels(ex)
+    names = np.array(["", " init", " goal", " init goal", " unsafe", " init unsafe",
+                      " goal unsafe", " init goal unsafe"])
+    code = labels["init"] + 2 * labels["goal"] + 4 * labels["unsafe"]
+    state_text = names[code].tolist()
+    tmp = path.with_name(f".{path.name}.partial")
+    with open(tmp, "w", newline="\n") as fh:
+        fh.write("// written by mtimdp\n@type: MDP\n@value_type: double-interval\n@parameters\n\n"
+                 f"@reward_models\n\n@nr_states\n{m.n_states}\n@nr_choices\n{m.n_choices}\n"
+                 "@model\n")
+        first_choice = m.state_ptr[:-1]
+        is_first = np.zeros(m.n_choices, bool)
+        is_first[first_choice[np.diff(m.state_ptr) > 0]] = True
+        starts = is_first.tolist()
+        idx = 0
+        for chunk in choice_blocks(m, choice_labels(m.choice_action), "\t\t{entry}\n",
+                                   entry="{c} : [{lo}, {hi}]", choice_head="\taction {label}\n"):
+            parts = []
+            for s, text in chunk:
+                if starts[idx]:
+                    parts.append(f"state {s}{state_text[s]}\n")
+                parts.append(text)
+                idx += 1
+            fh.write("".join(parts))
+    tmp.replace(path)
+    if horizon is not None:
+        K = _horizon(horizon)
+        path.with_suffix(".props").write_text(ex.property_text(K, "Pmax") + "\n")
+    return path
+
+
+__all__ = ["POLICY_UNAVAILABLE", "check", "export_drn", "import_stormpy", "solve_storm",
+           "storm_model", "write_umb"]
