@@ -484,3 +484,20 @@ def test_medium_models_match_reference():
                 np.testing.assert_allclose(sol.upper, ref_upper, atol=TOL, rtol=0)
                 achieved = reference.evaluate_policy(m, 4, sol.policy, model)
                 np.testing.assert_allclose(achieved, sol.lower, atol=TOL, rtol=0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.floats(0, 0.3)), min_size=1, max_size=80),
+       st.floats(0, 1))
+def test_quickselect_fill_equals_sort_then_fill(pairs, left):
+    """The long-row path (three-way quickselect) against a plain sort; keys with many ties."""
+    from mtimdp_cli.solvers.kernels import _fill_py, _select_fill_py
+
+    keys = np.array([k / 7 for k, _ in pairs])
+    gaps = np.array([g for _, g in pairs])
+    for sign in (1.0, -1.0):
+        k_sel = sign * keys  # the kernel passes -u for the optimistic order
+        want = _fill_py(len(keys), k_sel[np.argsort(k_sel, kind="stable")],
+                        gaps[np.argsort(k_sel, kind="stable")], left, 0.0, sign)
+        got = _select_fill_py(len(keys), k_sel.copy(), gaps.copy(), left, 0.0, sign)
+        assert got == pytest.approx(want, abs=1e-12)

@@ -42,7 +42,7 @@ KERNELS = ("auto", "numpy", "numba")
 _NUMPY_CHUNK_ENTRIES = 1 << 20
 
 # Rows up to this length are sorted by insertion sort in the numba kernel (quadratic, but without
-# allocation and fast for the short rows of grid abstractions); longer rows use ``np.argsort``.
+# allocation and fast for the short rows of grid abstractions); longer rows use a quickselect.
 _INSERTION_MAX = 32
 
 # Rows per parallel work item of the numba kernel: each item allocates its sort buffers once.
@@ -291,14 +291,54 @@ def _sort_pairs_py(n, keys, gaps):  # pragma: no cover - compiled
         gaps[m + 1] = gap
 
 
-def _sort_long_py(n, keys, gaps):  # pragma: no cover - compiled
-    """Sort the first ``n`` (key, gap) pairs by key with ``np.argsort``; a separate function so
-    that its allocation stays out of the short-row path, which the compiler inlines."""
-    perm = np.argsort(keys[:n])
-    sorted_keys = keys[:n][perm]
-    sorted_gaps = gaps[:n][perm]
-    keys[:n] = sorted_keys
-    gaps[:n] = sorted_gaps
+def _select_fill_py(n, keys, gaps, left, acc, sign):  # pragma: no cover - compiled
+    """The result of sorting the first ``n`` (key, gap) pairs by key and then :func:`_fill`,
+    without sorting: a three-way quickselect that only orders the pairs around the point where
+    ``left`` runs out. Expected O(n), in place, no allocation (long rows of fine grids)."""
+    a = 0
+    b = n
+    while b > a and left > 0.0:
+        pivot = keys[(a + b) // 2]
+        lt = a
+        i = a
+        gt = b
+        s_lt = 0.0
+        w_lt = 0.0
+        while i < gt:  # Dutch flag: [a, lt) < pivot, [lt, i) == pivot, [gt, b) > pivot
+            k = keys[i]
+            if k < pivot:
+                g = gaps[i]
+                keys[i] = keys[lt]
+                gaps[i] = gaps[lt]
+                keys[lt] = k
+                gaps[lt] = g
+                s_lt += g
+                w_lt += g * k
+                lt += 1
+                i += 1
+            elif k > pivot:
+                gt -= 1
+                g = gaps[i]
+                keys[i] = keys[gt]
+                gaps[i] = gaps[gt]
+                keys[gt] = k
+                gaps[gt] = g
+            else:
+                i += 1
+        if s_lt >= left:  # the mass runs out among the smaller keys: look only there
+            b = lt
+            continue
+        acc += sign * w_lt  # exact: sign is +-1
+        left -= s_lt
+        s_eq = 0.0
+        for k in range(lt, gt):
+            s_eq += gaps[k]
+        if s_eq >= left:
+            return acc + left * sign * pivot
+        acc += s_eq * sign * pivot
+        left -= s_eq
+        a = gt
+    return acc
 
 
 def _fill_py(n, keys, gaps, left, acc, sign):  # pragma: no cover - compiled
@@ -351,13 +391,13 @@ def _rows_chunk_py(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper,
         left = 1.0 - slo
         if left > 0.0:
             if n > _INSERTION_MAX:
-                _sort_long(n, key_v, gap_v)
-                _sort_long(n, key_u, gap_u)
+                acc_v = _select_fill(n, key_v, gap_v, left, acc_v, 1.0)
+                acc_u = _select_fill(n, key_u, gap_u, left, acc_u, -1.0)
             else:
                 _sort_pairs(n, key_v, gap_v)
                 _sort_pairs(n, key_u, gap_u)
-            acc_v = _fill(n, key_v, gap_v, left, acc_v, 1.0)
-            acc_u = _fill(n, key_u, gap_u, left, acc_u, -1.0)
+                acc_v = _fill(n, key_v, gap_v, left, acc_v, 1.0)
+                acc_u = _fill(n, key_u, gap_u, left, acc_u, -1.0)
         lower[i] = acc_v
         upper[i] = acc_u
 
@@ -381,7 +421,7 @@ def _rows_serial_py(row_ptr, cols, lo, hi, rows, v, u, lower, upper,
 if _numba is not None:
     _prange = _numba.prange
     _sort_pairs = _numba.njit(cache=True, nogil=True, inline="always")(_sort_pairs_py)
-    _sort_long = _numba.njit(cache=True, nogil=True)(_sort_long_py)
+    _select_fill = _numba.njit(cache=True, nogil=True)(_select_fill_py)
     _fill = _numba.njit(cache=True, nogil=True, inline="always")(_fill_py)
     _rows_chunk = _numba.njit(cache=True, nogil=True, inline="always")(_rows_chunk_py)
     _numba_rows = _numba.njit(parallel=True, cache=True, nogil=True)(_rows_parallel_py)

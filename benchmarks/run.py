@@ -1,0 +1,99 @@
+"""``make bench``: run every case in its own process, write benchmarks/results.json and a table.
+
+Usage::
+
+    python -m benchmarks.run                 # all cases
+    python -m benchmarks.run di22_mtp growth # some cases
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from benchmarks.cases import CASES
+
+HERE = Path(__file__).resolve().parent
+
+
+def run_case(name: str, env: dict) -> dict:
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.cases", name], cwd=HERE.parent,
+                          env=env, capture_output=True, text=True, timeout=3600)
+    if proc.returncode != 0:
+        return {"error": proc.stderr.strip().splitlines()[-1:] or ["failed"]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def summary_lines(res: dict) -> list[str]:
+    """The readable table: one line per target, with the ratio to the peer where one exists."""
+    lines = []
+
+    def add(what: str, value: float | None, target: str, peer: str = "") -> None:
+        v = "n/a" if value is None else f"{value:.3f} s"
+        lines.append(f"{what:<52} {v:>12}  {target:<14} {peer}")
+
+    get = lambda case, *keys: _dig(res.get(case, {}), keys)  # noqa: E731
+    t = get("di22_mtp", "rmdp", "total_s")
+    add("double integrator 22x22 MTP build+solve", t, "<= 0.5 s",
+        f"paper 43.7 s ({43.7 / t:.0f}x)" if t else "")
+    t = get("di_table", "total_s")
+    add("double integrator, all five partitions (MTP)", t, "<= 2 s",
+        f"paper 126.5 s ({126.5 / t:.0f}x)" if t else "")
+    add("Example 1 (50x50) MTP build+solve", get("example1", "total_s"), "<= 1 s")
+    t = get("di44_stp", "total_s")
+    add("double integrator 44x44 STP build+solve", t, "<= 1 s",
+        f"seed code 41.8 s ({41.8 / t:.0f}x)" if t else "")
+    tb, ts = get("solver_bundled", "solve_s"), get("solver_storm", "solve_s")
+    add("robust VI 50k states / 5M transitions, K=50", tb, "<= Storm",
+        f"Storm {ts:.2f} s ({ts / tb:.1f}x)" if tb and ts else "Storm n/a")
+    tp = get("solver_prism", "solve_s")
+    add("  ... versus PRISM", tb, "<= 0.25 PRISM",
+        f"PRISM {tp:.2f} s ({tb / tp:.2f} of it)" if tb and tp else "PRISM n/a")
+    add("2-D 200x200 (Example-1 dynamics) MTP build+solve", get("scale_2d", "total_s"),
+        "<= 60 s", f"peak {get('scale_2d', 'peak_mb')} MB")
+    t3 = get("scale_3d", "mtp", "total_s")
+    add("3-D 51,200 cells (triple integrator) MTP", t3, "<= 300 s",
+        f"peak {get('scale_3d', 'peak_mb')} MB")
+    g = res.get("growth", {})
+    if "rows" in g:
+        lines.append("")
+        lines.append("growth (Example-1 dynamics, <= 8 actions per cell):")
+        lines.append(f"{'cells/axis':>10} {'cells':>8} {'state-act':>10} {'transitions':>12} "
+                     f"{'pooled':>10} {'build s':>8} {'solve s':>8} {'peak MB':>8}")
+        for r in g["rows"]:
+            lines.append(f"{r['cells_per_axis']:>10} {r['cells']:>8} {r['state_actions']:>10} "
+                         f"{r['transitions']:>12} {r['pooled_entries']:>10} {r['build_s']:>8.3f} "
+                         f"{r['solve_s']:>8.3f} {r['peak_mb']:>8}")
+        lines.append(f"log-log slope of build time: vs transitions "
+                     f"{g['build_time_vs_transitions_loglog_slope']}, vs cells "
+                     f"{g['build_time_vs_cells_loglog_slope']}")
+    return lines
+
+
+def _dig(d: dict, keys: tuple) -> float | None:
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def main(argv: list[str]) -> None:
+    names = argv or list(CASES)
+    out_dir = tempfile.mkdtemp(prefix="mtimdp-bench-")
+    env = {**os.environ, "MTIMDP_BENCH_OUT": out_dir, "PYTHONPATH": str(HERE.parent)}
+    results_path = HERE / "results.json"
+    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    for name in names:
+        print(f"running {name} ...", file=sys.stderr, flush=True)
+        results[name] = run_case(name, env)
+    results_path.write_text(json.dumps(results, indent=2) + "\n")
+    print("\n".join(summary_lines(results)))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
