@@ -26,7 +26,7 @@ def run(*args):
 def test_build_writes_the_model_and_summary(tmp_path):
     out = tmp_path / "di"
     res = run("build", str(CONFIGS / "double_integrator.yaml"), "--method", "stp", "--out",
-              str(out), "--quiet")
+              str(out), "--quiet", "--prism-dir", str(tmp_path / "pm"))
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "build.json").read_text())
     assert all(k in summary for k in REQUIRED)
@@ -39,12 +39,22 @@ def test_build_writes_the_model_and_summary(tmp_path):
     saved = load_config(out / "config.yaml")
     assert saved.to_raw() == load_config(CONFIGS / "double_integrator.yaml").to_raw()
     assert "STP abstraction of double_integrator: 484 cells, 1664 state-actions" in res.output
+    pm = tmp_path / "pm" / "double_integrator-stp"
+    tra = (pm / "double_integrator-stp.tra").read_text().splitlines()
+    states, choices, transitions = map(int, tra[0].split())
+    assert states == 485 and len(tra) == transitions + 1
+    assert f"PRISM model: {pm / 'run_prism.sh'}" in res.output
 
 
 def test_build_json_output_and_determinism(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    ra = run("build", str(CONFIGS / "example1.yaml"), "--out", str(a), "--json")
-    run("build", str(CONFIGS / "example1.yaml"), "--out", str(b), "--quiet")
+    pm = tmp_path / "pm"
+    ra = run("build", str(CONFIGS / "example1.yaml"), "--out", str(a), "--json", "--prism-dir",
+             str(pm / "a"))
+    run("build", str(CONFIGS / "example1.yaml"), "--out", str(b), "--quiet", "--prism-dir",
+        str(pm / "b"))
+    for f in (pm / "a" / "example1-mtp").iterdir():  # PRISM files are deterministic too
+        assert f.read_bytes() == (pm / "b" / "example1-mtp" / f.name).read_bytes()
     data = json.loads(ra.output)
     assert data["state_actions"] == 2401 and data["L_max"] == 2 and data["out"] == str(a)
     assert (a / "abstraction.npz").read_bytes() == (b / "abstraction.npz").read_bytes()
@@ -86,7 +96,7 @@ def test_recorded_samples_are_used(tmp_path):
     raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
     cfg = tmp_path / "c.yaml"
     cfg.write_text(yaml.safe_dump(raw))
-    res = run("build", str(cfg), "--out", str(tmp_path / "o"), "--json")
+    res = run("build", str(cfg), "--out", str(tmp_path / "o"), "--json", "--no-prism")
     data = json.loads(res.output)
     assert data["samples"] == 5000 and data["pilot_samples"] == 0
     assert data["window"] == [[-2, 2], [-2, 2]]

@@ -9,6 +9,7 @@ import click
 from ..abstraction import build_abstraction
 from ..config import load_config
 from ..runs import save_build
+from ..solvers.prism import EXPORT_ROOT, export_build
 from .main import cli, common_options, emit, show_progress, warn
 
 
@@ -19,25 +20,33 @@ from .main import cli, common_options, emit, show_progress, warn
                    "default: the config's `method`.")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run folder to write (default: runs/<name>-<method>).")
+@click.option("--prism/--no-prism", "prism", default=True, show_default=True,
+              help="Also write the PRISM explicit model (prism_models/<name>-<method>/).")
+@click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path(EXPORT_ROOT), show_default=True, help="Where the PRISM folders go.")
 @common_options
-def build(config: Path, method: str | None, out: Path | None, quiet: bool,
-          as_json: bool) -> None:
+def build(config: Path, method: str | None, out: Path | None, prism: bool, prism_dir: Path,
+          quiet: bool, as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
 
-    Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings) and a
-    copy of the config, all at once: a failed build leaves no partial folder.
+    Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings) and
+    the effective config, all at once: a failed build leaves no partial folder. Also exports
+    the model for PRISM (skip with --no-prism on very large models).
     """
     cfg = load_config(config)
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
     out = out or Path("runs") / f"{cfg.name}-{ab.method}"
     save_build(ab, out)
+    exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
+        if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
-    emit({**s, "out": str(out)}, as_json,
+    where = f"\nPRISM model: {exported.script}" if exported else ""
+    emit({**s, "out": str(out), "prism": str(exported.folder) if exported else None}, as_json,
          f"{s['method'].upper()} abstraction of {s['name']}: {s['cells']} cells, "
          f"{s['state_actions']} state-actions, {s['transitions']} transitions, "
          f"{s['target_sets']} target sets, L_max {s['L_max']}\n"
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"
-         f"time: {s['timings']['total']:.3f} s -> {out}")
+         f"time: {s['timings']['total']:.3f} s -> {out}{where}")

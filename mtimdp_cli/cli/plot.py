@@ -8,10 +8,11 @@ import click
 
 from ..errors import MtimdpError
 from ..output import atomic_files
+from ..pipeline import load_controller, load_run_config
 from ..plot import plot_heatmap, plot_partition, plot_trajectories, trajectory_starts
 from ..simulation import fresh_seed, noise_source
 from .main import cli, common_options, emit, warn
-from .simulate import load_controller, load_run_config, parse_x0
+from .simulate import parse_x0
 
 
 @cli.command("plot")

@@ -8,35 +8,9 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ..config import Config, load_config
-from ..controller import CONTROLLER_FILE, Controller
-from ..errors import InputError, MtimdpError
-from ..output import atomic_files, write_json
-from ..runs import CONFIG_FILE
-from ..simulation import default_starts, fresh_seed, noise_source, simulate
-from .main import cli, common_options, emit, warn
-
-SIMULATION_FILE = "simulation.json"
-
-
-def load_controller(folder: Path) -> Controller:
-    """DIR/controller.json, with errors that name the folder or file."""
-    if not folder.is_dir():
-        raise InputError(folder, "no such run folder")
-    return Controller.load(folder / CONTROLLER_FILE)
-
-
-def load_run_config(folder: Path, controller: Controller) -> Config:
-    """DIR/config.yaml (the noise description), checked against the controller."""
-    path = folder / CONFIG_FILE
-    if not path.is_file():
-        raise InputError(path, "config file not found (a build folder keeps a copy of its "
-                         "config)")
-    config = load_config(path)
-    if config.ndim != controller.ndim:
-        raise InputError(path, f"config has dimension {config.ndim}, the controller "
-                         f"{controller.ndim}")
-    return config
+from ..errors import MtimdpError
+from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
+from .main import cli, common_options, emit, show_progress, warn
 
 
 def parse_x0(texts: tuple[str, ...], n: int) -> np.ndarray:
@@ -89,38 +63,25 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
     FOLDER/simulation.json. A start VIOLATES its bound when the upper end of its confidence
     interval lies below the certified lower bound; the exit status is 0 either way.
     """
-    ctl = load_controller(folder)
-    cfg = load_run_config(folder, ctl)
-    starts = parse_x0(x0, ctl.ndim) if x0 else default_starts(ctl, all_cells=all_cells)
-    source = noise_source(cfg, noise)
-    seed = fresh_seed(cfg) if seed is None else seed
-    runs = runs or int(cfg.simulate["runs"])
-    warnings = list(source.warnings)
-    if noise == "config" and seed == cfg.noise.seed:
-        warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "
-                        "training samples and is not an independent check")
+    starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
+    data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
+                                  noise=noise, delta=delta,
+                                  progress=show_progress(quiet, as_json))
     warn(warnings, quiet or as_json)
-    res = simulate(ctl, source, starts, runs, seed, delta, progress=not quiet and not as_json)
-    data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
-            "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,
-            "status": "violations" if res.n_violations else "ok"}
-    limit = cfg.expect.get("max_violations")
-    if limit is not None:
-        data["expect_max_violations"] = limit
-    with atomic_files(folder) as tmp:
-        write_json(tmp / SIMULATION_FILE, data)
-    v = res.n_violations
+    limit = data.get("expect_max_violations")
+    v, n_starts = data["violations"], data["starts"]
     head = f"{'start':<24} {'cell':>7} {'bound':>8} {'rate':>8}  {'CI':<19} "
     rows = [head.rstrip()] + [
         f"{_fmt_state(s['start']):<24} {s['cell']:>7} {s['bound']:>8.4f} {s['rate']:>8.4f}  "
         f"[{s['ci'][0]:.4f}, {s['ci'][1]:.4f}] " + ("VIOLATION" if s["violation"] else "")
         for s in data["per_start"]]
-    verdict = (f"VIOLATIONS: {v} of {res.n_starts} starts have an empirical rate significantly "
+    verdict = (f"VIOLATIONS: {v} of {n_starts} starts have an empirical rate significantly "
                f"below the certified bound" if v else "no violation")
-    summary = (f"{res.n_starts} starts x {runs} runs, K = {res.horizon}, seed {seed}, noise "
-               f"{source.description}: {verdict} (CI upper < bound at delta = {delta:g}; "
+    summary = (f"{n_starts} starts x {data['runs']} runs, K = {data['horizon']}, "
+               f"seed {data['seed']}, noise {data['noise']}: {verdict} "
+               f"(CI upper < bound at delta = {delta:g}; "
                f"false-alarm bound {data['false_alarm_bound']:.2g}); "
-               f"{res.seconds:.2f} s -> {folder / SIMULATION_FILE}")
+               f"{data['seconds']:.2f} s -> {folder / SIMULATION_FILE}")
     if limit is not None and v > limit:
         summary += f"\nexpect.max_violations = {limit} EXCEEDED"
     emit(data, as_json, "\n".join(r.rstrip() for r in rows) + "\n" + summary)

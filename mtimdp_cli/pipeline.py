@@ -1,0 +1,184 @@
+"""Whole stages on run folders: solve, simulate, and build + solve + simulate.
+
+The CLI commands are thin layers over these functions; ``batch`` runs them in parallel.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config, load_config
+from .controller import CONTROLLER_FILE, Controller, build_controller
+from .errors import InputError, ModelError
+from .imdp import IMDP
+from .output import atomic_files, write_json
+from .runs import CONFIG_FILE, load_run
+from .simulation import default_starts, fresh_seed, noise_source, simulate
+from .solvers import bundled
+from .solvers.solution import Solution
+
+SIMULATION_FILE = "simulation.json"
+SOLUTION_FILE = "solution.json"
+POLICY_FILE = "policy.npy"
+BACKENDS = ("bundled", "prism", "storm")
+
+
+def run_backend(imdp: IMDP, horizon: int, backend: str, model: str, *, prism: str | None = None,
+                javamaxmem: str | None = None, progress: bool = False) -> Solution:
+    """Solve with the chosen backend (PRISM and Storm are imported only when used)."""
+    if backend == "bundled":
+        return bundled.solve(imdp, horizon, model=model, progress=progress)
+    if backend == "prism":
+        from .solvers.prism import solve_prism
+        return solve_prism(imdp, horizon, model=model, prism=prism, javamaxmem=javamaxmem)
+    if backend == "storm":
+        from .solvers.storm import solve_storm
+        return solve_storm(imdp, horizon, model=model)
+    raise ModelError(f"unknown backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+
+
+def with_policy(imdp: IMDP, sol: Solution, progress: bool = False) -> tuple[Solution, dict]:
+    """The solution with a policy: a backend without one (Storm) gets the bundled solver's,
+    whose values are compared with the backend's. Returns ``(solution, extra summary keys)``."""
+    if sol.policy is not None:
+        return sol, {}
+    t0 = time.perf_counter()
+    ref = bundled.solve(imdp, sol.horizon, model=sol.model, progress=progress)
+    diff = float(np.max(np.abs(ref.lower - sol.lower), initial=0.0))
+    source = (f"bundled solver ({sol.backend}: {sol.policy_source}); its values differ from "
+              f"{sol.backend}'s by at most {diff:.3g}")
+    timings = {**sol.timings, "policy (bundled)": time.perf_counter() - t0}
+    return (dataclasses.replace(sol, policy=ref.policy, policy_source=source, timings=timings),
+            {"policy_check_max_abs_diff": diff})
+
+
+def summary(sol: Solution, cells: int) -> dict:
+    """Figures over the first ``cells`` states (the partition cells; the sink is excluded)."""
+    lower = sol.lower[:cells]
+    return {
+        "backend": sol.backend, "model": sol.model, "horizon": sol.horizon,
+        "states": int(len(sol.lower)), "cells": int(cells),
+        "reach_fraction": float(np.mean(lower > 0)) if cells else 0.0,
+        "mean_lower": float(lower.mean()) if cells else 0.0,
+        "min_lower": float(lower.min()) if cells else 0.0,
+        "max_lower": float(lower.max()) if cells else 0.0,
+        "policy_source": sol.policy_source,
+    }
+
+
+def _eps_note(imdp: IMDP, sol: Solution) -> dict:
+    if sol.backend != "prism":
+        return {}
+    from .solvers.prism import DEFAULT_EPS, explicit_model
+    bound = explicit_model(imdp, sol.model, DEFAULT_EPS).value_bound(sol.horizon)
+    return {"prism_eps": DEFAULT_EPS, "prism_eps_value_bound": bound}
+
+
+def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = None,
+              model: str | None = None, prism: str | None = None,
+              javamaxmem: str | None = None, progress: bool = False) -> dict:
+    """Solve a run folder; writes ``solution.json``, ``policy.npy`` and (when the controller
+    module is available) ``controller.json`` into it, all at once. Returns the summary."""
+    t0 = time.perf_counter()
+    run = load_run(folder)
+    imdp = run.imdp
+    K = int(run.build["horizon"]) if horizon is None else horizon
+    model = model or ("rmdp" if imdp.has_subregions else "imdp")
+    sol = run_backend(imdp, K, backend, model, prism=prism, javamaxmem=javamaxmem,
+                      progress=progress)
+    sol, extra = with_policy(imdp, sol, progress)
+    cells = int(run.build.get("sink_state", imdp.n_states - 1))
+    result = {**summary(sol, cells), **extra, **_eps_note(imdp, sol),
+              "sink_state": cells}
+    for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee"):
+        if key in run.build:
+            result[key] = run.build[key]
+    with atomic_files(folder) as tmp:
+        np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
+        written = [SOLUTION_FILE, POLICY_FILE]
+        build_controller(run, sol).save(tmp / CONTROLLER_FILE)
+        written.append(CONTROLLER_FILE)
+        result["files"] = written
+        result["timings"] = {**sol.timings, "total": time.perf_counter() - t0}
+        write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper})
+    return result
+
+
+def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str = "imdp",
+              goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
+              prism: str | None = None, javamaxmem: str | None = None,
+              progress: bool = False) -> dict:
+    """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
+    ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file)."""
+    from .solvers.prism import read_prism
+
+    t0 = time.perf_counter()
+    pm = read_prism(path, goal_label=goal, avoid_label=avoid)
+    sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
+                      progress=progress)
+    sol, extra = with_policy(pm.imdp, sol, progress)
+    out = out or path.with_name(f"{path.stem}-solution")
+    out.mkdir(parents=True, exist_ok=True)
+    result = {**summary(sol, pm.imdp.n_states), **extra, **_eps_note(pm.imdp, sol),
+              "source": str(path), "goal_label": goal, "avoid_label": avoid,
+              "absorbing_self_loops": pm.absorbing, "action_names": pm.action_names,
+              "files": [SOLUTION_FILE, POLICY_FILE]}
+    with atomic_files(out) as tmp:
+        np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
+        result["timings"] = {**pm.timings, **sol.timings, "total": time.perf_counter() - t0}
+        write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper})
+    result["out"] = str(out)
+    return result
+
+
+def load_controller(folder: Path) -> Controller:
+    """DIR/controller.json, with errors that name the folder or file."""
+    if not folder.is_dir():
+        raise InputError(folder, "no such run folder")
+    return Controller.load(folder / CONTROLLER_FILE)
+
+
+def load_run_config(folder: Path, controller: Controller) -> Config:
+    """DIR/config.yaml (the noise description), checked against the controller."""
+    path = folder / CONFIG_FILE
+    if not path.is_file():
+        raise InputError(path, "config file not found (a build folder keeps a copy of its "
+                         "config)")
+    config = load_config(path)
+    if config.ndim != controller.ndim:
+        raise InputError(path, f"config has dimension {config.ndim}, the controller "
+                         f"{controller.ndim}")
+    return config
+
+
+def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
+                 runs: int | None = None, seed: int | None = None, noise: str = "config",
+                 delta: float = 1e-3, progress: bool = False) -> tuple[dict, list[str]]:
+    """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
+
+    Returns the result (as written) and warnings for the user.
+    """
+    ctl = load_controller(folder)
+    cfg = load_run_config(folder, ctl)
+    starts = default_starts(ctl, all_cells=all_cells) if starts is None else starts
+    source = noise_source(cfg, noise)
+    seed = fresh_seed(cfg) if seed is None else seed
+    runs = runs or int(cfg.simulate["runs"])
+    warnings = list(source.warnings)
+    if noise == "config" and seed == cfg.noise.seed:
+        warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "
+                        "training samples and is not an independent check")
+    res = simulate(ctl, source, starts, runs, seed, delta, progress=progress)
+    data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
+            "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,
+            "status": "violations" if res.n_violations else "ok"}
+    limit = cfg.expect.get("max_violations")
+    if limit is not None:
+        data["expect_max_violations"] = limit
+    with atomic_files(folder) as tmp:
+        write_json(tmp / SIMULATION_FILE, data)
+    return data, warnings
