@@ -35,3 +35,5 @@ unseen:
   margin: 1
 labelling:
   goal: inner
+simulate:
+  runs: 300              # trajectories per start for `mtimdp simulate` / `mtimdp run`

@@ -182,3 +182,60 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     with atomic_files(folder) as tmp:
         write_json(tmp / SIMULATION_FILE, data)
     return data, warnings
+
+
+def run_config(config_path: Path, out: Path | None = None, *, method: str | None = None,
+               backend: str = "bundled", model: str | None = None, runs: int | None = None,
+               simulate_starts: bool = True, progress: bool = False) -> dict:
+    """Build, solve and (optionally) simulate one config into a run folder.
+
+    Returns a summary: the build figures, the solution figures, the simulation verdict, the
+    ``expect`` checks of the config (see :func:`check_expectations`) and where time went.
+    """
+    from .abstraction import build_abstraction
+    from .runs import save_build
+
+    t0 = time.perf_counter()
+    cfg = load_config(config_path)
+    ab = build_abstraction(cfg, method, progress=progress)
+    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{ab.method}"
+    save_build(ab, out)
+    solved = solve_run(out, backend=backend, model=model, progress=progress)
+    result = {"config": str(config_path), "name": cfg.name, "out": str(out),
+              "build": {k: v for k, v in ab.summary().items() if k != "warnings"},
+              "warnings": ab.warnings(), "solve": solved}
+    if simulate_starts:
+        sim, warnings = simulate_run(out, runs=runs, progress=progress)
+        result["simulation"] = {k: v for k, v in sim.items() if k != "per_start"}
+        result["warnings"] += warnings
+    result["expect"] = check_expectations(cfg, out, solved, result.get("simulation"))
+    result["ok"] = all(e["ok"] for e in result["expect"])
+    result["seconds"] = round(time.perf_counter() - t0, 4)
+    return result
+
+
+def check_expectations(cfg: Config, folder: Path, solved: dict,
+                       simulation: dict | None) -> list[dict]:
+    """Evaluate the config's ``expect`` block against a solved (and simulated) run.
+
+    Keys: ``min_reach_fraction``; ``min_lower_bound`` at state ``at`` (the certified bound of
+    the cell containing it, at time 0); ``max_violations`` of the simulation.
+    """
+    ex = cfg.expect
+    out = []
+    if "min_reach_fraction" in ex:
+        got = solved["reach_fraction"]
+        out.append({"check": "min_reach_fraction", "want": ex["min_reach_fraction"], "got": got,
+                    "ok": got >= ex["min_reach_fraction"]})
+    if "min_lower_bound" in ex:
+        ctl = load_controller(folder)
+        cell = int(ctl.grid.locate(np.asarray(ex["at"], float)[None])[0])
+        got = float(ctl.lower_bound[cell]) if cell < ctl.n_cells else 0.0
+        out.append({"check": "min_lower_bound", "at": list(map(float, ex["at"])),
+                    "want": ex["min_lower_bound"], "got": got,
+                    "ok": got >= ex["min_lower_bound"]})
+    if "max_violations" in ex:
+        got = None if simulation is None else simulation["violations"]
+        out.append({"check": "max_violations", "want": ex["max_violations"], "got": got,
+                    "ok": got is not None and got <= ex["max_violations"]})
+    return out

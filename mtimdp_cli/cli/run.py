@@ -1,0 +1,48 @@
+"""``mtimdp run``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..pipeline import BACKENDS, run_config
+from .main import cli, common_options, emit, show_progress, warn
+
+
+@cli.command()
+@click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
+              help="Abstraction method (default: the config's).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run folder (default: runs/<name>-<method>).")
+@click.option("--backend", type=click.Choice(BACKENDS), default="bundled", show_default=True)
+@click.option("--runs", type=click.IntRange(min=1), default=None,
+              help="Simulated trajectories per start (default: the config's simulate.runs).")
+@click.option("--no-simulate", is_flag=True, help="Build and solve only.")
+@common_options
+def run(config: Path, method: str | None, out: Path | None, backend: str, runs: int | None,
+        no_simulate: bool, quiet: bool, as_json: bool) -> None:
+    """Build, solve and simulate CONFIG: the whole job in one command.
+
+    Leaves a run folder with abstraction.npz, build.json, solution.json, policy.npy,
+    controller.json and simulation.json, and prints a short summary.
+    """
+    r = run_config(config, out, method=method, backend=backend, runs=runs,
+                   simulate_starts=not no_simulate, progress=show_progress(quiet, as_json))
+    warn(r["warnings"], quiet or as_json)
+    b, s = r["build"], r["solve"]
+    lines = [f"{r['name']}: {b['method'].upper()} abstraction, {b['cells']} cells, "
+             f"{b['state_actions']} state-actions, {b['transitions']} transitions",
+             f"certified ({s['model']}, K = {s['horizon']}, alpha_union {b['alpha_union']:.2g}): "
+             f"reach fraction {s['reach_fraction']:.3f}, mean lower bound "
+             f"{s['mean_lower']:.4f}, max {s['max_lower']:.4f}; guarantee: {b['guarantee']}"]
+    if "simulation" in r:
+        sim = r["simulation"]
+        lines.append(f"simulation: {sim['starts']} starts x {sim['runs']} runs, "
+                     f"{sim['violations']} violations of the bound")
+    lines += [f"expect {e['check']}: want {e['want']}, got {e['got']} -> "
+              f"{'ok' if e['ok'] else 'FAILED'}" for e in r["expect"]]
+    lines.append(f"time: build {b['timings']['total']:.3f} s, solve "
+                 f"{s['timings']['total']:.3f} s, total {r['seconds']:.3f} s -> {r['out']}")
+    emit(r, as_json, "\n".join(lines))
