@@ -34,19 +34,24 @@ from mtimdp_cli.solvers.bundled import solve
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
-def _run_folder(tmp_path_factory, name: str) -> Path:
+def _run_folder(tmp_path_factory, name: str, model: str = "imdp") -> Path:
     """A build folder with controller.json, as `mtimdp solve` leaves it."""
     folder = save_build(build_abstraction(load_config(CONFIGS / f"{name}.yaml")),
                         tmp_path_factory.mktemp(name) / "run")
     run = load_run(folder)
-    build_controller(run, solve(run.imdp, run.config.horizon)).save(folder / CONTROLLER_FILE)
+    sol = solve(run.imdp, run.config.horizon, model=model)
+    build_controller(run, sol).save(folder / CONTROLLER_FILE)
     return folder
 
 
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory) -> dict[str, Path]:
-    return {name: _run_folder(tmp_path_factory, name)
-            for name in ("double_integrator", "example1")}
+    out = {name: _run_folder(tmp_path_factory, name)
+           for name in ("double_integrator", "example1")}
+    # the exact multiple-target model: its (higher) bounds must hold in closed loop too
+    out.update({f"{name}-rmdp": _run_folder(tmp_path_factory, name, "rmdp")
+                for name in ("double_integrator", "example1")})
+    return out
 
 
 def spread_starts(ctl: Controller, count: int) -> np.ndarray:
@@ -58,10 +63,12 @@ def spread_starts(ctl: Controller, count: int) -> np.ndarray:
     return ctl.grid.centres(cells[np.linspace(0, len(cells) - 1, count).round().astype(int)])
 
 
-@pytest.mark.parametrize("name", ["double_integrator", "example1"])
+@pytest.mark.parametrize("name", ["double_integrator", "example1", "double_integrator-rmdp",
+                                  "example1-rmdp"])
 def test_rates_respect_certified_bounds(folders, name):
     folder = folders[name]
     ctl = Controller.load(folder / CONTROLLER_FILE)
+    assert ctl.model == ("rmdp" if name.endswith("rmdp") else "imdp")
     cfg = load_config(folder / "config.yaml")
     starts = spread_starts(ctl, 20)
     res = simulate(ctl, noise_source(cfg), starts, runs=2000, seed=fresh_seed(cfg), delta=1e-3)
