@@ -250,3 +250,30 @@ def test_cap_keeps_the_choices_nearest_to_the_goal():
         want = sorted(a for _, a in sorted(scored)[:3])
         got = capped.actions.choice_action[capped.actions.choice_state == cell].tolist()
         assert got == want
+
+
+@pytest.mark.parametrize("name,cells", [("double_integrator.yaml", (11, 11)),
+                                        ("double_integrator.yaml", (18, 18)),
+                                        ("example1.yaml", (50, 50)),
+                                        ("triple_integrator.yaml", (16, 16, 13))])
+def test_filters_change_no_decision(name, cells, monkeypatch):
+    """The cheap filters in front of the elementary-box test are an optimization only: with
+    them switched off every enabled action and every sub-region is the same."""
+    import mtimdp_cli.enabled_actions as ea
+
+    cfg = load_config(CONFIGS / name).replace(cells=cells)
+    if cfg.ndim == 3:  # the same cell size as the shipped config, on a smaller domain
+        cfg = cfg.replace(domain_lower=np.full(3, -4.0), domain_upper=np.full(3, 4.0))
+    grid, system = grid_of(cfg), system_of(cfg)
+    targets = TargetSets.for_method(grid, "mtp", cfg.target_shapes, True)
+    active = np.ones(grid.n_cells, bool)
+    fast = enabled_actions(grid, system, targets, active)
+
+    def unfiltered(z0, radius, vertices, blo, bhi, normals, support_q, tol):
+        return ea.cover_and_subregions(z0, radius, blo, bhi, normals, support_q, tol)
+
+    monkeypatch.setattr(ea, "_filtered_cover", unfiltered)
+    plain = enabled_actions(grid, system, targets, active)
+    assert fast.n_choices > 0
+    for field in ("choice_state", "choice_action", "sub_ptr", "sub_refs"):
+        assert np.array_equal(getattr(fast, field), getattr(plain, field)), field
