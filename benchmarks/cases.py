@@ -122,15 +122,34 @@ def _solver_model():
     return random_model(states=50_000, choices=10, successors=10, seed=0)
 
 
+def _status_kb(key: str) -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return int(line.split()[1])
+    raise KeyError(key)
+
+
 def case_solver_bundled() -> dict:
+    import gc
+
     m = _solver_model()
+    gc.collect()
+    solve(m, 1)  # load the compiled kernels before measuring
+    model_bytes = sum(getattr(m, k).nbytes for k in ("state_ptr", "choice_action", "choice_row",
+                                                      "row_ptr", "cols", "lo", "hi"))
+    base_kb = _status_kb("VmRSS")
+    Path("/proc/self/clear_refs").write_text("5")  # reset the peak-RSS mark (Linux >= 4.0)
     t0 = time.perf_counter()
     sol = solve(m, 50)
     t = time.perf_counter() - t0
+    extra = max(_status_kb("VmHWM") - base_kb, 0) * 1024
     np.save(os.environ.get("MTIMDP_BENCH_OUT", "/tmp") + "/bundled_lower.npy", sol.lower)
-    return {"states": m.n_states, "transitions": m.n_transitions, "solve_s": round(t, 3),
-            "peak_mb": round(peak_mb(), 1),
-            "bytes_per_transition": round(peak_mb() * 2**20 / m.n_transitions, 1)}
+    T = m.n_transitions
+    return {"states": m.n_states, "transitions": T, "solve_s": round(t, 3),
+            "per_step_s": round(t / 50, 4), "model_bytes_per_transition": round(model_bytes / T, 1),
+            "solve_extra_bytes_per_transition": round(extra / T, 1),
+            "bytes_per_transition": round((model_bytes + extra) / T, 1),
+            "target_bytes_per_transition": 48, "process_peak_mb": round(peak_mb(), 1)}
 
 
 def case_solver_storm() -> dict:

@@ -50,6 +50,8 @@ def summary_lines(res: dict) -> list[str]:
     tb, ts = get("solver_bundled", "solve_s"), get("solver_storm", "solve_s")
     add("robust VI 50k states / 5M transitions, K=50", tb, "<= Storm",
         f"Storm {ts:.2f} s ({ts / tb:.1f}x)" if tb and ts else "Storm n/a")
+    bpt = get("solver_bundled", "bytes_per_transition")
+    lines.append(f"{'  ... memory (model + solve)':<52} {bpt:>9} B/tr  <= 48 B/tr")
     tp = get("solver_prism", "solve_s")
     add("  ... versus PRISM", tb, "<= 0.25 PRISM",
         f"PRISM {tp:.2f} s ({tb / tp:.2f} of it)" if tb and tp else "PRISM n/a")

@@ -207,11 +207,11 @@ class Controller:
 
     @property
     def ndim(self) -> int:
-        return len(self.cells)
+        return self._grid.ndim
 
     @property
     def n_cells(self) -> int:
-        return int(np.prod(self.cells))
+        return self._grid.n_cells
 
     def enabled_cells(self, k: int = 0) -> np.ndarray:
         """(E,) cells with a policy action at step ``k``, increasing (none when ``k >= K``)."""

@@ -34,6 +34,8 @@ from mtimdp_cli.solvers.prism import (
 )
 from mtimdp_cli.solvers.solution import NO_ACTION
 
+from .rows import hull_row
+
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 LINE = re.compile(r"^(\d+) (\d+) (\d+) \[([^\s\],]+),([^\s\],]+)\] (\S+)$")
 
@@ -100,12 +102,6 @@ def random_row(draw, n: int, zeros: bool) -> dict[int, tuple[float, float]]:
     return {j: (float(a), float(b)) for j, a, b in zip(succ, lo, hi, strict=True)}
 
 
-def hull(rows: list[dict[int, tuple[float, float]]]) -> dict[int, tuple[float, float]]:
-    succ = sorted(set().union(*rows))
-    return {j: (min(r[j][0] if j in r else 0.0 for r in rows),
-                max(r[j][1] for r in rows if j in r)) for j in succ}
-
-
 @st.composite
 def random_imdp(draw, subregions: bool = False, zeros: bool = False) -> IMDP:
     """Random feasible model: pooled rows, states without choices, goal/avoid states with and
@@ -123,7 +119,7 @@ def random_imdp(draw, subregions: bool = False, zeros: bool = False) -> IMDP:
                 for _ in range(draw(st.integers(1, 3))):
                     rows.append(draw(random_row(n, zeros)))
                     subs.append(len(rows) - 1)
-                rows.append(hull([rows[r] for r in subs]))
+                rows.append(hull_row([rows[r] for r in subs]))
                 choices.append((s, a, len(rows) - 1, subs))
             else:
                 rows.append(draw(random_row(n, zeros)))

@@ -18,6 +18,8 @@ from mtimdp_cli.solvers import kernels, reference
 from mtimdp_cli.solvers.bundled import solve, value_table
 from mtimdp_cli.solvers.solution import NO_ACTION
 
+from .rows import hull_row
+
 KERNELS = ["numpy"] + (["numba"] if kernels.numba_available() else [])
 TOL = 1e-12
 
@@ -298,13 +300,6 @@ def random_row(draw, n_states: int) -> dict[int, tuple[float, float]]:
     lo = p * (1.0 - shrink)
     hi = np.minimum(1.0, p + grow)
     return {j: (float(a), float(b)) for j, a, b in zip(succ, lo, hi, strict=True)}
-
-
-def hull_row(rows: list[dict[int, tuple[float, float]]]) -> dict[int, tuple[float, float]]:
-    """Interval hull: a successor missing from a sub-region row gets lower bound 0 from it."""
-    succ = sorted(set().union(*rows))
-    return {j: (min(r[j][0] if j in r else 0.0 for r in rows),
-                max(r[j][1] for r in rows if j in r)) for j in succ}
 
 
 @st.composite

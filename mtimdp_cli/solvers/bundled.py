@@ -25,7 +25,6 @@ import sys
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
-from operator import index
 
 import numpy as np
 
@@ -33,7 +32,7 @@ from ..arrays import ranges as _ranges
 from ..errors import ModelError
 from ..imdp import IMDP
 from .kernels import make_kernel
-from .solution import NO_ACTION, Solution
+from .solution import NO_ACTION, Solution, check_horizon
 
 #: Model options: the interval hull of each choice, or the exact union of its sub-region sets.
 MODELS = ("imdp", "rmdp")
@@ -156,12 +155,7 @@ def _iterate(imdp: IMDP, horizon: int, model: str, kernel: str, progress: bool,
     """Run the value iteration; returns ``(V_0, U_0, policy (K, S), table (K+1, S) or None)``."""
     if model not in MODELS:
         raise ModelError(f"unknown model {model!r}: expected one of {', '.join(MODELS)}")
-    try:
-        K = index(horizon)
-    except TypeError:
-        raise ModelError(f"horizon must be an integer, got {horizon!r}") from None
-    if K < 0:
-        raise ModelError(f"horizon must be >= 0, got {K}")
+    K = check_horizon(horizon)
 
     plan = _plan(imdp, model)
     kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, plan.rows, kernel)

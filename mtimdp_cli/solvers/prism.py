@@ -66,7 +66,6 @@ import time
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from operator import index
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +75,7 @@ from ..arrays import ranges
 from ..errors import BackendError, InputError, ModelError
 from ..imdp import FEASIBILITY_TOL, IMDP
 from ..output import atomic_files
-from .solution import NO_ACTION, Solution
+from .solution import NO_ACTION, Solution, check_horizon
 
 #: Default lower bound written instead of 0 (PRISM rejects 0); see the module docstring.
 DEFAULT_EPS = 1e-12
@@ -378,7 +377,7 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
     state of the model (not the intermediate states), ``goal``, ``unsafe`` = the avoid states
     (unsafe cells and the sink in built models). ``.sta``: one variable ``s`` = state index.
     """
-    K = _horizon(horizon)
+    K = check_horizon(horizon)
     if not _NAME_RE.fullmatch(name or ""):
         raise ModelError(f"export name {name!r}: use letters, digits and '_', '.', '+', '-'")
     if not float(eps) > 0:
@@ -480,16 +479,6 @@ def _script(ex: Explicit, name: str, horizon: int, prop: str) -> str:
         f'exec "${{PRISM:-prism}}" -importmodel {name}.tra,sta,lab -ex -pf \'{prop}\' '
         f"-exportvector {name}.lower.txt -exportstrat {name}.strategy.txt:states=false "
         '"$@"\n')
-
-
-def _horizon(horizon: object) -> int:
-    try:
-        K = index(horizon)
-    except TypeError:
-        raise ModelError(f"horizon must be an integer, got {horizon!r}") from None
-    if K < 0:
-        raise ModelError(f"horizon must be >= 0, got {K}")
-    return K
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1161,7 +1150,7 @@ def solve_prism(target: IMDP | str | Path, horizon: int, *, model: str = "imdp",
     BackendError
         PRISM missing, or it reported an error (also with exit status 0), or wrote no output.
     """
-    K = _horizon(horizon)
+    K = check_horizon(horizon)
     exe = find_prism(prism)
     t0 = time.perf_counter()
     if not isinstance(target, IMDP):

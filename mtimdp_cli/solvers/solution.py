@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import index
 
 import numpy as np
+
+from ..errors import ModelError
 
 #: Policy entry for "no action" (goal, avoid, or a state without enabled choice).
 NO_ACTION = -1
@@ -44,3 +47,14 @@ class Solution:
     policy: np.ndarray | None
     policy_source: str = "optimal"
     timings: dict = field(default_factory=dict)
+
+
+def check_horizon(horizon: object) -> int:
+    """The horizon K as an int >= 0 (every backend checks it the same way)."""
+    try:
+        K = index(horizon)
+    except TypeError:
+        raise ModelError(f"horizon must be an integer, got {horizon!r}") from None
+    if K < 0:
+        raise ModelError(f"horizon must be >= 0, got {K}")
+    return K

@@ -38,8 +38,8 @@ import numpy as np
 from ..arrays import ranges
 from ..errors import BackendError, ModelError
 from ..imdp import IMDP
-from .prism import Explicit, _horizon, choice_blocks, choice_labels, explicit_model
-from .solution import Solution
+from .prism import Explicit, choice_blocks, choice_labels, explicit_model
+from .solution import Solution, check_horizon
 
 POLICY_UNAVAILABLE = "unavailable: Storm gives no scheduler for bounded properties"
 CONSTRUCTIONS = ("auto", "umb", "builder")
@@ -81,7 +81,7 @@ def solve_storm(imdp: IMDP, horizon: int, *, model: str = "imdp",
     BackendError
         stormpy missing, or Storm failed.
     """
-    K = _horizon(horizon)
+    K = check_horizon(horizon)
     import_stormpy()  # a clear error before any work
     t0 = time.perf_counter()
     ex = explicit_model(imdp, model, eps=0.0)
@@ -294,7 +294,7 @@ def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
             fh.write("".join(parts))
     tmp.replace(path)
     if horizon is not None:
-        K = _horizon(horizon)
+        K = check_horizon(horizon)
         path.with_suffix(".props").write_text(ex.property_text(K, "Pmax") + "\n")
     return path
 
