@@ -73,7 +73,7 @@ def summary(sol: Solution, cells: int) -> dict:
 def _eps_note(imdp: IMDP, sol: Solution) -> dict:
     if sol.backend != "prism":
         return {}
-    from .solvers.prism import DEFAULT_EPS, explicit_model
+    from .solvers.explicit import DEFAULT_EPS, explicit_model
     bound = explicit_model(imdp, sol.model, DEFAULT_EPS).value_bound(sol.horizon)
     return {"prism_eps": DEFAULT_EPS, "prism_eps_value_bound": bound}
 
@@ -114,7 +114,7 @@ def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str 
               progress: bool = False) -> dict:
     """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
     ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file)."""
-    from .solvers.prism import read_prism
+    from .solvers.prism_read import read_prism
 
     t0 = time.perf_counter()
     pm = read_prism(path, goal_label=goal, avoid_label=avoid)

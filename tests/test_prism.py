@@ -430,7 +430,7 @@ def test_malformed_tra_names_file_and_line(tmp_path, text, line, message):
 
 
 def test_error_lines_count_blank_lines_and_later_chunks(tmp_path, monkeypatch):
-    import mtimdp_cli.solvers.prism as prism
+    import mtimdp_cli.solvers.prism_read as prism
 
     monkeypatch.setattr(prism, "_LINES_PER_CHUNK", 3)  # the error sits in a later chunk
     body = "".join(f"{s} 0 {s} [1,1] a\n" for s in range(6))
@@ -516,7 +516,9 @@ def test_raising_zero_lower_bounds_moves_values_by_at_most_the_bound(m, horizon,
                      minlength=m.n_rows)
     levels = 2 if exp.steps == 2 else 1
     L_max = int(np.diff(m.sub_ptr).max(initial=1)) if m.sub_ptr is not None else 1
-    assert exp.value_bound <= horizon * eps * (n0.max(initial=0) + (L_max if levels == 2 else 0))
+    # (up to rounding: the two sides multiply the same factors in another order)
+    assert exp.value_bound <= horizon * eps * (n0.max(initial=0) + (L_max if levels == 2 else 0)) \
+        * (1 + 1e-12)
     bound = exp.value_bound + 1e-12
     # Raising lower bounds shrinks every interval set: pessimistic values can only rise and
     # optimistic ones only fall, by at most the bound.

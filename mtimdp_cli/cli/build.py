@@ -9,7 +9,7 @@ import click
 from ..abstraction import build_abstraction
 from ..config import load_config
 from ..runs import save_build
-from ..solvers.prism import EXPORT_ROOT, export_build
+from ..solvers.prism_export import EXPORT_ROOT, export_build
 from .main import cli, common_options, emit, show_progress, warn
 
 

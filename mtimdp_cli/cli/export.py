@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..runs import load_run
-from ..solvers.prism import EXPORT_ROOT, export_name, export_prism
+from ..solvers.prism_export import EXPORT_ROOT, export_name, export_prism
 from .main import cli, common_options, emit
 
 #: Default folder of DRN exports, relative to the current directory.

@@ -38,7 +38,7 @@ import numpy as np
 from ..arrays import ranges
 from ..errors import BackendError, ModelError
 from ..imdp import IMDP
-from .prism import Explicit, choice_blocks, choice_labels, explicit_model
+from .explicit import Explicit, choice_blocks, choice_labels, explicit_model
 from .solution import Solution, check_horizon
 
 POLICY_UNAVAILABLE = "unavailable: Storm gives no scheduler for bounded properties"

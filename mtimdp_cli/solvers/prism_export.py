@@ -1,0 +1,202 @@
+"""PRISM explicit files: ``.tra``, ``.sta``, ``.lab``, ``.pctl`` and ``run_prism.sh``.
+
+Checked with PRISM 4.10.1: interval models are recognised by the ``[lo,hi]`` entries, so no
+model-type flag is needed. The encoding is :mod:`.explicit`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelError
+from ..imdp import IMDP
+from ..output import atomic_files
+from .explicit import (
+    DEFAULT_EPS,
+    Explicit,
+    choice_blocks,
+    choice_labels,
+    explicit_model,
+)
+from .solution import check_horizon
+
+SCRIPT_NAME = "run_prism.sh"
+
+# ---------------------------------------------------------------------------------------------
+# Export
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PrismExport:
+    """What :func:`export_prism` wrote.
+
+    ``value_bound``: the largest change of any value that raising zero lower bounds to ``eps``
+    can cause over the horizon (see the module docstring).
+    """
+
+    folder: Path
+    name: str
+    tra: Path
+    sta: Path
+    lab: Path
+    pctl: Path
+    script: Path
+    model: str
+    horizon: int
+    steps: int
+    states: int
+    choices: int
+    transitions: int
+    original_states: int
+    eps: float
+    value_bound: float
+    property: str
+
+    @property
+    def paths(self) -> list[Path]:
+        return [self.tra, self.sta, self.lab, self.pctl, self.script]
+
+
+_NAME_RE = re.compile(r"[A-Za-z0-9_.+-]+")
+
+
+def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
+                 model: str = "imdp", eps: float = DEFAULT_EPS) -> PrismExport:
+    """Write the PRISM explicit files of a model (all at once: a failure leaves none).
+
+    Parameters
+    ----------
+    imdp : IMDP
+        The model (S states).
+    folder : path
+        Created if missing; existing other files stay.
+    name : str
+        Base name of the files (letters, digits, ``_ . + -``).
+    horizon : int
+        K: the property is ``Pmaxmin=? [ !"unsafe" U<=K' "goal" ]`` with ``K' = K`` (imdp) or
+        ``2K`` (rmdp encoding).
+    model : str
+        ``"imdp"`` or ``"rmdp"``.
+    eps : float
+        Written instead of a zero lower bound, ``0 < eps <= 1e-3`` (default ``1e-12``).
+
+    Returns
+    -------
+    PrismExport
+        Paths, sizes and the bound on the effect of ``eps``.
+
+    Notes
+    -----
+    ``.tra``: header ``states choices transitions``, then ``src choice dst [lo,hi] label``
+    sorted by src, choice, dst; numbers in shortest round-trip form. ``.lab``: ``init`` = every
+    state of the model (not the intermediate states), ``goal``, ``unsafe`` = the avoid states
+    (unsafe cells and the sink in built models). ``.sta``: one variable ``s`` = state index.
+    """
+    K = check_horizon(horizon)
+    if not _NAME_RE.fullmatch(name or ""):
+        raise ModelError(f"export name {name!r}: use letters, digits and '_', '.', '+', '-'")
+    if not float(eps) > 0:
+        raise ModelError(f"eps must be > 0 for PRISM (it rejects a lower bound of 0), got {eps!r}")
+    ex = explicit_model(imdp, model, eps)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    prop = ex.property_text(K, "Pmaxmin")
+    with atomic_files(folder) as tmp:
+        write_tra(ex.model, tmp / f"{name}.tra")
+        write_sta(ex.model.n_states, tmp / f"{name}.sta")
+        write_lab(ex, tmp / f"{name}.lab")
+        (tmp / f"{name}.pctl").write_text(prop + "\n")
+        script = tmp / SCRIPT_NAME
+        script.write_text(_script(ex, name, K, prop))
+        script.chmod(0o755)
+    m = ex.model
+    return PrismExport(folder=folder, name=name, tra=folder / f"{name}.tra",
+                       sta=folder / f"{name}.sta", lab=folder / f"{name}.lab",
+                       pctl=folder / f"{name}.pctl", script=folder / SCRIPT_NAME,
+                       model=ex.model_kind, horizon=K, steps=ex.steps, states=m.n_states,
+                       choices=m.n_choices, transitions=m.n_transitions,
+                       original_states=ex.n_states, eps=float(eps),
+                       value_bound=ex.value_bound(K), property=prop)
+
+
+#: Default folder of exported models, relative to the current directory.
+EXPORT_ROOT = "prism_models"
+
+
+def export_name(name: str, method: str) -> str:
+    """``<name>-<method>`` with characters PRISM's ``-importmodel`` list cannot take replaced
+    (the STP and MTP builds of one config must not overwrite each other's files)."""
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", f"{name}-{method}")
+
+
+def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
+                 root: str | Path = EXPORT_ROOT, model: str | None = None,
+                 eps: float = DEFAULT_EPS) -> PrismExport:
+    """The PRISM files of a build: ``<root>/<name>-<method>/<name>-<method>.tra`` etc.
+
+    ``model`` defaults to ``"rmdp"`` for models with sub-regions (the exact multiple-target
+    model, what ``mtimdp solve`` solves by default) and ``"imdp"`` otherwise.
+    """
+    base = export_name(name, method)
+    if model is None:
+        model = "rmdp" if imdp.has_subregions else "imdp"
+    return export_prism(imdp, Path(root) / base, base, horizon, model=model, eps=eps)
+
+
+def write_tra(m: IMDP, path: Path) -> None:
+    """The ``.tra`` file of an encoded model (every state has a choice)."""
+    labels = choice_labels(m.choice_action)
+    with open(path, "w", newline="\n") as fh:
+        fh.write(f"{m.n_states} {m.n_choices} {m.n_transitions}\n")
+        for chunk in choice_blocks(m, labels, "{s} {k} {entry} {label}\n"):
+            fh.write("".join(text for _, text in chunk))
+
+
+def write_sta(n_states: int, path: Path) -> None:
+    with open(path, "w", newline="\n") as fh:
+        fh.write("(s)\n")
+        fh.write("".join(f"{i}:({i})\n" for i in range(n_states)))
+
+
+def write_lab(ex: Explicit, path: Path) -> None:
+    """``0="init" 1="goal" 2="unsafe"``; one line per original state (all are init)."""
+    m = ex.model
+    S = ex.n_states
+    code = m.goal[:S].astype(np.int64) + 2 * m.avoid[:S]
+    texts = np.array(["", " 1", " 2", " 1 2"])[code].tolist()
+    with open(path, "w", newline="\n") as fh:
+        fh.write('0="init" 1="goal" 2="unsafe"\n')
+        fh.write("".join(f"{s}: 0{t}\n" for s, t in enumerate(texts)))
+
+
+def _script(ex: Explicit, name: str, horizon: int, prop: str) -> str:
+    m = ex.model
+    if ex.steps == 2:
+        layout = (f"# Model: rmdp encoding; states 0..{ex.n_states - 1} are the iMDP's states, "
+                  f"{ex.n_states}..{m.n_states - 1} intermediate\n"
+                  f"# sub-region states; one system step is two PRISM steps (K = {horizon} -> "
+                  f"U<={2 * horizon}); strategy step 2t = system time t.\n")
+    else:
+        layout = (f"# Model: imdp, {m.n_states} states, K = {horizon}; strategy step t = "
+                  "system time t.\n")
+    return (
+        "#!/bin/sh\n"
+        f"# Robust reach-avoid values of {name} with PRISM, written by mtimdp.\n"
+        + layout +
+        f"# Zero lower bounds were written as {ex.eps!r}: values move by at most "
+        f"{ex.value_bound(horizon):.3g}.\n"
+        f"# Output: {name}.lower.txt (one value per state), {name}.strategy.txt "
+        "(state,step=action).\n"
+        "# PRISM reports some errors with exit status 0: check the output for 'Error:'.\n"
+        "# Set PRISM=/path/to/prism to choose the executable; extra arguments are passed on\n"
+        "# (e.g. -javamaxmem 4g).\n"
+        'cd "$(dirname "$0")" || exit 1\n'
+        f'exec "${{PRISM:-prism}}" -importmodel {name}.tra,sta,lab -ex -pf \'{prop}\' '
+        f"-exportvector {name}.lower.txt -exportstrat {name}.strategy.txt:states=false "
+        '"$@"\n')
+
+

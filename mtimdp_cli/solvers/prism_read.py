@@ -1,0 +1,618 @@
+"""Reading any PRISM explicit MDP / interval MDP ``.tra`` with its ``.lab``.
+
+Also files other tools wrote (e.g. DynAbs: ``goal_label="reached"``, ``avoid_label="failed"``),
+with strict validation: every malformed input is an :class:`~mtimdp_cli.errors.InputError`
+naming ``FILE:LINE``.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from ..arrays import ranges
+from ..errors import InputError, ModelError
+from ..imdp import FEASIBILITY_TOL, IMDP
+
+# ---------------------------------------------------------------------------------------------
+# Reading any PRISM explicit (interval) MDP
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class PrismModel:
+    """A model read by :func:`read_prism`.
+
+    Parameters
+    ----------
+    imdp : IMDP
+        The model. Choices of a state are sorted by action id; rows identical in successors and
+        bounds are pooled (one row, shared).
+    action_names : dict[int, str]
+        Action id -> label in the file. Labels ``a<int>`` (the ones this tool writes, e.g.
+        ``a17``) keep their number as id when every kept choice is labelled that way; otherwise
+        ids are ``0, 1, ...`` in order of first appearance. An unlabelled choice is named
+        ``#<choice index>``; a label used twice in one state is named ``label#<choice index>``
+        from its second use on.
+    labels : dict[str, (S,) bool]
+        Every label of the ``.lab`` file.
+    path : Path
+        The ``.tra`` file.
+    absorbing : int
+        Number of states whose only choice was a sure self-loop: read as states without a
+        choice (same values; no action in the policy).
+    """
+
+    imdp: IMDP
+    action_names: dict[int, str]
+    labels: dict[str, np.ndarray]
+    path: Path
+    absorbing: int = 0
+    timings: dict = field(default_factory=dict)
+
+
+def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
+               avoid_label: str | None = "unsafe") -> PrismModel:
+    """Read a PRISM explicit MDP or interval MDP (``.tra`` + ``.lab`` beside it).
+
+    Parameters
+    ----------
+    tra_path : path
+        ``NAME.tra``; ``NAME.lab`` must exist beside it (``NAME.sta`` is not needed).
+    goal_label : str
+        Label of the goal states (``"reached"`` in DynAbs files).
+    avoid_label : str or None
+        Label of the states to avoid (``"failed"`` in DynAbs files); None: nothing to avoid.
+
+    Returns
+    -------
+    PrismModel
+
+    Raises
+    ------
+    InputError
+        ``FILE:LINE: message`` for a malformed file: bad header or header counts that do not
+        match the content, lines not sorted by source then choice, a gap in the choice indices
+        of a state, a successor out of range or listed twice in a choice, spaces inside
+        brackets, bounds outside [0, 1] or lo > hi, a choice whose lines carry different
+        labels, an infeasible choice (sum lo > 1 or sum hi < 1, reported at its first line),
+        a malformed ``.lab`` line, or a requested label that the ``.lab`` does not declare.
+
+    Notes
+    -----
+    Plain probabilities ``p`` read as ``[p,p]``. A state without a choice is absorbing (value 0
+    unless goal), as in PRISM; so is a state whose only choice is a sure self-loop.
+    """
+    t0 = time.perf_counter()
+    tra = Path(tra_path)
+    if not tra.is_file():
+        raise InputError(tra, "no such file")
+    lab = tra.with_suffix(".lab")
+    if not lab.is_file():
+        raise InputError(tra, f"the labels file {lab.name} is missing (it must lie beside the "
+                         ".tra file)")
+    data = _parse_tra(tra, tra.read_bytes())
+    t1 = time.perf_counter()
+    labels = _parse_lab(lab, data.n_states)
+    for role, want in (("--goal", goal_label), ("--avoid", avoid_label)):
+        if want is not None and want not in labels:
+            raise InputError(lab, f"no label {want!r} ({role}); labels in this file: "
+                             + ", ".join(labels), line=1)
+    goal = labels[goal_label]
+    avoid = labels[avoid_label] if avoid_label is not None else np.zeros(data.n_states, bool)
+    imdp, names, n_absorbing = _build(tra, data, goal, avoid)
+    t2 = time.perf_counter()
+    return PrismModel(imdp=imdp, action_names=names, labels=labels, path=tra,
+                      absorbing=n_absorbing, timings={"parse": t1 - t0, "model": t2 - t1})
+
+
+@dataclass
+class _Tra:
+    n_states: int
+    n_choices: int
+    n_transitions: int
+    header_line: int
+    src: np.ndarray
+    choice: np.ndarray
+    dst: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    label: np.ndarray  # (T,) code into label_names
+    label_names: list[str]  # "" = unlabelled
+    line: np.ndarray  # (T,) 1-based line number
+
+
+_LINES_PER_CHUNK = 1 << 19
+
+
+def _parse_tra(path: Path, raw: bytes) -> _Tra:
+    """Tokenize and parse a ``.tra`` file with numpy, in chunks of lines (bounded memory)."""
+    buf = np.frombuffer(raw, np.uint8)
+    nl = np.flatnonzero(buf == 10)
+    line_start = np.concatenate([[0], nl + 1])
+    line_end = np.concatenate([nl, [len(buf)]])
+    n_lines = len(line_start)
+    header: tuple[int, int, int, int] | None = None
+    parts: list[tuple[np.ndarray, ...]] = []
+    names: dict[bytes, int] = {}
+    for a in range(0, n_lines, _LINES_PER_CHUNK):
+        b = min(a + _LINES_PER_CHUNK, n_lines)
+        chunk = _Chunk(path, raw, buf, line_start, line_end, a, b)
+        if chunk.blank:
+            continue
+        if header is None:
+            header = chunk.header()
+        body = chunk.body(names)
+        if body is not None:
+            parts.append(body)
+    if header is None:
+        raise InputError(path, "empty file: expected the header 'states choices transitions'",
+                         line=1)
+    S, C, T, hline = header
+    if parts:
+        src, ch, dst, lo, hi, lab, line = (np.concatenate(x) for x in zip(*parts, strict=True))
+    else:
+        src = ch = dst = lab = line = np.zeros(0, np.int64)
+        lo = hi = np.zeros(0)
+    label_names = [""] * len(names)
+    for text, code in names.items():
+        label_names[code] = text.decode("utf-8", "replace")
+    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, label_names, line)
+
+
+class _Chunk:
+    """Lines ``a..b-1`` of a ``.tra`` file, tokenized.
+
+    The work per byte is a few comparisons; integers are read by ``np.fromstring`` (C) from a
+    compacted copy of their fields, and each DISTINCT probability field is read once (built
+    models repeat a few thousand intervals millions of times), also by ``np.fromstring``, which
+    reads back every double exactly.
+    """
+
+    def __init__(self, path, raw, buf, line_start, line_end, a, b):
+        self.path, self.raw, self.buf, self.a = path, raw, buf, a
+        self.line_start, self.line_end = line_start, line_end
+        self.bs = bs = int(line_start[a])
+        seg = buf[bs:int(line_end[b - 1])]
+        self.n_bytes = n_bytes = len(seg)
+        solid = seg > 32  # not blank (space, tab, CR, LF and other control bytes are blank)
+        edges = np.flatnonzero(solid[1:] != solid[:-1]) + 1
+        if n_bytes and solid[0]:
+            edges = np.concatenate([[0], edges])
+        if len(edges) % 2:
+            edges = np.append(edges, n_bytes)
+        self.blank = len(edges) == 0
+        self.seg = seg
+        self.t_start, self.t_end = edges[0::2] + bs, edges[1::2] + bs  # tokens, file offsets
+        first = np.searchsorted(self.t_start, line_start[a:b])  # first token of each line
+        self.first = first
+        self.count = np.diff(np.append(first, len(self.t_start)))
+        self.lines = np.flatnonzero(self.count)  # non-blank lines, chunk-relative
+
+    def fail(self, i: int, message: str) -> None:
+        """Raise the InputError of chunk-relative line ``i``; ``{text}`` = the line."""
+        i = int(i)
+        text = _line_text(self.raw, self.line_start, self.line_end, self.a + i)
+        if _SPACE_IN_BRACKETS.search(text):
+            message = ("spaces inside brackets in {text!r}: write intervals as [lo,hi] without "
+                       "spaces")
+        raise InputError(self.path, message.format(text=text), line=self.a + i + 1)
+
+    def header(self) -> tuple[int, int, int, int]:
+        """The first non-blank line (of the file): ``states choices transitions``."""
+        h = int(self.lines[0])
+        self.lines = self.lines[1:]
+        toks = self.first[h] + np.arange(min(int(self.count[h]), 3))
+        text = b" ".join(self.raw[s:e] for s, e in zip(self.t_start[toks].tolist(),
+                                                       self.t_end[toks].tolist(), strict=True))
+        vals = [int(t) for t in text.split() if re.fullmatch(rb"[0-9]{1,18}", t)]
+        if self.count[h] != 3 or len(vals) != 3:
+            self.fail(h, "bad header: expected 'states choices transitions' (3 integers), got "
+                      "{text!r}")
+        return vals[0], vals[1], vals[2], self.a + h + 1
+
+    def body(self, names: dict[bytes, int]) -> tuple[np.ndarray, ...] | None:
+        """Columns ``src, choice, dst, lo, hi, label code, line number`` of the body lines."""
+        lines = self.lines
+        if len(lines) == 0:
+            return None
+        n_tok = self.count[lines]
+        bad = (n_tok < 4) | (n_tok > 5)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            self.fail(lines[i], "expected 'src choice dst [lo,hi] action' (4 or 5 fields), got "
+                      f"{int(n_tok[i])} fields: {{text!r}}")
+        f0 = self.first[lines]
+        ints = self._integers(f0)
+        lo, hi = self._probabilities(f0)
+        labels = self._labels(f0, n_tok == 5, names)
+        lineno = (self.a + lines + 1).astype(np.int64)
+        return ints[:, 0], ints[:, 1], ints[:, 2], lo, hi, labels, lineno
+
+    def _integers(self, f0: np.ndarray) -> np.ndarray:
+        """(n, 3) int64: the first three fields, from a compacted copy of their bytes."""
+        bs, n = self.bs, len(f0)
+        i_start = self.t_start[f0] - bs
+        i_end = self.t_end[f0 + 2] - bs + 1  # keep the blank after the third as a separator
+        nxt = np.append(i_start[1:], self.n_bytes)
+        keep = np.repeat(np.tile(np.array([True, False]), n),
+                         np.stack([i_end - i_start, nxt - i_end], axis=1).ravel())
+        keep = np.concatenate([np.zeros(i_start[0], bool), keep])
+        values = _fromstring(self.seg[keep], np.int64)
+        if len(values) != 3 * n:
+            spans = (self.t_start[f0], self.t_end[f0 + 2])
+            self.fail(self.lines[_first_bad(self.raw, *spans, _integer)], "expected "
+                      "non-negative integers for source, choice and successor state: {text!r}")
+        return values.reshape(n, 3)
+
+    def _probabilities(self, f0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``[lo,hi]`` or ``p`` (read as ``[p,p]``), each distinct field text parsed once."""
+        p_start, p_end = self.t_start[f0 + 3], self.t_end[f0 + 3]
+        length = p_end - p_start
+        width = -(-int(length.max()) // 8) * 8
+        text = _gather(self.buf, p_start, length, width)
+        words = text.view(np.uint64)  # (n, width / 8)
+        h = np.zeros(len(f0), np.uint64)
+        with np.errstate(over="ignore"):
+            for j in range(words.shape[1]):
+                h = _mix(h ^ words[:, j] ^ np.uint64(j))
+        _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
+        inverse = inverse.ravel()
+        if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
+            rep, inverse = np.arange(len(f0)), np.arange(len(f0))
+        u = text[rep]
+        u_len = length[rep]
+        # Structure of each distinct field: "[x,y]" (one comma) or a number (no [ ] ,).
+        bracket = u[:, 0] == ord("[")
+        closed = u[np.arange(len(u)), u_len - 1] == ord("]")
+        n_comma = (u == ord(",")).sum(axis=1)
+        n_open = (u == ord("[")).sum(axis=1)
+        n_close = (u == ord("]")).sum(axis=1)
+        ok = np.where(bracket, closed & (n_comma == 1) & (n_open == 1) & (n_close == 1),
+                      (n_comma == 0) & (n_open == 0) & (n_close == 0))
+        per = np.where(bracket, 2, 1)
+        values = None
+        if ok.all():
+            flat = np.concatenate([u, np.full((len(u), 1), 32, np.uint8)], axis=1)
+            flat = flat.tobytes().replace(b"\0", b"").translate(_BLANK_BRACKETS)
+            values = _fromstring(np.frombuffer(flat, np.uint8), np.float64)
+        if values is None or len(values) != int(per.sum()):
+            self.fail(self.lines[_first_bad(self.raw, p_start, p_end, _probability)],
+                      "bad probability in {text!r}: expected [lo,hi] (no spaces) or a number")
+        at = np.cumsum(per) - per
+        return values[at][inverse], values[at + per - 1][inverse]
+
+    def _labels(self, f0: np.ndarray, has: np.ndarray, names: dict[bytes, int]) -> np.ndarray:
+        """Label code of each line. A choice's lines share one label, so only the lines where
+        the label text changes need a dictionary look-up."""
+        l_tok = np.where(has, f0 + 4, 0)
+        l_start = self.t_start[l_tok]
+        l_len = np.where(has, self.t_end[l_tok] - l_start, 0)
+        width = max(int(l_len.max(initial=0)), 1)
+        texts = _gather(self.buf, l_start, l_len, width).view(f"S{width}").ravel()
+        run = np.ones(len(texts), bool)
+        run[1:] = texts[1:] != texts[:-1]
+        run_idx = np.flatnonzero(run)
+        codes = np.empty(len(run_idx), np.int64)
+        for j, label_text in enumerate(texts[run_idx].tolist()):
+            codes[j] = names.setdefault(label_text, len(names))
+        return codes[np.cumsum(run) - 1]
+
+
+# "[" followed by whitespace before any "]": a space inside brackets (or an unclosed bracket).
+_SPACE_IN_BRACKETS = re.compile(r"\[[^\]\s]*\s")
+_BLANK_BRACKETS = bytes.maketrans(b"[],", b"   ")
+
+
+def _integer(token: str) -> None:
+    """Raise ValueError unless ``token`` is a non-negative decimal integer (error path only)."""
+    if not re.fullmatch(r"[0-9]{1,18}", token):
+        raise ValueError(token)
+
+
+def _probability(token: str) -> None:
+    """Raise ValueError unless ``token`` is ``[lo,hi]`` or a plain number (error path only)."""
+    if token.startswith("[") or token.endswith("]") or "," in token:
+        inner = token[1:-1].split(",") if token.startswith("[") and token.endswith("]") else []
+        if len(inner) != 2:
+            raise ValueError(token)
+        float(inner[0])
+        float(inner[1])
+    else:
+        float(token)
+
+
+def _first_bad(raw: bytes, starts: np.ndarray, ends: np.ndarray, check) -> int:
+    """Index of the first field span with a token that ``check`` rejects (error path only, so a
+    Python loop is fine)."""
+    for i, (s, e) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        try:
+            for token in raw[s:e].decode("utf-8", "replace").split():
+                check(token)
+        except ValueError:
+            return i
+    return 0  # pragma: no cover
+
+
+def _fromstring(text: np.ndarray, dtype) -> np.ndarray:
+    """Numbers separated by blanks, parsed in C; stops early on malformed text (the caller
+    compares the count)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "could not be read to its end"
+        try:
+            return np.fromstring(text.astype(np.uint8, copy=False).tobytes(), dtype=dtype,
+                                 sep=" ")
+        except ValueError:
+            return np.zeros(0, dtype)
+
+
+def _line_text(raw: bytes, line_start: np.ndarray, line_end: np.ndarray, i: int) -> str:
+    return raw[int(line_start[i]):int(line_end[i])].decode("utf-8", "replace").strip()
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int
+            ) -> np.ndarray:
+    """(n, width) uint8: the bytes of each token (``lengths <= width``), zero past its end."""
+    n = len(starts)
+    out = np.zeros((n, width), np.uint8)
+    if n == 0:
+        return out
+    limit = len(buf) - width
+    inside = starts <= limit
+    if limit >= 0:
+        out[inside] = sliding_window_view(buf, width)[starts[inside]]
+    for i in np.flatnonzero(~inside).tolist():  # tokens within `width` bytes of the file end
+        piece = buf[starts[i]:starts[i] + width]
+        out[i, :len(piece)] = piece
+    out[np.arange(width)[None, :] >= lengths[:, None]] = 0
+    return out
+
+
+_LAB_HEAD = re.compile(r'\s*(\d+)="([^"]*)"')
+
+
+def _parse_lab(path: Path, n_states: int) -> dict[str, np.ndarray]:
+    """``0="init" 1="goal" ...`` then ``state: idx idx ...`` lines (one Python step per state
+    line: a .lab has at most one line per state)."""
+    lines = path.read_text(errors="replace").splitlines()
+    if not lines or not lines[0].strip():
+        raise InputError(path, "empty labels file: expected a first line like "
+                         '0="init" 1="goal"', line=1)
+    head = lines[0]
+    items = _LAB_HEAD.findall(head)
+    if not items or _LAB_HEAD.sub("", head).strip():
+        raise InputError(path, f'bad label declarations {head.strip()!r}: expected 0="init" '
+                         '1="goal" ...', line=1)
+    by_index: dict[int, str] = {}
+    for idx, name in items:
+        if int(idx) in by_index or name in by_index.values():
+            raise InputError(path, f"label {name!r} / index {idx} declared twice", line=1)
+        by_index[int(idx)] = name
+    masks = {name: np.zeros(n_states, bool) for name in by_index.values()}
+    for no, text in enumerate(lines[1:], start=2):
+        if not text.strip():
+            continue
+        state, sep, rest = text.partition(":")
+        try:
+            s = int(state)
+            idxs = [int(v) for v in rest.split()]
+        except ValueError:
+            s, idxs = -1, []
+        if not sep or s < 0:
+            raise InputError(path, f"expected 'state: label-index ...', got {text.strip()!r}",
+                             line=no)
+        if s >= n_states:
+            raise InputError(path, f"state {s} out of range: the .tra file has {n_states} "
+                             "states", line=no)
+        for v in idxs:
+            if v not in by_index:
+                raise InputError(path, f"label index {v} is not declared on line 1", line=no)
+            masks[by_index[v]][s] = True
+    return masks
+
+
+_OWN_LABEL = re.compile(r"a(0|[1-9][0-9]{0,17})")
+
+
+def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
+           ) -> tuple[IMDP, dict[int, str], int]:
+    """Validate the parsed columns and turn them into an IMDP."""
+    S, T = d.n_states, len(d.src)
+    src, ch, dst, lo, hi, line = d.src, d.choice, d.dst, d.lo, d.hi, d.line
+    errors: list[tuple[int, str]] = []
+
+    def first(mask: np.ndarray, message) -> None:
+        if mask.any():
+            i = int(np.flatnonzero(mask)[0])
+            errors.append((int(line[i]), message(i)))
+
+    if T != d.n_transitions:
+        errors.append((d.header_line, f"header says {d.n_transitions} transitions, the file "
+                       f"has {T} transition lines"))
+    first(src >= S, lambda i: f"source state {src[i]} out of range 0..{S - 1} (header: {S} "
+          "states)")
+    first(dst >= S, lambda i: f"successor state {dst[i]} out of range 0..{S - 1} (header: {S} "
+          "states)")
+    new_src = np.ones(T, bool)
+    new_src[1:] = src[1:] != src[:-1]
+    same_src = ~new_src
+    down = np.zeros(T, bool)
+    down[1:] = (src[1:] < src[:-1]) | (same_src[1:] & (ch[1:] < ch[:-1]))
+    first(down, lambda i: f"lines are not sorted by source state then choice: '{src[i]} "
+          f"{ch[i]} ...' after '{src[i - 1]} {ch[i - 1]} ...'")
+    new_group = new_src.copy()
+    new_group[1:] |= ch[1:] != ch[:-1]
+    g_start = np.flatnonzero(new_group)
+    group = np.cumsum(new_group) - 1
+    n_groups = len(g_start)
+    if n_groups != d.n_choices:
+        errors.append((d.header_line, f"header says {d.n_choices} choices, the file has "
+                       f"{n_groups}"))
+    g_src, g_ch = src[g_start], ch[g_start]
+    expect = np.zeros(n_groups, np.int64)
+    if n_groups > 1:
+        cont = g_src[1:] == g_src[:-1]
+        expect[1:] = np.where(cont, g_ch[:-1] + 1, 0)
+    gap = np.zeros(T, bool)
+    gap[g_start] = (g_ch != expect) & ~down[g_start]
+    first(gap, lambda i: f"choice index gap: state {src[i]} has choice {ch[i]}, expected "
+          f"{expect[group[i]]}")
+    g_label = d.label[g_start]
+    first(d.label != g_label[group], lambda i: f"action label {d.label_names[d.label[i]]!r} "
+          f"differs from the choice's first line ({d.label_names[g_label[group[i]]]!r})")
+    # Successors are usually listed in increasing order; sort only when they are not.
+    rising = np.ones(T, bool)
+    rising[1:] = new_group[1:] | (dst[1:] > dst[:-1])
+    dst_sorted = bool(rising.all())
+    dup = np.zeros(T, bool)
+    if not dst_sorted:
+        order = np.lexsort((dst, group))
+        same = (group[order][1:] == group[order][:-1]) & (dst[order][1:] == dst[order][:-1])
+        dup[order[1:][same]] = True
+    first(dup, lambda i: f"successor {dst[i]} listed twice in choice {ch[i]} of state {src[i]}")
+    first(~np.isfinite(lo) | ~np.isfinite(hi) | (lo < 0) | (hi > 1) | (lo > hi),
+          lambda i: f"bounds [{float(lo[i])!r},{float(hi[i])!r}] are not an interval inside [0, 1] "
+          + ("(lower bound > upper bound)" if lo[i] > hi[i] else
+             "(negative bound)" if min(lo[i], hi[i]) < 0 else "(bound > 1)"))
+    if not errors:
+        slo = np.bincount(group, lo, minlength=n_groups)
+        shi = np.bincount(group, hi, minlength=n_groups)
+        bad = (slo > 1 + FEASIBILITY_TOL) | (shi < 1 - FEASIBILITY_TOL)
+        fmask = np.zeros(T, bool)
+        fmask[g_start[bad]] = True
+        first(fmask, lambda i: f"choice {ch[i]} of state {src[i]} is infeasible: sum of lower "
+              f"bounds {slo[group[i]]:.12g}, sum of upper bounds {shi[group[i]]:.12g} (need "
+              "sum lo <= 1 <= sum hi)")
+    if errors:
+        at, message = min(errors, key=lambda e: e[0])
+        raise InputError(path, message, line=at)
+
+    # A state whose only choice is one sure self-loop is absorbing: drop that choice.
+    g_len = np.diff(np.append(g_start, T))
+    only = np.ones(n_groups, bool)
+    if n_groups > 1:
+        only[:-1] = g_src[1:] != g_src[:-1]
+    only &= g_ch == 0
+    e0 = g_start
+    loop = only & (g_len == 1) & (dst[e0] == g_src) & (lo[e0] == 1.0) & (hi[e0] == 1.0)
+    keep = np.flatnonzero(~loop)
+    names, ids = _action_ids(d, g_src[keep], g_ch[keep], g_label[keep])
+    k_src = g_src[keep]
+    corder = np.lexsort((ids, k_src))  # choices of a state sorted by action id
+    pos = np.full(n_groups, -1, np.int64)
+    pos[keep[corder]] = np.arange(len(keep))
+    e_choice = pos[group]
+    e_keep = np.flatnonzero(e_choice >= 0)
+    if dst_sorted and np.all(corder[1:] > corder[:-1]):
+        e_idx = e_keep  # already in (choice, successor) order
+    else:
+        e_idx = e_keep[np.lexsort((dst[e_keep], e_choice[e_keep]))]
+    C = len(keep)
+    state_ptr = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(k_src, minlength=S), out=state_ptr[1:])
+    row_ptr = np.zeros(C + 1, np.int64)
+    np.cumsum(np.bincount(e_choice[e_idx], minlength=C), out=row_ptr[1:])
+    choice_row, row_ptr, cols, plo, phi = pool_rows(row_ptr, dst[e_idx], lo[e_idx], hi[e_idx])
+    try:
+        imdp = IMDP(state_ptr=state_ptr, choice_action=ids[corder], choice_row=choice_row,
+                    row_ptr=row_ptr, cols=cols, lo=plo, hi=phi, goal=goal, avoid=avoid)
+    except ModelError as exc:  # pragma: no cover - the checks above cover the invariants
+        raise InputError(path, str(exc)) from None
+    return imdp, names, int(loop.sum())
+
+
+def _action_ids(d: _Tra, k_src: np.ndarray, k_ch: np.ndarray, k_label: np.ndarray
+                ) -> tuple[dict[int, str], np.ndarray]:
+    """Action id of each kept choice and the id -> label map (see :class:`PrismModel`)."""
+    texts = np.array(d.label_names + [""], dtype=object)
+    name = texts[k_label].astype(object)
+    # Disambiguate unlabelled choices and labels repeated within a state (rare: Python is fine).
+    unl = np.flatnonzero(name == "")
+    for i in unl.tolist():
+        name[i] = f"#{k_ch[i]}"
+    if len(k_src):
+        key = np.lexsort((np.arange(len(k_src)), k_label, k_src))
+        rep = np.zeros(len(k_src), bool)
+        rep[key[1:]] = (k_src[key][1:] == k_src[key][:-1]) & (k_label[key][1:] ==
+                                                             k_label[key][:-1])
+        rep[unl] = False
+        for i in np.flatnonzero(rep).tolist():
+            name[i] = f"{name[i]}#{k_ch[i]}"
+    uniq, first_at, inverse = np.unique(name.astype(str), return_index=True,
+                                        return_inverse=True)
+    inverse = inverse.ravel()
+    own = [_OWN_LABEL.fullmatch(u) for u in uniq.tolist()]
+    if len(uniq) and all(own):
+        id_of = np.array([int(m.group(1)) for m in own], np.int64)
+    else:
+        id_of = np.empty(len(uniq), np.int64)
+        id_of[np.argsort(first_at, kind="stable")] = np.arange(len(uniq))
+    names = {int(i): str(u) for i, u in zip(id_of.tolist(), uniq.tolist(), strict=True)}
+    return names, id_of[inverse]
+
+
+def pool_rows(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray
+              ) -> tuple[np.ndarray, ...]:
+    """Share identical rows (same successors and bounds, bit for bit).
+
+    Parameters
+    ----------
+    row_ptr : (R+1,), cols, lo, hi : (T,)
+        One row per choice.
+
+    Returns
+    -------
+    choice_row : (R,) int64
+        Pooled row of each input row.
+    row_ptr, cols, lo, hi
+        The pool, rows in order of first use.
+    """
+    R = len(row_ptr) - 1
+    if R == 0:
+        return np.zeros(0, np.int64), row_ptr, cols, lo, hi
+    lens = np.diff(row_ptr)
+    pos = np.arange(len(cols), dtype=np.int64) - np.repeat(row_ptr[:-1], lens)
+    with np.errstate(over="ignore"):
+        h = _mix(cols.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+                 + lo.view(np.uint64) * np.uint64(0x243F6A8885A308D3)
+                 + (hi.view(np.uint64) ^ np.uint64(0x13198A2E03707344))
+                 + pos.astype(np.uint64) * np.uint64(0xA4093822299F31D0))
+        row_hash = np.add.reduceat(h, row_ptr[:-1]) ^ _mix(lens.astype(np.uint64))
+    _, first_at, inverse = np.unique(row_hash, return_index=True, return_inverse=True)
+    rep = first_at[inverse.ravel()]
+    # Confirm each row equals its representative (a hash collision keeps the row separate).
+    check = np.flatnonzero(rep != np.arange(R))
+    if len(check):
+        same_len = lens[check] == lens[rep[check]]
+        check_ok = check[same_len]
+        a = ranges(row_ptr[check_ok], lens[check_ok])
+        b = ranges(row_ptr[rep[check_ok]], lens[check_ok])
+        eq = (cols[a] == cols[b]) & (lo[a] == lo[b]) & (hi[a] == hi[b])
+        seg = np.cumsum(lens[check_ok]) - lens[check_ok]
+        row_eq = np.logical_and.reduceat(eq, seg) if len(eq) else np.zeros(0, bool)
+        mismatch = np.concatenate([check[~same_len], check_ok[~row_eq]])
+        rep[mismatch] = mismatch
+    reps = np.flatnonzero(rep == np.arange(R))
+    new_index = np.full(R, -1, np.int64)
+    new_index[reps] = np.arange(len(reps))
+    choice_row = new_index[rep]
+    idx = ranges(row_ptr[reps], lens[reps])
+    new_ptr = np.zeros(len(reps) + 1, np.int64)
+    np.cumsum(lens[reps], out=new_ptr[1:])
+    return choice_row, new_ptr, cols[idx], lo[idx], hi[idx]
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64 finaliser (uint64, wrapping)."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * np.uint64(0xBF58476D1CE4E5B9)
+    x = x ^ (x >> np.uint64(27))
+    x = x * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
