@@ -65,9 +65,14 @@ def cli() -> None:
     A typical session:
 
     \b
-      mtimdp build configs/double_integrator.yaml --out runs/di   # abstraction
-      mtimdp solve runs/di                                         # certified bounds + policy
+      mtimdp build configs/double_integrator.yaml --out runs/di   # abstraction (+ PRISM files)
+      mtimdp solve runs/di                                         # certified bounds, controller
+      mtimdp simulate runs/di                                      # closed-loop check
+      mtimdp run configs/example1.yaml                             # all three at once
       mtimdp compare stp mtp configs/double_integrator.yaml        # the paper's Table I
+      mtimdp batch configs/*.yaml --junit report.xml               # CI gate on guarantees
+
+    Every command has --help, --json (machine-readable result) and --quiet.
     """
 
 
