@@ -1,0 +1,512 @@
+"""Many configs at once: one run folder each, a summary (JSON and CSV) and a JUnit report.
+
+Each config is an independent task, :func:`mtimdp_cli.pipeline.run_config` into
+``OUT/<name>-<method>/``, run in worker processes (``jobs``) or on any
+``concurrent.futures``-style executor (a Dask or Ray cluster, see :func:`run_batch`). A config
+that cannot be run is recorded with a one-line message and never stops the others; records come
+back in input order whatever the order the tasks finish in, so that the reports are
+deterministic.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import io
+import json
+import multiprocessing
+import os
+import re
+import time
+import traceback
+import xml.etree.ElementTree as ET
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import pipeline
+from .config import load_config
+from .errors import MtimdpError
+from .output import atomic_files, to_jsonable
+
+SUMMARY_JSON = "summary.json"
+SUMMARY_CSV = "summary.csv"
+JUNIT_FILE = "junit.xml"
+SUITE_NAME = "mtimdp batch"
+CASE_CLASS = "mtimdp.batch"
+STATUSES = ("passed", "failed", "error")
+#: Columns of summary.csv, in order (``checks`` is the expect checks as ``NAME ok|FAILED; ...``).
+CSV_COLUMNS = ("config", "name", "method", "out", "status", "message", "reach_fraction",
+               "mean_lower", "alpha_union", "state_actions", "transitions", "violations",
+               "checks", "seconds")
+# Thread-pool sizes read by OpenMP, OpenBLAS and MKL when they are loaded.
+_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# Characters XML 1.0 cannot carry at all (not even escaped); exception text may contain them.
+_XML_INVALID = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The outcome of :func:`run_batch`.
+
+    Attributes
+    ----------
+    records : list of dict
+        One per config, in input order (the rows of ``summary.json``).
+    out : Path
+        The batch folder (run folders, ``summary.json``, ``summary.csv``).
+    junit : Path
+        The JUnit XML report.
+    jobs : int
+        Worker processes used (1: the calling process; 0: a caller's executor).
+    seconds : float
+        Wall time of the whole batch.
+    """
+
+    records: list[dict]
+    out: Path
+    junit: Path
+    jobs: int
+    seconds: float
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Configs per status: ``{"passed": ., "failed": ., "error": .}``."""
+        c = Counter(r["status"] for r in self.records)
+        return {s: c.get(s, 0) for s in STATUSES}
+
+    @property
+    def ok(self) -> bool:
+        """Every config ran and met its ``expect`` block."""
+        return all(r["status"] == "passed" for r in self.records)
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "configs": len(self.records), **self.counts, "jobs": self.jobs,
+                "seconds": round(self.seconds, 4), "out": str(self.out),
+                "summary": str(self.out / SUMMARY_JSON), "junit": str(self.junit),
+                "runs": self.records}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One config to run: everything a worker needs, as plain picklable values.
+
+    ``config`` and ``out`` are recorded as the caller gave them; the worker opens ``path`` and
+    writes ``folder``, both absolute so that a worker with another working directory (a cluster
+    node on a shared file system) finds them.
+    """
+
+    config: str
+    name: str
+    method: str
+    out: str
+    path: str
+    folder: str
+    backend: str = "bundled"
+    runs: int | None = None
+    simulate: bool = True
+
+
+def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str | None = None,
+              backend: str = "bundled", runs: int | None = None, simulate: bool = True,
+              progress: bool = False, junit: Path | None = None,
+              executor: cf.Executor | None = None) -> BatchResult:
+    """Build, solve and simulate every config; write the summary and the JUnit report.
+
+    Parameters
+    ----------
+    configs : sequence of Path
+        YAML configs. Each runs into ``out/<name>-<method>/``; a repeated folder name gets
+        ``-2``, ``-3``, ... in input order.
+    out : Path
+        The batch folder; receives the run folders, ``summary.json`` and ``summary.csv``.
+    jobs : int
+        Worker processes, each single-threaded (numba, OpenMP and BLAS set to one thread), so
+        that ``jobs`` workers use ``jobs`` cores: on a 2-core machine use 2. With 1 (or a
+        single config) everything runs in the calling process, whose solver keeps its threads.
+    method, backend, runs, simulate
+        As for :func:`mtimdp_cli.pipeline.run_config` (``simulate`` is its
+        ``simulate_starts``).
+    progress : bool
+        A progress bar over the configs (the runs themselves show none).
+    junit : Path, optional
+        Where the JUnit XML report goes; default ``out/junit.xml``.
+    executor : concurrent.futures.Executor, optional
+        Run the tasks there instead (``jobs`` is then ignored), e.g.
+        ``dask.distributed.Client(...).get_executor()``: anything with
+        ``submit(fn, *args)`` returning futures with ``result()``. Its workers need
+        mtimdp-cli installed and a file system shared with the caller; their thread counts
+        are theirs to set. The executor is not shut down.
+
+    Returns
+    -------
+    BatchResult
+        Records in input order; ``ok`` is false when any config failed its ``expect`` block
+        ("failed") or could not be run at all ("error").
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, got {jobs}")
+    t0 = time.perf_counter()
+    out = Path(out)
+    junit = Path(junit) if junit is not None else out / JUNIT_FILE
+    slots = plan(configs, out, method=method, backend=backend, runs=runs, simulate=simulate)
+    todo = [(i, s) for i, s in enumerate(slots) if isinstance(s, Task)]
+    bar = _progress_bar(len(slots), progress)
+    bar.update(len(slots) - len(todo))
+    try:
+        if executor is not None:
+            used = 0
+            done = _collect(_submit(executor, todo), bar)
+        elif jobs == 1 or len(todo) <= 1:
+            # Not worth a pool (a worker takes a second or so to start): run in this process.
+            used = 1
+            done = {}
+            for i, task in todo:
+                done[i] = run_task(task)
+                bar.update(1)
+        else:
+            used = min(jobs, len(todo))
+            pool = process_pool(used)
+            try:
+                with single_threaded_children():
+                    futures = _submit(pool, todo, run_in_worker)
+                done = _collect(futures, bar)
+            except BaseException:
+                # Ctrl-C: drop the queued configs; the running ones stop as well (the workers
+                # get the Ctrl-C too, see run_in_worker), so this wait is short.
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+    finally:
+        bar.close()
+    records = [done[i] if isinstance(s, Task) else s for i, s in enumerate(slots)]
+    write_reports(records, out, junit)
+    return BatchResult(records=records, out=out, junit=junit, jobs=used,
+                       seconds=time.perf_counter() - t0)
+
+
+def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
+         backend: str = "bundled", runs: int | None = None,
+         simulate: bool = True) -> list[Task | dict]:
+    """A :class:`Task` per config, or its error record when the config does not load.
+
+    Loading here (cheap) fixes each run folder's name before anything runs, so that repeated
+    names are told apart in input order, whatever the order the runs finish in.
+    """
+    used: set[str] = set()
+    slots: list[Task | dict] = []
+    for path in configs:
+        path = Path(path)
+        t0 = time.perf_counter()
+        try:
+            cfg = load_config(path)
+        except Exception as exc:  # any config problem is this config's error, not the batch's
+            task = Task(config=str(path), name=path.stem, method=method or "", out="",
+                        path=str(path), folder="")
+            slots.append(error_record(task, exc, time.perf_counter() - t0))
+            continue
+        m = method or cfg.method
+        label = _unique(f"{_safe(cfg.name)}-{m}", used)
+        slots.append(Task(config=str(path), name=cfg.name, method=m, out=str(out / label),
+                          path=str(path.resolve()), folder=str((out / label).resolve()),
+                          backend=backend, runs=runs, simulate=simulate))
+    return slots
+
+
+def run_task(task: Task) -> dict:
+    """Run one config (in a worker or here) and return its record; never raises an Exception.
+
+    Errors are caught here, in the worker, because library exceptions do not all survive the
+    trip back (``ConfigError`` cannot be unpickled: its constructor takes other arguments than
+    its message).
+    """
+    t0 = time.perf_counter()
+    try:
+        result = pipeline.run_config(Path(task.path), Path(task.folder), method=task.method,
+                            backend=task.backend, runs=task.runs,
+                            simulate_starts=task.simulate, progress=False)
+    except Exception as exc:
+        return error_record(task, exc, time.perf_counter() - t0)
+    return run_record(task, result, time.perf_counter() - t0)
+
+
+def _blank(task: Task, seconds: float) -> dict:
+    # Every record has every key, in this order: summary.json rows line up, csv columns exist.
+    return {"config": task.config, "name": task.name, "method": task.method or None,
+            "out": task.out or None, "status": "error", "message": "", "error_type": None,
+            "reach_fraction": None, "mean_lower": None, "alpha_union": None,
+            "state_actions": None, "transitions": None, "violations": None, "expect": [],
+            "warnings": [], "traceback": None, "seconds": round(seconds, 4)}
+
+
+def run_record(task: Task, result: dict, seconds: float) -> dict:
+    """The record of a config that ran: "passed" or "failed" (a missed ``expect`` check)."""
+    rec = _blank(task, seconds)
+    b, s = result["build"], result["solve"]
+    failed = [e for e in result["expect"] if not e["ok"]]
+    rec.update(status="failed" if failed else "passed",
+               message="; ".join(check_text(e) for e in failed),
+               reach_fraction=s["reach_fraction"], mean_lower=s["mean_lower"],
+               alpha_union=b["alpha_union"], state_actions=b["state_actions"],
+               transitions=b["transitions"],
+               violations=result["simulation"]["violations"] if "simulation" in result else None,
+               expect=result["expect"], warnings=result["warnings"])
+    return to_jsonable(rec)
+
+
+def error_record(task: Task, exc: BaseException, seconds: float | None) -> dict:
+    """The record of a config that raised: one-line message; a traceback if it is a bug.
+
+    A :class:`MtimdpError` (bad config, infeasible model, missing tool) is the user's to fix
+    and its message says what to do; anything else also names its type and keeps the traceback
+    for the report.
+    """
+    rec = _blank(task, seconds or 0.0)
+    text = one_line(exc)
+    known = isinstance(exc, MtimdpError)
+    rec.update(message=text if known else f"{type(exc).__name__}: {text}",
+               error_type=_type_name(exc),
+               traceback=None if known else "".join(traceback.format_exception(exc)))
+    return rec
+
+
+def one_line(exc: BaseException) -> str:
+    """The exception's message on one line (its lines joined by `` | ``), or its type."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return " | ".join(lines) or type(exc).__name__
+
+
+def check_text(e: dict) -> str:
+    """``expect CHECK [at X]: want W, got G`` for one expect check."""
+    at = f" at {e['at']}" if "at" in e else ""
+    got = "nothing (not simulated)" if e["got"] is None else _num(e["got"])
+    return f"expect {e['check']}{at}: want {_num(e['want'])}, got {got}"
+
+
+def _num(x: Any) -> str:
+    return f"{x:.6g}" if isinstance(x, float) else str(x)
+
+
+def _type_name(exc: BaseException) -> str:
+    t = type(exc)
+    return t.__qualname__ if t.__module__ == "builtins" else f"{t.__module__}.{t.__qualname__}"
+
+
+def _safe(name: str) -> str:
+    """A config name as a folder name: no separators, no leading dot."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).lstrip(".") or "run"
+
+
+def _unique(label: str, used: set[str]) -> str:
+    # Compared case-folded: on macOS and Windows "DI-mtp" and "di-mtp" are one folder.
+    name, k = label, 2
+    while name.casefold() in used:
+        name, k = f"{label}-{k}", k + 1
+    used.add(name.casefold())
+    return name
+
+
+# ---------------------------------------------------------------------------------------------
+# Workers
+
+
+def process_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """A pool of ``workers`` worker processes; submit to it inside
+    :func:`single_threaded_children` so that each worker uses one core.
+
+    Spawned, not forked: forking a process that has started numba's or OpenMP's threads can
+    deadlock the child.
+    """
+    return cf.ProcessPoolExecutor(max_workers=workers,
+                                  mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=init_worker)
+
+
+@contextmanager
+def single_threaded_children() -> Iterator[None]:
+    """Worker processes started inside this block run OpenMP and BLAS on one thread.
+
+    These libraries read their thread count once, when loaded, and a spawned worker loads them
+    before its initializer runs (it re-imports the main module, e.g. the ``mtimdp`` script):
+    only the environment it starts with reaches them. A pool starts its workers in
+    ``submit``, so the submitting code goes inside this block; the variables are restored on
+    exit. NUMBA_NUM_THREADS is left alone: numba re-reads it and refuses a change once its
+    threads run, in this process too; :func:`init_worker` sets numba's count instead.
+    """
+    saved = {var: os.environ.get(var) for var in _THREAD_ENV}
+    os.environ.update({var: "1" for var in _THREAD_ENV})
+    try:
+        yield
+    finally:
+        for var, val in saved.items():
+            if val is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = val
+
+
+def init_worker() -> None:
+    """Initializer of a worker process: numba on one thread (at run time, as it allows)."""
+    try:
+        import numba
+    except ImportError:  # numba is optional; the numpy kernel has no threads of its own
+        return
+    numba.set_num_threads(1)
+
+
+def run_in_worker(task: Task) -> dict:
+    """:func:`run_task` in a pool worker, which leaves on Ctrl-C."""
+    try:
+        return run_task(task)
+    except KeyboardInterrupt:
+        # Ctrl-C reaches the workers too. The run has unwound (its atomic folders are cleaned
+        # up); a worker that went on would start the next queued config, so leave now.
+        os._exit(130)
+
+
+def _submit(executor: Any, todo: list[tuple[int, Task]], fn: Any = run_task) -> dict:
+    return {executor.submit(fn, task): (i, task) for i, task in todo}
+
+
+def _collect(futures: dict, bar: Any) -> dict[int, dict]:
+    """The records of submitted tasks, by input index."""
+    done: dict[int, dict] = {}
+    for fut in _as_completed(futures):
+        i, task = futures[fut]
+        try:
+            done[i] = fut.result()
+        except Exception as exc:  # the worker died (BrokenProcessPool) or the executor failed
+            done[i] = error_record(task, exc, None)
+        bar.update(1)
+    return done
+
+
+def _as_completed(futures: Iterable) -> Iterator:
+    futures = list(futures)
+    if all(isinstance(f, cf.Future) for f in futures):
+        return cf.as_completed(futures)
+    return iter(futures)  # another executor's futures: wait for them in order
+
+
+def _progress_bar(total: int, show: bool) -> Any:
+    if show:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc="batch", unit="config", leave=False)
+    return _NoBar()
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+# ---------------------------------------------------------------------------------------------
+# Reports
+
+
+def write_reports(records: list[dict], out: Path, junit: Path | None = None) -> None:
+    """Write ``out/summary.json``, ``out/summary.csv`` and the JUnit report, each atomically.
+
+    Usable on records gathered elsewhere (e.g. :func:`run_task` results from a cluster).
+    """
+    out = Path(out)
+    junit = Path(junit) if junit is not None else out / JUNIT_FILE
+    files = {out / SUMMARY_JSON: summary_json(records), out / SUMMARY_CSV: summary_csv(records),
+             junit: junit_xml(records)}
+    by_dir: dict[Path, dict[str, str]] = defaultdict(dict)
+    for path, text in files.items():
+        by_dir[path.parent][path.name] = text
+    for folder, named in by_dir.items():
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_files(folder) as tmp:
+            for name, text in named.items():
+                (tmp / name).write_text(text, encoding="utf-8")
+
+
+def summary_json(records: list[dict]) -> str:
+    """The records as ``summary.json`` text."""
+    return json.dumps(to_jsonable(records), indent=2) + "\n"
+
+
+def summary_csv(records: list[dict]) -> str:
+    """One row per config, columns :data:`CSV_COLUMNS`; empty cells for missing values."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for r in records:
+        row = {**r, "checks": "; ".join(f"{e['check']} {'ok' if e['ok'] else 'FAILED'}"
+                                        for e in r["expect"])}
+        w.writerow(["" if row.get(c) is None else row[c] for c in CSV_COLUMNS])
+    return buf.getvalue()
+
+
+def junit_xml(records: list[dict]) -> str:
+    """The JUnit XML report: one ``<testsuite>``, one ``<testcase>`` per config.
+
+    A missed expect block is one ``<failure>`` listing every failed check; a config that could
+    not run is an ``<error>``. Attributes are set in a fixed order, so equal records give equal
+    text.
+    """
+    counts = Counter(r["status"] for r in records)
+    total = sum(r["seconds"] or 0.0 for r in records)
+    root = ET.Element("testsuites")
+    suite = ET.SubElement(root, "testsuite")
+    for key, val in (("name", SUITE_NAME), ("tests", len(records)),
+                     ("failures", counts["failed"]), ("errors", counts["error"]),
+                     ("skipped", 0), ("time", f"{total:.3f}")):
+        suite.set(key, str(val))
+    for r, name in zip(records, case_names(records)):
+        case = ET.SubElement(suite, "testcase")
+        case.set("classname", CASE_CLASS)
+        case.set("name", _xml(name))
+        case.set("time", f"{r['seconds'] or 0.0:.3f}")
+        if r["status"] == "failed":
+            failed = [check_text(e) for e in r["expect"] if not e["ok"]]
+            el = ET.SubElement(case, "failure")
+            el.set("message", _xml("; ".join(failed)))
+            el.set("type", "expect")
+            el.text = _xml("\n".join(failed))
+        elif r["status"] == "error":
+            el = ET.SubElement(case, "error")
+            el.set("message", _xml(r["message"]))
+            el.set("type", _xml(r["error_type"] or "error"))
+            el.text = _xml(r["traceback"] or r["message"])
+        ET.SubElement(case, "system-out").text = _xml(_case_out(r))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def case_names(records: list[dict]) -> list[str]:
+    """Config names told apart: a name seen before gets -2, -3, ... (test reports merge test
+    cases of the same name)."""
+    seen: Counter = Counter()
+    names = []
+    for r in records:
+        seen[r["name"]] += 1
+        k = seen[r["name"]]
+        names.append(r["name"] if k == 1 else f"{r['name']}-{k}")
+    return names
+
+
+def _case_out(r: dict) -> str:
+    lines = [f"config: {r['config']}", f"run folder: {r['out'] or '(none)'}"]
+    if r["reach_fraction"] is not None:
+        lines.append(f"reach fraction {r['reach_fraction']:.4f}, mean lower bound "
+                     f"{r['mean_lower']:.4f}, alpha_union {r['alpha_union']:.3g}, "
+                     f"{r['state_actions']} state-actions, {r['transitions']} transitions")
+    if r["violations"] is not None:
+        lines.append(f"simulation: {r['violations']} violations of the bound")
+    lines += [f"{check_text(e)} -> {'ok' if e['ok'] else 'FAILED'}" for e in r["expect"]]
+    lines += [f"warning: {w}" for w in r["warnings"]]
+    return "\n".join(lines)
+
+
+def _xml(text: str) -> str:
+    return _XML_INVALID.sub("\ufffd", str(text))

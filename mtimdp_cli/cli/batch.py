@@ -1,0 +1,57 @@
+"""``mtimdp batch``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..batch import case_names, run_batch
+from ..pipeline import BACKENDS
+from .main import cli, common_options, emit, show_progress, warn
+
+
+@cli.command()
+@click.argument("configs", nargs=-1, required=True, metavar="CONFIG...",
+                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes, one core each (on a 2-core machine: --jobs 2). "
+                   "1 runs the configs one after another in this process.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs/batch"), show_default=True,
+              help="Batch folder: run folders, summary.json, summary.csv.")
+@click.option("--junit", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="JUnit XML report (default: OUT/junit.xml).")
+@click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
+              help="Abstraction method for every config (default: each config's).")
+@click.option("--backend", type=click.Choice(BACKENDS), default="bundled", show_default=True)
+@click.option("--runs", type=click.IntRange(min=1), default=None,
+              help="Simulated trajectories per start (default: each config's simulate.runs).")
+@click.option("--no-simulate", is_flag=True, help="Build and solve only.")
+@common_options
+def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
+          method: str | None, backend: str, runs: int | None, no_simulate: bool, quiet: bool,
+          as_json: bool) -> None:
+    """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
+
+    Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
+    JUnit report. Exit status 0 when every config ran and met its expect block, 1 when any
+    missed it or could not run, 2 for bad usage.
+    """
+    r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
+                  simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit)
+    warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
+    names = case_names(r.records)
+    width = max(map(len, names))
+    lines = []
+    for x, name in zip(r.records, names):
+        reach = "-" if x["reach_fraction"] is None else f"{x['reach_fraction']:.3f}"
+        lines.append(f"{name:<{width}}  {x['status'].upper():<6}  reach {reach:>5}  "
+                     f"{x['seconds']:7.2f} s  {x['message']}".rstrip())
+    c = r.counts
+    lines.append(f"{len(r.records)} configs: {c['passed']} passed, {c['failed']} failed, "
+                 f"{c['error']} errors in {r.seconds:.1f} s (jobs {r.jobs}) -> "
+                 f"{r.out / 'summary.json'}, {r.junit}")
+    emit(r.to_dict(), as_json, "\n".join(lines))
+    if not r.ok:
+        click.get_current_context().exit(1)
