@@ -85,6 +85,7 @@ class Abstraction:
             "goal_rule": c.goal_rule,
             "target_sets": self.targets.count,
             "target_shapes": [list(s) for s in self.targets.shapes],
+            "target_lattice": self.targets.stride.tolist(),
             "candidate_pairs": self.actions.candidates,
             "state_actions": self.actions.n_choices,
             "cells_with_actions": int(len(np.unique(self.actions.choice_state))),

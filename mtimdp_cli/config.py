@@ -303,6 +303,9 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     ex = vals["expect"]
     if ex.get("min_lower_bound") is not None and ex.get("at") is None:
         raise v.error("expect.at", "a state where expect.min_lower_bound must hold", None)
+    if ex.get("at") is not None and ex.get("min_lower_bound") is None:
+        raise v.error("expect.min_lower_bound", "a bound to check at expect.at",
+                      Text("nothing"))
     return Config(
         name=top["name"] or default_name, source=source, seed=top["seed"], A=A, B=B, q=q,
         domain_lower=lo, domain_upper=hi, cells=tuple(int(c) for c in vals["partition"]["cells"]),

@@ -586,7 +586,9 @@ def build_controller(run: Any, solution: Any) -> Controller:
     if np.shape(solution.policy) != (K, S) or np.shape(solution.lower) != (S,):
         raise ModelError(f"solution shapes policy {np.shape(solution.policy)}, lower "
                          f"{np.shape(solution.lower)} do not fit {K} steps x {S} states")
-    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]))
+    lattice = build.get("target_lattice")
+    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]),
+                         lattice=tuple(lattice) if lattice and max(lattice) > 1 else None)
     if targets.count != build.get("target_sets"):
         raise ModelError(f"{run.folder}: build.json lists {build.get('target_sets')} target sets, "
                          f"its shapes give {targets.count}")

@@ -16,13 +16,20 @@ class ConfigError(MtimdpError):
         prefix = f"{source}: " if source else ""
         super().__init__(f"{prefix}{key}: expected {allowed}{got}")
 
+    def __reduce__(self):  # picklable, so that errors cross process boundaries (batch --jobs)
+        return (_config_error, (self.key, self.allowed, self.received, self.source))
+
 
 class InputError(MtimdpError):
     """A data file (samples, PRISM model, controller) is malformed; names file and line."""
 
     def __init__(self, path: object, message: str, line: int | None = None):
+        self.path, self.message, self.line = path, message, line
         where = f"{path}:{line}" if line is not None else f"{path}"
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):
+        return (InputError, (self.path, self.message, self.line))
 
 
 class ModelError(MtimdpError):
@@ -40,3 +47,7 @@ class Text(str):
 def _show(value: object, limit: int = 80) -> str:
     text = str(value) if isinstance(value, Text) else repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _config_error(key: str, allowed: str, received: object, source: str) -> ConfigError:
+    return ConfigError(key, allowed, received, source=source)

@@ -210,3 +210,21 @@ def test_to_raw_round_trips(name):
     back = parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_raw())), source="x")
     assert back.to_raw() == cfg.to_raw()
     assert back.cells == (7, 9) and back.horizon == 3 and back.name == cfg.name
+
+
+def test_errors_survive_pickling():
+    import pickle
+
+    from mtimdp_cli.errors import InputError
+
+    for exc in (ConfigError("system.B", "an invertible matrix", [[1, 2], [2, 4]], source="c.yaml"),
+                InputError("m.tra", "bad header", line=1)):
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc) and str(back) == str(exc)
+
+
+def test_expect_at_needs_a_bound():
+    raw = copy.deepcopy(BASE)
+    raw["expect"] = {"at": [0, 0]}
+    with pytest.raises(ConfigError, match="expect.min_lower_bound: expected a bound to check"):
+        parse_config(raw, source="c.yaml")

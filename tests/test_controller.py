@@ -301,3 +301,19 @@ def test_build_controller_needs_a_policy(cases):
     with pytest.raises(BackendError, match="has no policy"):
         build_controller(run, dataclasses.replace(sol, policy=None, backend="storm",
                                                   policy_source="unavailable"))
+
+
+def test_controller_of_a_lattice_build(tmp_path):
+    """Target sets anchored on a coarser lattice: the controller must number them the same way."""
+    cfg = load_config(CONFIGS / "example1.yaml").replace(cells=(100, 100), singletons=True,
+                                                          lattice=(2, 2))
+    folder = save_build(build_abstraction(cfg), tmp_path / "run")
+    run = load_run(folder)
+    ctl = build_controller(run, solve(run.imdp, 5))
+    cells = ctl.enabled_cells(0)
+    assert len(cells) > 0
+    x = ctl.grid.centres(cells)
+    res = ctl.input(x, 0)
+    assert np.all(res.status == Status.OK)
+    nxt = x @ cfg.A.T + res.u @ cfg.B.T + cfg.q
+    assert np.allclose(nxt, res.reference, atol=1e-9)
