@@ -113,6 +113,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "simulate": {
         "runs": F("int", default=1000, low=1, high=10**7),
+        "delta": F("float", default=1e-3, low=0.0, high=1.0, low_open=True,
+                   doc="level of each start's confidence interval (1 - delta)"),
         "starts": F("choice", default="centres", choices=("centres",)),
     },
 }

@@ -157,7 +157,7 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
 
 def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
                  runs: int | None = None, seed: int | None = None, noise: str = "config",
-                 delta: float = 1e-3, progress: bool = False) -> tuple[dict, list[str]]:
+                 delta: float | None = None, progress: bool = False) -> tuple[dict, list[str]]:
     """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
 
     Returns the result (as written) and warnings for the user.
@@ -168,6 +168,7 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     source = noise_source(cfg, noise)
     seed = fresh_seed(cfg) if seed is None else seed
     runs = runs or int(cfg.simulate["runs"])
+    delta = float(cfg.simulate["delta"]) if delta is None else delta
     warnings = list(source.warnings)
     if noise == "config" and seed == cfg.noise.seed:
         warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "

@@ -51,11 +51,12 @@ def _fmt_state(x: list[float]) -> str:
               help="Noise: the config's generator, or held-out samples (.npy/.csv) drawn with "
                    "replacement.")
 @click.option("--delta", type=click.FloatRange(0, 1, min_open=True, max_open=True),
-              default=1e-3, show_default=True,
-              help="Level of the Clopper-Pearson intervals (1 - delta).")
+              default=None,
+              help="Level of the Clopper-Pearson intervals (1 - delta); default: the config's "
+                   "simulate.delta (1e-3).")
 @common_options
 def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int | None,
-                 seed: int | None, noise: str, delta: float, quiet: bool,
+                 seed: int | None, noise: str, delta: float | None, quiet: bool,
                  as_json: bool) -> None:
     """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
 
@@ -79,7 +80,7 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
                f"below the certified bound" if v else "no violation")
     summary = (f"{n_starts} starts x {data['runs']} runs, K = {data['horizon']}, "
                f"seed {data['seed']}, noise {data['noise']}: {verdict} "
-               f"(CI upper < bound at delta = {delta:g}; "
+               f"(CI upper < bound at delta = {data['delta']:g}; "
                f"false-alarm bound {data['false_alarm_bound']:.2g}); "
                f"{data['seconds']:.2f} s -> {folder / SIMULATION_FILE}")
     if limit is not None and v > limit:
