@@ -35,6 +35,7 @@ from mtimdp_cli.solvers.prism import (
 from mtimdp_cli.solvers.solution import NO_ACTION
 
 from .rows import hull_row
+from .rows import pool_model as model
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 LINE = re.compile(r"^(\d+) (\d+) (\d+) \[([^\s\],]+),([^\s\],]+)\] (\S+)$")
@@ -56,34 +57,6 @@ def di_config(tmp: Path, cells: int = 11) -> Path:
 @pytest.fixture(scope="module")
 def di(tmp_path_factory) -> IMDP:
     return build_abstraction(load_config(di_config(tmp_path_factory.mktemp("di")))).imdp
-
-
-def model(n_states: int, rows: list[dict[int, tuple[float, float]]],
-          choices: list[tuple[int, int, int, list[int] | None]], goal=(), avoid=()) -> IMDP:
-    """A model over a row pool; choices ``(state, action, row, sub_rows or None)``."""
-    row_ptr, cols, lo, hi = [0], [], [], []
-    for row in rows:
-        for j in sorted(row):
-            cols.append(j)
-            lo.append(row[j][0])
-            hi.append(row[j][1])
-        row_ptr.append(len(cols))
-    state_ptr = np.zeros(n_states + 1, np.int64)
-    np.cumsum(np.bincount([c[0] for c in choices], minlength=n_states), out=state_ptr[1:])
-    subs = [c[3] for c in choices]
-    sub_ptr = sub_rows = None
-    if subs and all(s is not None for s in subs):
-        sub_ptr = np.concatenate([[0], np.cumsum([len(s) for s in subs])])
-        sub_rows = np.array([r for s in subs for r in s], np.int64)
-    g = np.zeros(n_states, bool)
-    g[list(goal)] = True
-    v = np.zeros(n_states, bool)
-    v[list(avoid)] = True
-    return IMDP(state_ptr=state_ptr, choice_action=np.array([c[1] for c in choices], np.int64),
-                choice_row=np.array([c[2] for c in choices], np.int64),
-                row_ptr=np.array(row_ptr, np.int64), cols=np.array(cols, np.int64),
-                lo=np.array(lo, float), hi=np.array(hi, float), goal=g, avoid=v,
-                sub_ptr=sub_ptr, sub_rows=sub_rows)
 
 
 @st.composite

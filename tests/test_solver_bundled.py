@@ -18,7 +18,7 @@ from mtimdp_cli.solvers import kernels, reference
 from mtimdp_cli.solvers.bundled import solve, value_table
 from mtimdp_cli.solvers.solution import NO_ACTION
 
-from .rows import hull_row
+from .rows import hull_row, pool_model
 
 KERNELS = ["numpy"] + (["numba"] if kernels.numba_available() else [])
 TOL = 1e-12
@@ -44,35 +44,6 @@ def build(n_states: int, choices: list[tuple[int, int, dict[int, tuple[float, fl
                         np.array(choice_action, np.int64), np.array(e_choice, np.int64),
                         np.array(e_col, np.int64), np.array(e_lo, float), np.array(e_hi, float),
                         g, v)
-
-
-def pool_model(n_states: int, rows: list[dict[int, tuple[float, float]]],
-               choices: list[tuple[int, int, int, list[int] | None]], goal: tuple[int, ...] = (),
-               avoid: tuple[int, ...] = ()) -> IMDP:
-    """A model over an explicit row pool: choices are ``(state, action, row, sub_rows)``."""
-    row_ptr, cols, lo, hi = [0], [], [], []
-    for row in rows:
-        for j in sorted(row):
-            cols.append(j)
-            lo.append(row[j][0])
-            hi.append(row[j][1])
-        row_ptr.append(len(cols))
-    state_ptr = np.zeros(n_states + 1, np.int64)
-    np.cumsum(np.bincount([c[0] for c in choices], minlength=n_states), out=state_ptr[1:])
-    subs = [c[3] for c in choices]
-    sub_ptr = sub_rows = None
-    if all(s is not None for s in subs) and subs:
-        sub_ptr = np.concatenate([[0], np.cumsum([len(s) for s in subs])])
-        sub_rows = np.array([r for s in subs for r in s], np.int64)
-    g = np.zeros(n_states, bool)
-    g[list(goal)] = True
-    v = np.zeros(n_states, bool)
-    v[list(avoid)] = True
-    return IMDP(state_ptr=state_ptr, choice_action=np.array([c[1] for c in choices], np.int64),
-                choice_row=np.array([c[2] for c in choices], np.int64),
-                row_ptr=np.array(row_ptr, np.int64), cols=np.array(cols, np.int64),
-                lo=np.array(lo, float), hi=np.array(hi, float), goal=g, avoid=v,
-                sub_ptr=sub_ptr, sub_rows=sub_rows)
 
 
 # --------------------------------------------------------------------------------------------

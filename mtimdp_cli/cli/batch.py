@@ -7,8 +7,7 @@ from pathlib import Path
 import click
 
 from ..batch import case_names, run_batch
-from ..pipeline import BACKENDS
-from .main import cli, common_options, emit, show_progress, warn
+from .main import cli, common_options, emit, pipeline_options, show_progress, warn
 
 
 @cli.command()
@@ -22,12 +21,7 @@ from .main import cli, common_options, emit, show_progress, warn
               help="Batch folder: run folders, summary.json, summary.csv.")
 @click.option("--junit", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="JUnit XML report (default: OUT/junit.xml).")
-@click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
-              help="Abstraction method for every config (default: each config's).")
-@click.option("--backend", type=click.Choice(BACKENDS), default="bundled", show_default=True)
-@click.option("--runs", type=click.IntRange(min=1), default=None,
-              help="Simulated trajectories per start (default: each config's simulate.runs).")
-@click.option("--no-simulate", is_flag=True, help="Build and solve only.")
+@pipeline_options
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
           method: str | None, backend: str, runs: int | None, no_simulate: bool, quiet: bool,

@@ -38,6 +38,24 @@ def common_options(f: Callable) -> Callable:
     return wrapper
 
 
+def pipeline_options(f: Callable) -> Callable:
+    """--method, --backend, --runs, --no-simulate: shared by `run` and `batch`."""
+    from ..pipeline import BACKENDS
+
+    for option in reversed([
+        click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
+                     help="Abstraction method (default: each config's `method`)."),
+        click.option("--backend", type=click.Choice(BACKENDS), default="bundled",
+                     show_default=True, help="Solver: bundled, real PRISM, or Storm."),
+        click.option("--runs", type=click.IntRange(min=1), default=None,
+                     help="Simulated trajectories per start (default: the config's "
+                          "simulate.runs)."),
+        click.option("--no-simulate", is_flag=True, help="Build and solve only."),
+    ]):
+        f = option(f)
+    return f
+
+
 def emit(result: dict, as_json: bool, text: str) -> None:
     """Print the command's result: JSON for machines, ``text`` for people."""
     if as_json:

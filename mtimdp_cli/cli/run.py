@@ -6,20 +6,15 @@ from pathlib import Path
 
 import click
 
-from ..pipeline import BACKENDS, run_config
-from .main import cli, common_options, emit, show_progress, warn
+from ..pipeline import run_config
+from .main import cli, common_options, emit, pipeline_options, show_progress, warn
 
 
 @cli.command()
 @click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
-              help="Abstraction method (default: the config's).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run folder (default: runs/<name>-<method>).")
-@click.option("--backend", type=click.Choice(BACKENDS), default="bundled", show_default=True)
-@click.option("--runs", type=click.IntRange(min=1), default=None,
-              help="Simulated trajectories per start (default: the config's simulate.runs).")
-@click.option("--no-simulate", is_flag=True, help="Build and solve only.")
+@pipeline_options
 @common_options
 def run(config: Path, method: str | None, out: Path | None, backend: str, runs: int | None,
         no_simulate: bool, quiet: bool, as_json: bool) -> None:
