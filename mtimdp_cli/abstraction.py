@@ -215,14 +215,31 @@ def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, mul
     pos = ranges(np.zeros(len(multi), np.int64), L)
     sets[np.repeat(np.arange(len(multi)), L), pos] = ref_row[ranges(sub_ptr[multi], L)]
     uniq, inverse = np.unique(sets, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
     n_sub = (uniq >= 0).sum(axis=1)
+    # Sets in chunks of about HULL_CHUNK entries: bounds the temporaries on fine grids.
+    per_set = np.where(uniq >= 0, np.diff(rows.row_ptr)[np.maximum(uniq, 0)], 0).sum(axis=1)
+    bounds = np.searchsorted(np.cumsum(per_set), np.arange(HULL_CHUNK, per_set.sum() + HULL_CHUNK,
+                                                           HULL_CHUNK), side="right")
+    parts = []
+    for a, b in zip(np.r_[0, bounds[:-1]], bounds):
+        if b > a:
+            parts.append(_hull_chunk(rows, uniq[a:b], n_sub[a:b], S))
+    counts = np.concatenate([p[0] for p in parts])
+    hull_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    cols, lo, hi = (np.concatenate([p[k] for p in parts]) for k in (1, 2, 3))
+    return hull_ptr, cols, lo, hi, inverse.ravel()
+
+
+HULL_CHUNK = 4_000_000
+
+
+def _hull_chunk(rows: ReferenceRows, uniq: np.ndarray, n_sub: np.ndarray, S: int):
+    """Hull rows of consecutive sub-region sets: (entries per set, cols, lo, hi)."""
     owner = np.repeat(np.arange(len(uniq)), n_sub)
     members = uniq[uniq >= 0]  # row-major: sets in order
     lens = np.diff(rows.row_ptr)[members]
     entry = ranges(rows.row_ptr[members], lens)
-    set_of_entry = np.repeat(owner, lens)
-    key = set_of_entry * S + rows.cols[entry]
+    key = np.repeat(owner, lens) * S + rows.cols[entry]
     order = np.argsort(key, kind="stable")
     key, entry = key[order], entry[order]
     start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
@@ -231,5 +248,4 @@ def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, mul
     hi = np.maximum.reduceat(rows.hi[entry], start)
     group_set = key[start] // S
     lo = np.where(listed_by == n_sub[group_set], lo, 0.0)
-    hull_ptr = np.concatenate([[0], np.cumsum(np.bincount(group_set, minlength=len(uniq)))])
-    return hull_ptr.astype(np.int64), key[start] % S, lo, hi, inverse
+    return np.bincount(group_set, minlength=len(uniq)), key[start] % S, lo, hi

@@ -118,3 +118,12 @@ def test_every_row_is_feasible_and_confidence_is_reported(name):
     assert ab.alpha_paper == pytest.approx(ab.config.beta * ab.grid.n_cells * ab.targets.count
                                            * ab.L_max)
     assert ab.alpha_union == pytest.approx(ab.config.beta * ab.rows.events)
+
+
+def test_hull_rows_do_not_depend_on_the_chunking(monkeypatch):
+    import mtimdp_cli.abstraction as abstraction
+
+    cfg = load_config(CONFIGS / "example1.yaml")
+    whole = build_abstraction(cfg).imdp
+    monkeypatch.setattr(abstraction, "HULL_CHUNK", 500)  # many chunks
+    assert build_abstraction(cfg).imdp.same_as(whole)
