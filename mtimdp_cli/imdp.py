@@ -37,6 +37,9 @@ FEASIBILITY_TOL = 1e-9
 
 FORMAT_VERSION = 1
 
+#: Entries checked at once by the hull invariant (bounds its temporaries).
+CHECK_CHUNK = 4_000_000
+
 
 @dataclass(frozen=True, eq=False)
 class IMDP:
@@ -199,8 +202,15 @@ class IMDP:
         contains the exact ("rmdp") one, and its value is never above it (soundness of both)."""
         hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
         pairs = np.unique(np.stack([hull, self.sub_rows], 1)[hull != self.sub_rows], axis=0)
-        if not len(pairs):
-            return
+        lens = self.row_lengths
+        size = np.cumsum(lens[pairs[:, 0]] + lens[pairs[:, 1]])
+        cuts = np.searchsorted(size, np.arange(CHECK_CHUNK, size[-1] + CHECK_CHUNK, CHECK_CHUNK),
+                               side="right") if len(pairs) else []
+        for a, b in zip(np.r_[0, cuts[:-1]] if len(pairs) else [], cuts):
+            if b > a:  # chunks of pairs bound the temporaries on fine grids
+                self._check_hull_pairs(pairs[a:b])
+
+    def _check_hull_pairs(self, pairs: np.ndarray) -> None:
         S, lens = self.n_states, self.row_lengths
         h_idx = ranges(self.row_ptr[pairs[:, 0]], lens[pairs[:, 0]])
         s_idx = ranges(self.row_ptr[pairs[:, 1]], lens[pairs[:, 1]])

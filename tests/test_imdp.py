@@ -94,3 +94,23 @@ def test_arrays_are_read_only():
     m = tiny()
     with pytest.raises(ValueError):
         m.lo[0] = 0.5
+
+
+def test_hull_check_in_small_chunks_finds_the_same(monkeypatch):
+    import mtimdp_cli.imdp as imdp_module
+
+    cfg = load_config(CONFIGS / "example1.yaml")
+    m = build_abstraction(cfg).imdp
+    monkeypatch.setattr(imdp_module, "CHECK_CHUNK", 300)
+    IMDP(**{k: getattr(m, k) for k in ("state_ptr", "choice_action", "choice_row", "row_ptr",
+                                       "cols", "lo", "hi", "goal", "avoid", "sub_ptr",
+                                       "sub_rows")})
+    bad_lo = m.lo.copy()
+    r = m.choice_row[0]  # a hull row: raise one lower bound above the smaller sub-region's
+    seg = np.arange(m.row_ptr[r], m.row_ptr[r + 1])
+    e = seg[np.argmax(m.hi[seg] - m.lo[seg])]
+    bad_lo[e] = (m.lo[e] + m.hi[e]) / 2
+    with pytest.raises(ModelError, match="does not contain its sub-region row"):
+        IMDP(**{**{k: getattr(m, k) for k in ("state_ptr", "choice_action", "choice_row",
+                                             "row_ptr", "cols", "hi", "goal", "avoid",
+                                             "sub_ptr", "sub_rows")}, "lo": bad_lo})
