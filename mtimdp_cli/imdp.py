@@ -29,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from .arrays import ranges
-from .arrays import ranges as _ranges  # noqa: F401  (old name; callers move to arrays.ranges)
 from .errors import ModelError
 
 #: Slack allowed on the feasibility checks ``sum lo <= 1 <= sum hi`` (floating-point rounding).

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arrays import ranges as _ranges
+from ..arrays import ranges
 from ..errors import ModelError
 from ..imdp import IMDP
 from .kernels import make_kernel
@@ -128,12 +128,12 @@ def _plan(imdp: IMDP, model: str) -> _Plan:
     n_choices = np.diff(imdp.state_ptr)
     active = np.flatnonzero((n_choices > 0) & ~imdp.goal & ~imdp.avoid)
     counts = n_choices[active]
-    choices = _ranges(imdp.state_ptr[active], counts)
+    choices = ranges(imdp.state_ptr[active], counts)
     seg = np.cumsum(counts) - counts
     sub_starts = None
     if model == "rmdp" and imdp.sub_ptr is not None:
         n_sub = np.diff(imdp.sub_ptr)[choices]
-        used = imdp.sub_rows[_ranges(imdp.sub_ptr[choices], n_sub)]
+        used = imdp.sub_rows[ranges(imdp.sub_ptr[choices], n_sub)]
         sub_starts = np.cumsum(n_sub) - n_sub
     else:
         used = imdp.choice_row[choices]
