@@ -142,3 +142,23 @@ def verify_actions(grid, system, targets, actions, cells: np.ndarray,
             problems.append(f"cell {cell}, target {tid}: sub-regions {got.tolist()} vs "
                             f"reference {mem[used].tolist()}")
     return problems
+
+
+def verify_sample(ab, count: int, seed: int = 0) -> list[str]:
+    """Re-decide ``count`` enabled choices and ``count`` random (cell, target) pairs of a build
+    with the reference geometry; returns the disagreements (empty: none).
+
+    Parameters
+    ----------
+    ab : Abstraction
+    count : int, pairs of each kind.
+    seed : int, for the sample.
+    """
+    rng = np.random.default_rng(seed)
+    acts = ab.actions
+    active = np.flatnonzero(~(ab.labels.goal | ab.labels.unsafe))
+    pick = rng.choice(acts.n_choices, size=min(count, acts.n_choices), replace=False) \
+        if acts.n_choices else np.zeros(0, np.int64)
+    cells = np.concatenate([acts.choice_state[pick], rng.choice(active, size=count)])
+    tids = np.concatenate([acts.choice_action[pick], rng.integers(0, ab.targets.count, count)])
+    return verify_actions(ab.grid, ab.system, ab.targets, acts, cells, tids)

@@ -106,3 +106,19 @@ def test_help_teaches():
     res = run("build", "--help")
     assert "Build the interval MDP abstraction of CONFIG" in res.output
     assert "--method [stp|mtp]" in res.output and "--json" in res.output
+
+
+def test_verify_geometry_agrees_and_a_disagreement_fails(tmp_path, monkeypatch):
+    cfg = str(CONFIGS / "example1.yaml")
+    res = run("build", cfg, "--out", str(tmp_path / "ok"), "--no-prism", "--verify-geometry", "30")
+    assert "geometry: 60 pairs re-decided by the reference, all agree" in res.output
+
+    import mtimdp_cli.cli.build as build_cmd
+
+    monkeypatch.setattr(build_cmd, "verify_sample", lambda ab, n, seed: ["cell 7, target 3: x"])
+    bad = CliRunner().invoke(cli, ["build", cfg, "--out", str(tmp_path / "bad"), "--no-prism",
+                                   "--verify-geometry", "5"])
+    assert bad.exit_code == 2
+    assert bad.output == ("Error: geometry check: 1 disagreements with the reference, first: "
+                          "cell 7, target 3: x\n")
+    assert not (tmp_path / "bad").exists()

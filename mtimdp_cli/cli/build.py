@@ -8,6 +8,8 @@ import click
 
 from ..abstraction import build_abstraction
 from ..config import load_config
+from ..errors import ModelError
+from ..geometry_check import verify_sample
 from ..runs import save_build
 from ..solvers.prism_export import EXPORT_ROOT, export_build
 from .main import cli, common_options, emit, show_progress, warn
@@ -24,9 +26,12 @@ from .main import cli, common_options, emit, show_progress, warn
               help="Also write the PRISM explicit model (prism_models/<name>-<method>/).")
 @click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path(EXPORT_ROOT), show_default=True, help="Where the PRISM folders go.")
+@click.option("--verify-geometry", type=click.IntRange(min=0), default=0, metavar="N",
+              help="Re-decide N enabled and N random (cell, target) pairs with the slow "
+                   "reference geometry (shapely / LP) and fail on any disagreement.")
 @common_options
 def build(config: Path, method: str | None, out: Path | None, prism: bool, prism_dir: Path,
-          quiet: bool, as_json: bool) -> None:
+          verify_geometry: int, quiet: bool, as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
 
     Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings) and
@@ -36,17 +41,25 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
     cfg = load_config(config)
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
     out = out or Path("runs") / f"{cfg.name}-{ab.method}"
+    if verify_geometry:
+        problems = verify_sample(ab, verify_geometry, cfg.seed)
+        if problems:
+            raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
+                             f"first: {problems[0]}")
     save_build(ab, out)
     exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
         if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
     where = f"\nPRISM model: {exported.script}" if exported else ""
-    emit({**s, "out": str(out), "prism": str(exported.folder) if exported else None}, as_json,
+    checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
+        if verify_geometry else ""
+    emit({**s, "out": str(out), "prism": str(exported.folder) if exported else None,
+          "geometry_checked_pairs": 2 * verify_geometry}, as_json,
          f"{s['method'].upper()} abstraction of {s['name']}: {s['cells']} cells, "
          f"{s['state_actions']} state-actions, {s['transitions']} transitions, "
          f"{s['target_sets']} target sets, L_max {s['L_max']}\n"
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"
-         f"time: {s['timings']['total']:.3f} s -> {out}{where}")
+         f"time: {s['timings']['total']:.3f} s -> {out}{where}{checked}")
