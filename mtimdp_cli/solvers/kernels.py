@@ -25,6 +25,8 @@ Both agree to ~1e-15 (they round differently, not differently in substance).
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 from ..errors import BackendError, ModelError
@@ -88,8 +90,29 @@ def resolve_kernel(kernel: str) -> str:
     return kernel
 
 
+class Kernel(Protocol):
+    """What both kernels offer: the O-maximization of a fixed selection of rows."""
+
+    name: str
+    n_rows: int
+
+    def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pessimistic row values under ``v`` and optimistic row values under ``u``.
+
+        Parameters
+        ----------
+        v, u : (S,) float64
+            Successor values of the pessimistic and of the optimistic sequence.
+
+        Returns
+        -------
+        lower, upper : (R_sel,) float64
+        """
+        ...
+
+
 def make_kernel(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                rows: np.ndarray, kernel: str = "auto") -> NumpyKernel | NumbaKernel:
+                rows: np.ndarray, kernel: str = "auto") -> Kernel:
     """Prepare a kernel that evaluates the rows ``rows`` of a CSR row pool.
 
     Parameters
@@ -107,9 +130,8 @@ def make_kernel(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.nd
 
     Returns
     -------
-    NumpyKernel or NumbaKernel
-        Object whose ``evaluate(v, u)`` returns the ``(R_sel,)`` pessimistic values of the
-        rows under ``v`` and the ``(R_sel,)`` optimistic values under ``u``.
+    Kernel
+        A :class:`NumbaKernel` or a :class:`NumpyKernel`.
     """
     name = resolve_kernel(kernel)
     cls = NumbaKernel if name == "numba" else NumpyKernel
@@ -159,17 +181,7 @@ class NumpyKernel:
                 self._blocks.append((part, np.where(real, cols[ent], 0), blo, gap, rem))
 
     def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pessimistic row values under ``v`` and optimistic row values under ``u``.
-
-        Parameters
-        ----------
-        v, u : (S,) float64
-            Successor values of the pessimistic and of the optimistic sequence.
-
-        Returns
-        -------
-        lower, upper : (R_sel,) float64
-        """
+        """See :meth:`Kernel.evaluate`."""
         lower = np.zeros(self.n_rows)
         upper = np.zeros(self.n_rows)
         for part, bcols, blo, gap, rem in self._blocks:
@@ -225,7 +237,8 @@ def _block_value(vals: np.ndarray, lo: np.ndarray, gap: np.ndarray, rem: np.ndar
 
 
 class NumbaKernel:
-    """Compiled kernel: one (parallel) loop over rows, per-row insertion sort.
+    """Compiled kernel: one (parallel) loop over rows; insertion sort on short rows, an in-place
+    quickselect on long ones.
 
     Parameters
     ----------
@@ -256,17 +269,7 @@ class NumbaKernel:
         self._run = _numba_rows if parallel else _numba_rows_serial
 
     def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pessimistic row values under ``v`` and optimistic row values under ``u``.
-
-        Parameters
-        ----------
-        v, u : (S,) float64
-            Successor values of the pessimistic and of the optimistic sequence.
-
-        Returns
-        -------
-        lower, upper : (R_sel,) float64
-        """
+        """See :meth:`Kernel.evaluate`."""
         lower = np.empty(self.n_rows)  # every entry is written
         upper = np.empty(self.n_rows)
         if self.n_rows:
