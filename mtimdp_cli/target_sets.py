@@ -99,7 +99,3 @@ class TargetSets:
             cells = anchors[:, None, :] + self.block_offsets(f)[None]
             out[sel, : cells.shape[1]] = self.grid.flat_index(cells)
         return out
-
-    def to_dict(self) -> dict:
-        return {"shapes": [list(s) for s in self.shapes], "count": self.count,
-                "lattice": self.stride.tolist(), "family_offsets": self.family_offsets.tolist()}
