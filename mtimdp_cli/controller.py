@@ -275,12 +275,7 @@ class Controller:
             raise ValueError(f"k must be an integer or ({P},) integers, got {k!r}")
         if np.any(k_arr < 0):
             raise ValueError("k must be >= 0")
-        if cell is None:
-            finite = np.all(np.isfinite(x), axis=1)
-            # Non-finite points are outside; a point below the domain keeps locate() clean.
-            cell = self.grid.locate(np.where(finite[:, None], x, self.domain_lower - 1.0))
-        else:
-            cell = np.asarray(cell, np.int64)
+        cell = self.grid.locate(x) if cell is None else np.asarray(cell, np.int64)
         status = self._cell_status[cell]  # OUTSIDE / UNSAFE / GOAL / OK by the cell alone
         live = status == Status.OK
         action = np.full(P, -1, np.int64)
