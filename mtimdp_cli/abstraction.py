@@ -12,7 +12,8 @@ from .config import Config
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
-from .noise import noise_samples
+from .lumping import lumped_samples, lumped_system
+from .noise import step_samples
 from .partition import Grid, Labels, label_cells
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -40,6 +41,7 @@ class Abstraction:
     rows: ReferenceRows
     imdp: IMDP
     timings: dict = field(default_factory=dict)
+    step_samples: int = 0  # per-step noise samples consumed (lump T: T per lumped sample)
 
     @property
     def L_max(self) -> int:
@@ -95,6 +97,8 @@ class Abstraction:
             "unseen": c.unseen,
             "window": oc.window.tolist(),
             "samples": oc.Z,
+            "samples_per_step": self.step_samples,
+            "samples_lumped": oc.Z + oc.pilot,
             "pilot_samples": oc.pilot,
             "samples_outside_window": oc.outside_window,
             "beta": c.beta,
@@ -102,15 +106,24 @@ class Abstraction:
             "alpha_union": self.alpha_union,
             "events": self.rows.events,
             "guarantee": self.guarantee,
-            "horizon": c.horizon,
+            "horizon": c.lumped_horizon,
+            "horizon_steps": c.horizon,
+            "horizon_lumped": c.lumped_horizon,
+            "lump": c.lump,
+            "input_matrix": "square" if self.system.square else "wide",
             "warnings": self.warnings(),
             "timings": self.timings,
         }
 
 
 def system_of(config: Config) -> LinearSystem:
-    return LinearSystem(A=config.A, B=config.B, q=config.q, u_lower=config.u_lower,
-                        u_upper=config.u_upper)
+    """The model the abstraction is built on: the T-step (lumped) system, T = ``config.lump``
+    (the config's own system when T = 1)."""
+    if config.lump == 1:
+        return LinearSystem(A=config.A, B=config.B, q=config.q, u_lower=config.u_lower,
+                            u_upper=config.u_upper)
+    return lumped_system(config.A, config.B, config.q, config.u_lower, config.u_upper,
+                         config.lump)
 
 
 def grid_of(config: Config) -> Grid:
@@ -125,14 +138,17 @@ def build_abstraction(config: Config, method: str | None = None,
     ----------
     config : Config
     method : "stp" or "mtp"; default ``config.method``.
-    samples : (Z, n) noise samples; default: the config's noise source.
+    samples : (Z, n) per-step noise samples; default: the config's noise source. With
+        ``lump`` T > 1 they are grouped into ``floor(Z / T)`` lumped samples (module lumping).
     progress : show a progress bar.
     """
     method = method or config.method
     st = Stages(STAGES, progress=progress, desc=f"build {method}")
     with st.stage("noise"):
         if samples is None:
-            samples = noise_samples(config.noise, config.ndim)
+            samples = step_samples(config.noise, config.ndim, config.lump)
+        n_step = len(samples)
+        samples = lumped_samples(samples, config.A, config.lump)
     with st.stage("partition"):
         grid = grid_of(config)
         system = system_of(config)
@@ -155,7 +171,7 @@ def build_abstraction(config: Config, method: str | None = None,
     timings = st.close()
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
-                       timings=timings)
+                       timings=timings, step_samples=n_step)
 
 
 def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,

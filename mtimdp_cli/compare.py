@@ -12,7 +12,7 @@ import numpy as np
 
 from .abstraction import build_abstraction
 from .config import Config
-from .noise import noise_samples
+from .noise import step_samples
 from .solvers.bundled import solve
 
 #: Shown where a method enables no action at all (the paper's "--").
@@ -44,7 +44,7 @@ def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
     their target sets. For MTP both the paper's interval hull and, with ``rmdp``, the exact
     multiple-target model are solved (the second reuses the build).
     """
-    samples = noise_samples(config.noise, config.ndim)
+    samples = step_samples(config.noise, config.ndim, config.lump)
     out = []
     for cells in partitions:
         cfg = config.replace(cells=(cells,) * config.ndim)
@@ -55,7 +55,7 @@ def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
             models = ["imdp"] + (["rmdp"] if rmdp and ab.imdp.has_subregions else [])
             for model in models:
                 t1 = time.perf_counter()
-                sol = solve(ab.imdp, cfg.horizon, model=model)
+                sol = solve(ab.imdp, cfg.lumped_horizon, model=model)
                 lower = sol.lower[: ab.grid.n_cells]
                 out.append(Entry(
                     cells_per_axis=cells, dimension=cfg.ndim,

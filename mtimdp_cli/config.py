@@ -40,15 +40,19 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "": {
         "name": F("str", doc="run name; default: the file name without extension"),
         "seed": F("int", default=0, low=0, doc="master seed for everything random"),
-        "horizon": F("int", required=True, low=0, high=100000, doc="K, steps to reach the goal"),
+        "horizon": F("int", required=True, low=0, high=100000,
+                     doc="K, time steps to reach the goal (a multiple of system.lump)"),
         "method": F("choice", default="mtp", choices=("stp", "mtp"),
                     doc="single-target (STP) or multiple-target (MTP) abstraction"),
     },
     "system": {
         "A": F("matrix", required=True, shape=("n", "n"), doc="state matrix"),
         "B": F("matrix", required=True, shape=("n", "m"),
-               doc="input matrix; square and invertible (Assumption 1 of the paper)"),
+               doc="input matrix, n x m; B_T of the lumped model must have full row rank n"),
         "q": F("vector", shape=("n",), doc="constant drift, default 0"),
+        "lump": F("lump", default=1, low=1, high=1000,
+                  doc="T, time steps per abstraction step (an integer, or auto: the smallest T "
+                      "with B_T of full row rank)"),
     },
     "domain": {
         "lower": F("vector", required=True, shape=("n",)),
@@ -172,10 +176,16 @@ class Config:
     goal_rule: str
     expect: dict
     simulate: dict
+    lump: int = 1  # T: time steps per step of the abstraction (module lumping)
 
     @property
     def ndim(self) -> int:
         return len(self.cells)
+
+    @property
+    def lumped_horizon(self) -> int:
+        """The horizon in steps of the abstraction: ``horizon / lump``."""
+        return self.horizon // self.lump
 
     def replace(self, **changes: Any) -> Config:
         from dataclasses import replace
@@ -199,7 +209,8 @@ class Config:
             unseen["window"] = _plain(self.window)
         return {
             "name": self.name, "seed": self.seed, "horizon": self.horizon, "method": self.method,
-            "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q)},
+            "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q),
+                       **({"lump": self.lump} if self.lump != 1 else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -258,9 +269,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     B = sections["system"].get("B")
     if isinstance(B, list) and B and isinstance(B[0], list):
         dims["m"] = len(B[0])
-        if len(B[0]) != len(B):
-            raise v.error("system.B", "a square n x n input matrix (Assumption 1 of the paper: "
-                          "B square and invertible)", Text(f"shape {len(B)} x {len(B[0])}"))
+        _check_input_box_size(v, sections["inputs"], dims["m"])
     weights = sections["noise"].get("weights")
     if isinstance(weights, list):
         dims["k"] = len(weights)
@@ -269,9 +278,10 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     n = dims.get("n", 0)
 
     A, B = sysv["A"], sysv["B"]
-    if np.linalg.matrix_rank(B) < n or np.linalg.cond(B) > 1e12:
-        raise v.error("system.B", "an invertible matrix (Assumption 1 of the paper)",
-                      B.tolist())
+    lump = _lump(v, A, B, sysv["lump"], "lump" in sections["system"])
+    if top["horizon"] % lump:
+        raise v.error("horizon", f"a multiple of system.lump = {lump} (the horizon counts time "
+                      f"steps, {lump} per step of the abstraction)", top["horizon"])
     q = sysv["q"] if sysv["q"] is not None else np.zeros(n)
     lo, hi = dom["lower"], dom["upper"]
     if np.any(hi <= lo):
@@ -319,8 +329,51 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
-        simulate=vals["simulate"],
+        simulate=vals["simulate"], lump=lump,
     )
+
+
+def _check_input_box_size(v: _Validator, inputs: dict, m: int) -> None:
+    """inputs.lower/upper give the per-step box U (m numbers), whatever the lump."""
+    for key in ("lower", "upper"):
+        x = inputs.get(key)
+        if isinstance(x, list) and len(x) != m:
+            raise v.error(f"inputs.{key}", f"{m} numbers: the per-step input box U, one bound "
+                          f"per column of system.B (lumping forms U^T itself)", x)
+
+
+def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: bool) -> int:
+    """Resolve ``system.lump`` (auto: smallest T <= n with B_T of full row rank) and check that
+    B_T has full row rank and A^T is invertible."""
+    from .lumping import auto_lump, lumped_matrices, row_rank
+
+    n, m = B.shape
+    if lump == "auto":
+        T = auto_lump(A, B)
+        if T is None:
+            rank = row_rank(lumped_matrices(A, B, np.zeros(n), n)[1])
+            raise v.error("system.lump", f"a lump T <= n = {n} with B_T = [A^(T-1) B, ..., A B, "
+                          f"B] of full row rank {n}", Text(f"auto, but rank B_T = {rank} at T = "
+                                                           f"{n}: (A, B) is not controllable"))
+    else:
+        T = int(lump)
+        A_T, B_T, _ = lumped_matrices(A, B, np.zeros(n), T)
+        rank = row_rank(B_T)
+        if rank < n:
+            if m == n and T == 1:
+                raise v.error("system.B", "an invertible matrix (Assumption 1 of the paper; "
+                              "or set system.lump to lump time steps)", B.tolist())
+            hint = auto_lump(A, B)
+            fix = f"system.lump: {hint} or auto" if hint else "a controllable pair (A, B)"
+            raise v.error("system.lump" if given else "system.B",
+                          f"B_T = [A^(T-1) B, ..., A B, B] of full row rank {n} (needs {fix})",
+                          Text(f"rank {rank} with B {n} x {m} and lump {T}"))
+    A_T = np.linalg.matrix_power(A, T)
+    if row_rank(A_T) < n:
+        raise v.error("system.A", f"A^T invertible (T = lump = {T}): with A^T singular a cell's "
+                      "image is flat and the exact cover test does not apply",
+                      Text(f"rank {row_rank(A_T)}"))
+    return T
 
 
 def _split_sections(raw: dict, v: _Validator) -> dict[str, dict]:
@@ -431,6 +484,12 @@ class _Validator:
             if x not in f.choices:
                 raise self.error(name, "one of " + ", ".join(f.choices), x)
             return x
+        if f.kind == "lump":
+            if x == "auto":
+                return x
+            if isinstance(x, bool) or not isinstance(x, int) or not f.low <= x <= f.high:
+                raise self.error(name, "an integer" + _range_text(f) + " or auto", x)
+            return int(x)
         if f.kind == "int":
             if isinstance(x, bool) or not isinstance(x, int):
                 raise self.error(name, "an integer" + _range_text(f), x)

@@ -17,6 +17,15 @@ would mean the policy uses an action that is not enabled — a bug, and it raise
 The controller file ``controller.json`` holds everything needed to compute ``u(x, k)`` without the
 abstraction: grid, dynamics, input box, horizon, policy table, the members of every target set the
 policy uses, the certified bounds and the confidence figures.
+
+Lumped systems (``lump`` T > 1, module :mod:`lumping`): the file keeps the per-step A, B, q and U
+and T; the rule above is applied to the T-step model (A^T, B_T, q_T, U^T), the step ``k`` counts
+lumped steps (time ``k T``), and the input is the stacked ``v = (u_kT, ..., u_kT+T-1)`` of T
+per-step inputs (:attr:`ControlResult.inputs`). With B_T square, v is the unique solution of
+``B_T v = c* - A^T x - q_T``; with B_T wide, the choice documented at
+:meth:`system.LinearSystem.input_to` (least scaled norm, else least scaled max-norm by LP); then
+the membership test and its slack live in the Pre coordinates of :mod:`system` instead of U.
+Files without ``lump`` (older ones) are T = 1.
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ import numpy as np
 
 from .enabled_actions import NUM_TOL, SHRINK
 from .errors import BackendError, InputError, ModelError
+from .lumping import lumped_system, row_rank, split_inputs
 from .partition import Grid
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -64,8 +74,9 @@ class ControlResult:
 
     Parameters
     ----------
-    u : (P, n) float64
-        Input, inside U; NaN where ``status != OK``.
+    u : (P, T m) float64
+        Input, inside U^T (U when T = 1): the T per-step inputs ``u_kT, ..., u_kT+T-1``
+        stacked; NaN where ``status != OK``.
     action : (P,) int64
         Target-set id the policy chose, -1 where there is none.
     cell : (P,) int64
@@ -90,6 +101,10 @@ class ControlResult:
         """(P,) bool, points with a valid input."""
         return self.status == Status.OK
 
+    def inputs(self, T: int) -> np.ndarray:
+        """(P, T, m) the per-step inputs of a lump-T controller (``u`` split)."""
+        return split_inputs(self.u, T)
+
 
 @dataclass(frozen=True, eq=False)
 class Controller:
@@ -100,15 +115,16 @@ class Controller:
     name, method, model, backend : str
         Run name, "stp"/"mtp", solved model "imdp"/"rmdp", solver backend.
     horizon : int
-        K; the policy has rows for steps ``0 .. K-1``.
+        K in steps of the abstraction (lumped steps: ``K * lump`` time steps); the policy has
+        rows for steps ``0 .. K-1``.
     domain_lower, domain_upper : (n,) float64
         The grid's box.
     cells : tuple of int
         Cells per axis (C order, as :class:`partition.Grid`).
-    A, B : (n, n) float64; q : (n,) float64
-        Dynamics ``x+ = A x + B u + q + w``, B invertible.
-    u_lower, u_upper : (n,) float64
-        Input box U.
+    A : (n, n), B : (n, m) float64; q : (n,) float64
+        Per-step dynamics ``x+ = A x + B u + q + w``; B_T of full row rank.
+    u_lower, u_upper : (m,) float64
+        Per-step input box U.
     policy : (K, N) int64
         Target-set id per step and cell, -1 = no action.
     target_ids : (T,) int64
@@ -125,6 +141,8 @@ class Controller:
     guarantee : str
         "covered", or why the bounds are not covered by the PAC guarantee.
     format_version : int
+    lump : int
+        T, time steps per step of the abstraction (1: no lumping).
     """
 
     name: str
@@ -151,13 +169,15 @@ class Controller:
     alpha_paper: float
     guarantee: str
     format_version: int = FORMAT_VERSION
+    lump: int = 1
     # Derived once (not saved): grid, system, G, tolerances, id -> row map, member tables.
     _grid: Grid = field(init=False, repr=False)
     _system: LinearSystem = field(init=False, repr=False)
+    _lumped: LinearSystem = field(init=False, repr=False)
     _G: np.ndarray = field(init=False, repr=False)
     _tol: tuple[float, float] = field(init=False, repr=False)
     _row_of: np.ndarray = field(init=False, repr=False)
-    _target_h: np.ndarray = field(init=False, repr=False)  # (n, T, m) h(c) of each member
+    _target_h: np.ndarray = field(init=False, repr=False)  # (K, T, m) h(c) of each member
     _target_c: np.ndarray = field(init=False, repr=False)  # (n, T, m) its centre
     _padded: bool = field(init=False, repr=False)
     _cell_status: np.ndarray = field(init=False, repr=False)  # (N+1,) status by cell alone
@@ -172,12 +192,16 @@ class Controller:
             object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype))
         object.__setattr__(self, "cells", tuple(int(c) for c in self.cells))
         object.__setattr__(self, "horizon", int(self.horizon))
+        object.__setattr__(self, "lump", int(self.lump))
         object.__setattr__(self, "alpha_union", float(self.alpha_union))
         object.__setattr__(self, "alpha_paper", float(self.alpha_paper))
         self._check()
         object.__setattr__(self, "_grid", Grid(self.domain_lower, self.domain_upper, self.cells))
-        system = LinearSystem(self.A, self.B, self.q, self.u_lower, self.u_upper)
-        object.__setattr__(self, "_system", system)
+        step = LinearSystem(self.A, self.B, self.q, self.u_lower, self.u_upper)
+        system = step if self.lump == 1 else lumped_system(self.A, self.B, self.q, self.u_lower,
+                                                           self.u_upper, self.lump)
+        object.__setattr__(self, "_system", step)
+        object.__setattr__(self, "_lumped", system)
         object.__setattr__(self, "_G", system.G)
         object.__setattr__(self, "_tol", self.tolerances())
         ids = self.target_ids
@@ -187,7 +211,7 @@ class Controller:
         mem = self.target_members
         c = self._grid.centres(np.where(mem >= 0, mem, 0).ravel())
         for name, v in (("_target_c", c), ("_target_h", system.h(c))):
-            v = np.where((mem >= 0)[..., None], v.reshape(mem.shape + (self.ndim,)), np.nan)
+            v = np.where((mem >= 0)[..., None], v.reshape(mem.shape + (v.shape[-1],)), np.nan)
             object.__setattr__(self, name, np.ascontiguousarray(np.moveaxis(v, -1, 0)))
         object.__setattr__(self, "_padded", bool(np.any(mem < 0)))
         cs = np.full(self.n_cells + 1, Status.OK, np.int8)
@@ -203,7 +227,18 @@ class Controller:
 
     @property
     def system(self) -> LinearSystem:
+        """The per-step system (the true dynamics a simulation runs)."""
         return self._system
+
+    @property
+    def lumped_system(self) -> LinearSystem:
+        """The T-step model the abstraction and the c* rule use (:attr:`system` when T = 1)."""
+        return self._lumped
+
+    @property
+    def horizon_steps(self) -> int:
+        """The horizon in time steps, ``horizon * lump``."""
+        return self.horizon * self.lump
 
     @property
     def ndim(self) -> int:
@@ -227,7 +262,7 @@ class Controller:
         ``clip_tol`` is the largest clip accepted: the sliver's worst case ``|G| SHRINK width``
         (the gap left by the shrunk-cell cover) plus the slack, doubled for rounding.
         """
-        G = self.system.G
+        G = self._lumped.G
         centre = (self.domain_lower + self.domain_upper) / 2
         half = (self.domain_upper - self.domain_lower) / 2
         width = self.grid.width
@@ -247,14 +282,16 @@ class Controller:
         x : (P, n) float
             States.
         k : int or (P,) int
-            Time steps, ``k >= 0``; ``k >= K`` gives status DONE.
+            Steps of the abstraction, ``k >= 0`` (lumped steps: time ``k * lump``);
+            ``k >= K`` gives status DONE.
         cell : (P,) int, optional
             ``grid.locate(x)`` when the caller already has it (saves the lookup).
 
         Returns
         -------
         ControlResult
-            ``u`` (P, n) in U where ``status == OK``, NaN elsewhere.
+            ``u`` (P, T m) in U^T where ``status == OK`` (the T per-step inputs stacked; (P, m)
+            in U when T = 1), NaN elsewhere.
 
         Raises
         ------
@@ -296,7 +333,7 @@ class Controller:
         if ok.all():  # the common case in closed loop: no gather/scatter copies
             target, ref, u = self._steer(x, action)
         else:
-            u = np.full((P, n), np.nan)
+            u = np.full((P, len(self._lumped.u_lower)), np.nan)
             ref = np.full((P, n), np.nan)
             target = np.full(P, -1, np.int64)
             if ok.any():
@@ -308,26 +345,30 @@ class Controller:
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """c* rule and input for (P, n) points with valid actions (P,).
 
-        In ``z = G x`` coordinates ``u = h(c) - z`` with ``h(c) = B^-1 (c - q)``, and
-        ``x in Pre(c)`` iff ``h(c) - z in U``: one subtraction per member gives both the
-        membership violation and the input ``B^-1 (c - q - A x)``.
+        In ``z = G x`` coordinates (:mod:`system`) ``x in Pre(c)`` iff ``h(c) - z`` lies in the
+        z-box of the inputs; for a square B (B_T) ``h(c) - z = B^-1 (c - q - A x)`` is the
+        input itself, so one subtraction per member gives both the membership violation and
+        the input. A wide B_T gets its input from :meth:`system.LinearSystem.input_to`.
 
         Returns
         -------
-        target_cell (P,), reference (P, n), u (P, n).
+        target_cell (P,), reference (P, n), u (P, p).
         """
         P, n = x.shape
+        sys = self._lumped
         row = self._row_of[action]
         m = self.target_members.shape[1]
-        z = self._G @ x.T  # (n, P)
+        z = self._G @ x.T  # (K, P)
+        K = len(z)
+        zlo, zhi = sys.z_box
         slack, clip_tol = self._tol
         viol = np.zeros((P, m))
-        cand = np.empty((n, P, m))  # the input that steers to each member
+        cand = np.empty((K, P, m))  # h(c) - z per member: the input when B is square
         # Loops over the few members and axes; reductions over a short last axis are slow.
-        for a in range(n):
+        for a in range(K):
             np.subtract(self._target_h[a][row], z[a][:, None], out=cand[a])
-            np.maximum(viol, self.u_lower[a] - cand[a], out=viol)
-            np.maximum(viol, cand[a] - self.u_upper[a], out=viol)
+            np.maximum(viol, zlo[a] - cand[a], out=viol)
+            np.maximum(viol, cand[a] - zhi[a], out=viol)
         if self._padded:
             viol[self.target_members[row] < 0] = np.inf
         inpre = viol <= slack
@@ -338,13 +379,18 @@ class Controller:
             first[none] = viol[none].argmin(axis=1)
         flat = row * m + first
         t_cell = self.target_members.ravel()[flat]
-        u = np.empty((P, n))
         ref = np.empty((P, n))
         for a in range(n):
-            u[:, a] = cand[a].ravel()[np.arange(P) * m + first]
             ref[:, a] = self._target_c[a].ravel()[flat]
-        clipped = np.minimum(np.maximum(u, self.u_lower), self.u_upper)
-        excess = np.max(np.abs(u - clipped), axis=1, initial=0.0)
+        if sys.square:
+            u = np.empty((P, K))
+            for a in range(K):
+                u[:, a] = cand[a].ravel()[np.arange(P) * m + first]
+        else:  # the membership violation (z units) is what the tolerance bounds
+            u = sys.input_to(x, ref)
+        clipped = np.minimum(np.maximum(u, sys.u_lower), sys.u_upper)
+        excess = np.max(np.abs(u - clipped), axis=1, initial=0.0) if sys.square else \
+            viol[np.arange(P), first]
         if np.any(excess > clip_tol):
             p = int(np.argmax(excess))
             raise AssertionError(
@@ -418,6 +464,12 @@ class Controller:
             raise InputError(path, f"controller format_version {version!r}, this mtimdp reads "
                              f"version {FORMAT_VERSION}")
         kwargs: dict[str, Any] = {}
+        for name, kind in _OPTIONAL_KINDS.items():
+            if name in raw:
+                try:
+                    kwargs[name] = _convert(raw[name], kind)
+                except ValueError as exc:
+                    raise InputError(path, f"field '{name}': {exc}") from None
         for name, kind in _FIELD_KINDS.items():
             if name not in raw:
                 raise InputError(path, f"missing field '{name}'")
@@ -442,8 +494,11 @@ class Controller:
         if self.target_members.ndim != 2:
             raise ValueError("field 'target_members': expected a list of rows")
         T, m = self.target_members.shape
-        shapes = {"domain_upper": (n,), "cells": (n,), "A": (n, n), "B": (n, n), "q": (n,),
-                  "u_lower": (n,), "u_upper": (n,), "policy": (K, N),
+        if np.ndim(self.B) != 2 or len(self.B) != n:
+            raise ValueError(f"field 'B': expected {n} rows, got shape {list(np.shape(self.B))}")
+        p = self.B.shape[1]
+        shapes = {"domain_upper": (n,), "cells": (n,), "A": (n, n), "B": (n, p), "q": (n,),
+                  "u_lower": (p,), "u_upper": (p,), "policy": (K, N),
                   "target_ids": (len(self.target_ids),), "target_members": (T, m),
                   "lower_bound": (N,), "upper_bound": (N,), "goal": (N,), "unsafe": (N,)}
         for name, shape in shapes.items():
@@ -465,8 +520,12 @@ class Controller:
             raise ValueError("field 'domain_upper': expected upper > lower on every axis")
         if np.any(self.u_upper < self.u_lower):
             raise ValueError("field 'u_upper': expected u_upper >= u_lower on every axis")
-        if np.linalg.matrix_rank(self.B) < n:
-            raise ValueError("field 'B': expected an invertible matrix (Assumption 1)")
+        if self.lump < 1:
+            raise ValueError(f"field 'lump': expected an integer >= 1, got {self.lump}")
+        if row_rank(np.hstack([np.linalg.matrix_power(self.A, self.lump - 1 - i) @ self.B
+                               for i in range(self.lump)])) < n:
+            raise ValueError("field 'B': expected B_T = [A^(T-1) B, ..., B] of full row rank "
+                             "(T = lump)")
         for name in ("lower_bound", "upper_bound"):
             v = getattr(self, name)
             if np.any((v < 0) | (v > 1)):
@@ -500,6 +559,8 @@ _FIELD_KINDS: dict[str, Any] = {
     "goal": ("bool", 1), "unsafe": ("bool", 1), "alpha_union": "float",
     "alpha_paper": "float", "guarantee": "str",
 }
+#: Fields older files may lack (their default is the old behaviour).
+_OPTIONAL_KINDS: dict[str, Any] = {"lump": "int"}
 
 
 def _convert(value: Any, kind: Any) -> Any:
@@ -601,4 +662,4 @@ def build_controller(run: Any, solution: Any) -> Controller:
         target_members=members, lower_bound=np.asarray(solution.lower)[:N],
         upper_bound=np.asarray(solution.upper)[:N], goal=goal, unsafe=unsafe,
         alpha_union=float(build["alpha_union"]), alpha_paper=float(build["alpha_paper"]),
-        guarantee=str(build.get("guarantee", "")))
+        guarantee=str(build.get("guarantee", "")), lump=cfg.lump)

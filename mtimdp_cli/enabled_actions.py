@@ -12,6 +12,14 @@ generators (the axes and the columns of G diag(half width)). Everything is vecto
 (cell, target set) pairs; the vertex filters of DESIGN.md are subsumed (their cases are decided
 by the same arrays at no extra cost).
 
+A wide (lumped) input matrix changes nothing here: its Pre sets are zonotopes, boxes in the
+coordinates z = G x of :mod:`system` with G of shape K x n (K facet normals), the cell's image is
+a flat zonotope in R^K, and the elementary-box argument holds verbatim (no box face contains the
+image's affine hull because A^T is invertible, so every uncovered part of the cell with volume
+meets an open elementary box). Where ``(2m+1)^K`` elementary boxes per pair would be too many
+(``MAX_ELEMENTARY``) the pairs the vertex filters leave open are decided by LP polytope
+difference instead.
+
 Tolerance (documented): a cell counts as covered when the cell shrunk by ``SHRINK`` (1e-9) of its
 width on every side is covered; comparisons use a numerical zero of ``NUM_TOL`` (1e-12) relative
 to the coordinates' scale. Exact tilings (Example 1: Pre sets meeting exactly on cell borders) are
@@ -32,6 +40,9 @@ from .target_sets import TargetSets
 
 SHRINK = 1e-9
 NUM_TOL = 1e-12
+#: Elementary-box tests per pair above which a union is decided by LP instead (wide lumped
+#: systems with many facets, where ``(2m+1)^K`` explodes).
+MAX_ELEMENTARY = 200_000
 #: Elementary-box tests processed at once (bounds peak memory, ~100 MB).
 CHUNK_ELEMENTS = 4_000_000
 
@@ -76,13 +87,14 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     """
     cells = np.flatnonzero(active)
     n = grid.ndim
-    G = system.G
+    G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
+    K = G.shape[0]
     half = grid.width / 2
     half_in = grid.width * (0.5 - SHRINK)
     centre = grid.centres(cells)
     z0 = centre @ G.T
     radius = np.abs(G) @ half_in
-    normals = zonotope_normals(np.hstack([np.eye(n), G * half_in]))
+    normals = zonotope_normals(np.hstack([np.eye(K), G * half_in]))
     vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
     support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
     scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
@@ -108,7 +120,9 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
         n_candidates += len(owner)
         offs = targets.block_offsets(f)
         m = len(offs)
-        per_pair = (2 * m + 1) ** n * max(m, len(normals)) if m > 1 else 1
+        elementary = (2 * m + 1) ** K * max(m, len(normals))
+        lp = m > 1 and elementary > MAX_ELEMENTARY
+        per_pair = 1 if m == 1 or lp else elementary
         step = max(1, CHUNK_ELEMENTS // per_pair)
         for start in range(0, len(owner), step):
             own = owner[start:start + step]
@@ -121,6 +135,9 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
                 ok = np.all((blo <= q0 - radius + tol) & (q0 + radius <= bhi + tol), axis=-1)
                 used = ok
                 enabled = ok[:, 0]
+            elif lp:
+                enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
+                                          vertices, blo, bhi, tol)
             else:
                 enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
                                                 support_q, tol)
@@ -183,6 +200,28 @@ def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, bl
     if len(rest):
         covered[rest], used[rest] = cover_and_subregions(z0[rest], radius, blo[rest], bhi[rest],
                                                          normals, support_q, tol)
+    return covered, used
+
+
+def _lp_cover(xc: np.ndarray, width: np.ndarray, G: np.ndarray, z0: np.ndarray,
+              radius: np.ndarray, vertices: np.ndarray, blo: np.ndarray, bhi: np.ndarray,
+              tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Union containment by LP polytope difference (:mod:`geometry_check`), for the pairs the
+    vertex filters of :func:`_filtered_cover` leave open; exact up to its documented tolerance.
+    Slow (a few LPs per pair), used only where the elementary-box test would be too large."""
+    from .geometry_check import lp_cover  # noqa: PLC0415 - it imports this module
+
+    P, m, _ = blo.shape
+    zv = z0[:, None, :] + vertices[None]
+    in_box = np.all((zv[:, :, None] >= blo[:, None] - tol) & (zv[:, :, None] <= bhi[:, None] + tol),
+                    axis=-1)
+    reject = ~np.all(in_box.any(axis=2), axis=1)
+    first_full = np.all((blo[:, 0] <= z0 - radius + tol) & (z0 + radius <= bhi[:, 0] + tol), -1)
+    covered = first_full.copy()
+    used = np.zeros((P, m), bool)
+    used[first_full, 0] = True
+    for p in np.flatnonzero(~reject & ~first_full):  # few pairs; each needs its own LPs
+        covered[p], used[p] = lp_cover(xc[p] - width / 2, xc[p] + width / 2, G, blo[p], bhi[p])
     return covered, used
 
 

@@ -5,7 +5,11 @@
   Pre set's half-spaces; a piece survives while its Chebyshev ball has positive radius.
 
 Both work in x-space on the same shrunk cell as :mod:`enabled_actions`, so they decide the same
-question by different means. Used by the tests and by ``mtimdp build --verify-geometry``.
+question by different means. For a wide (lumped) input matrix the Pre sets come from the images
+of the input box's vertices (shapely hulls in 2-D, qhull facets in n-D), independent of the facet
+normals the fast path uses. :func:`lp_cover` is also the fast path's exact fallback for wide
+systems whose elementary-box test would be too large. Used by the tests and by
+``mtimdp build --verify-geometry``.
 """
 
 from __future__ import annotations
@@ -80,9 +84,54 @@ def reference_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray,
     lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
     if len(lo) == 2:
         return _shapely_cover(lo, hi, G, zlo, zhi)
-    tol = RADIUS_TOL * float(w.min())
-    H0, r0 = box_halfspaces(lo, hi)
+    return lp_cover(cell_lo, cell_hi, G, zlo, zhi)
+
+
+def lp_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray, zlo: np.ndarray,
+             zhi: np.ndarray) -> tuple[bool, np.ndarray]:
+    """:func:`reference_cover` by LP polytope difference in any dimension, for Pre sets
+    ``{x : zlo_j <= G x <= zhi_j}`` with G of shape (K, n), K >= n (wide systems too)."""
+    w = cell_hi - cell_lo
+    lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
     pres = [pre_halfspaces(G, a, b) for a, b in zip(zlo, zhi)]
+    return _lp_pieces(lo, hi, pres, RADIUS_TOL * float(w.min()))
+
+
+def reference_cover_vertices(cell_lo: np.ndarray, cell_hi: np.ndarray,
+                             pre_vertices: list[np.ndarray]) -> tuple[bool, np.ndarray]:
+    """:func:`reference_cover` with each Pre set given by points whose convex hull it is
+    (independent of any facet computation): shapely in 2-D, qhull facets + LP in n-D."""
+    w = cell_hi - cell_lo
+    lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
+    if len(lo) == 2:
+        from shapely.geometry import MultiPoint
+
+        return _shapely_polys(lo, hi, [MultiPoint(v).convex_hull for v in pre_vertices])
+    from scipy.spatial import ConvexHull
+
+    pres = []
+    for v in pre_vertices:
+        eq = ConvexHull(v).equations  # rows (normal, offset): normal . x + offset <= 0 inside
+        pres.append((eq[:, :-1], -eq[:, -1]))
+    return _lp_pieces(lo, hi, pres, RADIUS_TOL * float(w.min()))
+
+
+def pre_vertices(system, c: np.ndarray) -> np.ndarray:
+    """(2^p, n) points whose hull is Pre(c) = A^-1 (c - q - B U): the images of U's vertices.
+
+    Parameters
+    ----------
+    system : system.LinearSystem (A invertible)
+    c : (n,) reference point.
+    """
+    p = len(system.u_lower)
+    corners = np.array(np.meshgrid(*[[0, 1]] * p, indexing="ij")).reshape(p, -1).T
+    v = np.where(corners == 1, system.u_upper, system.u_lower)
+    return np.linalg.solve(system.A, (c - system.q - v @ system.B.T).T).T
+
+
+def _lp_pieces(lo, hi, pres, tol) -> tuple[bool, np.ndarray]:
+    H0, r0 = box_halfspaces(lo, hi)
     covered = not uncovered_pieces(H0, r0, pres, tol)
     used = np.zeros(len(pres), bool)
     for k, (Hk, rk) in enumerate(pres):
@@ -93,15 +142,21 @@ def reference_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray,
 
 
 def _shapely_cover(lo, hi, G, zlo, zhi) -> tuple[bool, np.ndarray]:
-    import shapely
-    from shapely.geometry import Polygon, box
+    from shapely.geometry import Polygon
 
-    cell = box(lo[0], lo[1], hi[0], hi[1])
     Ginv = np.linalg.inv(G)
     polys = []
     for a, b in zip(zlo, zhi):
         corners = np.array([[a[0], a[1]], [b[0], a[1]], [b[0], b[1]], [a[0], b[1]]])
         polys.append(Polygon(corners @ Ginv.T))
+    return _shapely_polys(lo, hi, polys)
+
+
+def _shapely_polys(lo, hi, polys) -> tuple[bool, np.ndarray]:
+    import shapely
+    from shapely.geometry import box
+
+    cell = box(lo[0], lo[1], hi[0], hi[1])
     eps = 1e-12 * cell.area
     rest = cell.difference(shapely.union_all(polys)) if polys else cell
     covered = rest.area <= eps
@@ -132,9 +187,13 @@ def verify_actions(grid, system, targets, actions, cells: np.ndarray,
     for cell, tid, mem in zip(cells, target_ids, members):  # reference: slow by design
         mem = mem[mem >= 0]
         centre = grid.centres(np.array([cell]))[0]
-        zlo, zhi = system.pre_box(grid.centres(mem))
-        covered, used = reference_cover(centre - grid.width / 2, centre + grid.width / 2, G,
-                                        zlo, zhi)
+        lo, hi = centre - grid.width / 2, centre + grid.width / 2
+        if system.square:
+            zlo, zhi = system.pre_box(grid.centres(mem))
+            covered, used = reference_cover(lo, hi, G, zlo, zhi)
+        else:  # wide (lumped) B: Pre sets from the images of U's vertices, no facet normals
+            covered, used = reference_cover_vertices(
+                lo, hi, [pre_vertices(system, c) for c in grid.centres(mem)])
         got = key.get((int(cell), int(tid)))
         if covered != (got is not None):
             problems.append(f"cell {cell}, target {tid}: reference says covered={covered}")

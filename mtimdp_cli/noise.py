@@ -29,6 +29,26 @@ def noise_samples(spec: NoiseSpec, n: int) -> np.ndarray:
     return generate(spec.generator, spec.params, spec.count, np.random.default_rng(spec.seed), n)
 
 
+def step_samples(spec: NoiseSpec, n: int, lump: int = 1) -> np.ndarray:
+    """The per-step samples a build with ``lump`` T consumes: a recorded file as it is (its
+    ``floor(Z / T)`` disjoint groups of T become the lumped samples, so it needs ``Z >= 2 T``);
+    a generator's ``count`` lumped samples need ``count * T`` per-step draws.
+
+    Returns
+    -------
+    (Z, n) float64 array, in drawing (recording) order.
+    """
+    if spec.samples_file is not None:
+        data = load_samples(spec.samples_file, n)
+        if len(data) < 2 * lump:
+            raise InputError(spec.samples_file, f"need at least {2 * lump} noise samples for "
+                             f"system.lump = {lump} (2 lumped samples of {lump} steps), got "
+                             f"{len(data)}")
+        return data
+    return generate(spec.generator, spec.params, spec.count * lump,
+                    np.random.default_rng(spec.seed), n)
+
+
 def generate(kind: str, params: dict, count: int, rng: np.random.Generator,
              n: int) -> np.ndarray:
     """Draw ``count`` samples from one of the built-in families (deterministic given ``rng``)."""

@@ -97,6 +97,8 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee"):
         if key in run.build:
             result[key] = run.build[key]
+    lump = int(run.build.get("lump", 1))  # horizon: steps of the abstraction (lumped steps)
+    result.update(lump=lump, horizon_lumped=K, horizon_steps=K * lump)
     with atomic_files(folder) as tmp:
         np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
         written = [SOLUTION_FILE, POLICY_FILE]

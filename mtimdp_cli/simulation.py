@@ -8,6 +8,13 @@ absorbing with value 0). A trajectory in a cell where the policy has no action a
 it cannot be steered, and the iMDP gives such a state value 0, so counting it as a failure is what
 the bound is about.
 
+Lumped controllers (``lump`` T > 1): the TRUE per-step system is simulated, T per-step inputs
+and T noise draws per step of the abstraction. The certified event is the one above with the
+labels checked at the lumped times 0, T, 2T, ... only (what the bound speaks of); the
+*every-step* event also fails a trajectory that is in an unsafe cell or outside the domain at
+any intermediate time step before it succeeds. Only the first is certified; the second is
+reported beside it (``every_step_successes``), never compared with the bound.
+
 Per start, the success count gives a two-sided Clopper-Pearson interval at level ``1 - delta``;
 ``violation`` means its upper end lies below the certified lower bound of the start's cell, i.e.
 the data contradict the bound at significance delta. With S starts tested, false alarms occur with
@@ -156,9 +163,12 @@ class SimulationResult:
     ci_lower, ci_upper : (P,) float64, Clopper-Pearson interval at level ``1 - delta``.
     bound : (P,) float64, certified lower bound of the start's cell (0 outside the domain).
     violation : (P,) bool, ``ci_upper < bound``.
-    delta, seed, horizon : the settings.
+    delta, seed, horizon : the settings (horizon in steps of the abstraction).
     noise : str, description of the noise source.
     seconds : float, wall time.
+    lump : int, time steps per step of the abstraction.
+    every_step_successes : (P,) int64, successes of the every-step event (see the module
+        docstring); equal to ``successes`` when ``lump == 1``.
     """
 
     starts: np.ndarray
@@ -177,6 +187,8 @@ class SimulationResult:
     noise: str = ""
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
+    lump: int = 1
+    every_step_successes: np.ndarray | None = None
 
     @property
     def n_starts(self) -> int:
@@ -194,11 +206,23 @@ class SimulationResult:
              "runs": self.runs, "rate": float(self.rate[i]),
              "ci": [float(self.ci_lower[i]), float(self.ci_upper[i])],
              "outcomes": dict(zip(OUTCOMES, self.outcomes[i].tolist(), strict=True)),
-             "violation": bool(self.violation[i])}
+             "violation": bool(self.violation[i]),
+             **({"every_step_successes": int(self.every_step_successes[i]),
+                 "every_step_rate": float(self.every_step_successes[i] / self.runs)}
+                if self.lump > 1 else {})}
             for i in range(self.n_starts)
         ]
+        lumped = {} if self.lump == 1 else {
+            "lump": self.lump, "horizon_steps": self.horizon * self.lump,
+            "certified_event": f"goal / unsafe / outside checked at the lumped times (every "
+                               f"{self.lump} steps): what the bound certifies",
+            "every_step_event": "also fails on an unsafe cell or leaving the domain at any "
+                                "intermediate step: checked by simulation only, not certified",
+            "every_step_mean_rate": float(np.mean(self.every_step_successes) / self.runs)
+            if self.n_starts else 0.0,
+            "certified_mean_rate": float(np.mean(self.rate)) if self.n_starts else 0.0}
         return {"starts": self.n_starts, "runs": self.runs, "seed": self.seed,
-                "horizon": self.horizon, "delta": self.delta, "noise": self.noise,
+                "horizon": self.horizon, **lumped, "delta": self.delta, "noise": self.noise,
                 "violations": self.n_violations,
                 "false_alarm_bound": min(1.0, self.n_starts * self.delta),
                 "seconds": round(self.seconds, 6), **self.extra, "per_start": per_start}
@@ -246,15 +270,18 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     P = len(starts)
     total = P * runs
     outcome = np.empty(total, np.int8)
+    strayed = np.zeros(total, bool)
     # Start-major order: trajectory i belongs to start i // runs, so per-start counts are a reshape.
     chunks = range(0, total, CHUNK)
     for lo in tqdm(chunks, desc="simulate", unit="chunk", disable=not progress, leave=False,
                    delay=0.5):
         idx = np.arange(lo, min(lo + CHUNK, total))
-        outcome[idx], _ = rollout(controller, noise_draw, starts[idx // runs], rng)
+        outcome[idx], strayed[idx], _ = rollout_steps(controller, noise_draw,
+                                                      starts[idx // runs], rng)
     key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
     counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
     successes = counts[:, GOAL]
+    every = np.bincount(np.arange(total)[(outcome == GOAL) & ~strayed] // runs, minlength=P)
     ci_lo, ci_hi = clopper_pearson(successes, runs, delta)
     cell = controller.grid.locate(starts)
     bound = np.where(cell < controller.n_cells,
@@ -263,7 +290,8 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                             outcomes=counts, rate=successes / runs, ci_lower=ci_lo,
                             ci_upper=ci_hi, bound=bound, violation=ci_hi < bound,
                             delta=float(delta), seed=int(seed), horizon=controller.horizon,
-                            seconds=time.perf_counter() - t0)
+                            seconds=time.perf_counter() - t0, lump=controller.lump,
+                            every_step_successes=every.astype(np.int64))
 
 
 def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
@@ -280,14 +308,25 @@ def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
 
     Returns
     -------
-    outcome : (R,) int8, :data:`OUTCOMES` codes.
-    path : (R, K+1, n) float64 with NaN after a trajectory ended, or None.
+    outcome : (R,) int8, :data:`OUTCOMES` codes (labels at the lumped times).
+    path : (R, K T + 1, n) float64, every time step, NaN after a trajectory ended, or None.
     """
-    R, K = len(x0), controller.horizon
+    outcome, _, path = rollout_steps(controller, noise_draw, x0, rng, record)
+    return outcome, path
+
+
+def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
+                  rng: np.random.Generator, record: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`rollout`, also returning ``strayed`` (R,) bool: the trajectory was in an unsafe
+    cell or outside the domain at an intermediate time step (between lumped times) before
+    its outcome; always False when ``lump == 1``."""
+    R, K, T = len(x0), controller.horizon, controller.lump
     grid, N = controller.grid, controller.n_cells
     x = np.array(x0, np.float64)
     outcome = np.full(R, TIMEOUT, np.int8)
-    path = np.full((R, K + 1, x.shape[1]), np.nan) if record else None
+    strayed = np.zeros(R, bool)
+    path = np.full((R, K * T + 1, x.shape[1]), np.nan) if record else None
     alive = np.arange(R)
 
     def settle(ids: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -315,12 +354,17 @@ def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
             raise AssertionError("simulation: a running trajectory is terminal")
         outcome[alive[stuck]] = NO_ACTION
         go = ~stuck
-        alive, x, u = alive[go], x[go], res.u[go]
+        alive, x, u = alive[go], x[go], res.inputs(T)[go]
         if not len(alive):
             break
-        x = controller.system.step(x, u, noise_draw(rng, len(alive)))
-        if record:
-            path[alive, k + 1] = x
+        for i in range(T):  # the true per-step system; labels between lumped times only noted
+            x = controller.system.step(x, u[:, i], noise_draw(rng, len(alive)))
+            if record:
+                path[alive, k * T + i + 1] = x
+            if i < T - 1:
+                c = grid.locate(x)
+                out = c >= N
+                strayed[alive[out | controller.unsafe[np.where(out, 0, c)]]] = True
         keep, cell = settle(alive, x)
         alive, x, cell = alive[keep], x[keep], cell[keep]
-    return outcome, path
+    return outcome, strayed, path

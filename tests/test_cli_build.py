@@ -73,7 +73,8 @@ def test_bad_config_is_one_line_exit_2_and_writes_nothing(tmp_path):
     res = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(out)])
     assert res.exit_code == 2
     assert res.output == (f"Error: {cfg}: system.B: expected an invertible matrix (Assumption 1 "
-                          "of the paper), got [[1.0, 2.0], [2.0, 4.0]]\n")
+                          "of the paper; or set system.lump to lump time steps), got "
+                          "[[1.0, 2.0], [2.0, 4.0]]\n")
     assert not out.exists() and list(tmp_path.iterdir()) == [cfg]
 
 

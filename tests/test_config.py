@@ -48,6 +48,8 @@ def bad_values(f):
         yield from ["x", [{"lower": [0, 0]}], [{"lower": [1, 1], "upper": [0, 0]}]]
     elif f.kind == "shapes":
         yield from ["x", [[0, 1]], [[1.5, 1]]]
+    elif f.kind == "lump":
+        yield from [0, -1, "abc", 1.5, True, int(f.high) + 1]
     elif f.kind == "window":
         yield from [[[1, 0], [0, 0]], [[0.5, 1], [0, 1]], [[0, 1]]]
 
@@ -106,15 +108,15 @@ NAMED = [
      "inputs, labelling, method, name, noise, partition, seed, simulate, system, targets, "
      "unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
-     "c.yaml: system.C: expected a known key (one of A, B, q), got unknown key"),
+     "c.yaml: system.C: expected a known key (one of A, B, lump, q), got unknown key"),
     ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),
      "c.yaml: system.A: expected a 2 x 2 matrix (list of rows), got [[1, 1, 0], [0, 1, 0]]"),
     ("non-invertible B", lambda r: r["system"].update(B=[[1, 2], [2, 4]]),
-     "c.yaml: system.B: expected an invertible matrix (Assumption 1 of the paper), "
-     "got [[1.0, 2.0], [2.0, 4.0]]"),
-    ("non-square B", lambda r: r["system"].update(B=[[1, 0, 0], [0, 1, 0]]),
-     "c.yaml: system.B: expected a square n x n input matrix (Assumption 1 of the paper: B "
-     "square and invertible), got shape 2 x 3"),
+     "c.yaml: system.B: expected an invertible matrix (Assumption 1 of the paper; or set "
+     "system.lump to lump time steps), got [[1.0, 2.0], [2.0, 4.0]]"),
+    ("input box of the wrong size", lambda r: r["system"].update(B=[[1, 0, 0], [0, 1, 0]]),
+     "c.yaml: inputs.lower: expected 3 numbers: the per-step input box U, one bound per column "
+     "of system.B (lumping forms U^T itself), got [-2, -3]"),
     ("empty domain", lambda r: r["domain"].update(lower=[-11, 11], upper=[11, 11]),
      "c.yaml: domain: expected lower < upper on every axis (a non-empty box), "
      "got lower [-11.0, 11.0], upper [11.0, 11.0]"),

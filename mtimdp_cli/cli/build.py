@@ -47,7 +47,8 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
                              f"first: {problems[0]}")
     save_build(ab, out)
-    exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
+    exported = export_build(ab.imdp, cfg.name, ab.method, cfg.lumped_horizon,
+                            root=prism_dir) \
         if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
