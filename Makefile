@@ -19,6 +19,7 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 
 run: $(VENV)/.installed
 	$(BIN)/mtimdp run configs/example1.yaml --out runs/example1
+	@echo 'mtimdp is in $(BIN)/: run `source $(BIN)/activate` (or export PATH="$$PWD/$(BIN):$$PATH") to use it'
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check mtimdp_cli tests benchmarks

@@ -108,12 +108,13 @@ class Task:
     backend: str = "bundled"
     runs: int | None = None
     simulate: bool = True
+    force: bool = False
 
 
 def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str | None = None,
               backend: str = "bundled", runs: int | None = None, simulate: bool = True,
               progress: bool = False, junit: Path | None = None,
-              executor: cf.Executor | None = None) -> BatchResult:
+              executor: cf.Executor | None = None, force: bool = False) -> BatchResult:
     """Build, solve and simulate every config; write the summary and the JUnit report.
 
     Parameters
@@ -127,9 +128,10 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
         Worker processes, each single-threaded (numba, OpenMP and BLAS set to one thread), so
         that ``jobs`` workers use ``jobs`` cores: on a 2-core machine use 2. With 1 (or a
         single config) everything runs in the calling process, whose solver keeps its threads.
-    method, backend, runs, simulate
+    method, backend, runs, simulate, force
         As for :func:`mtimdp_cli.pipeline.run_config` (``simulate`` is its
-        ``simulate_starts``).
+        ``simulate_starts``; without ``force`` a folder in ``out`` that is not a run folder of
+        mtimdp is not replaced: that config's record is an error).
     progress : bool
         A progress bar over the configs (the runs themselves show none).
     junit : Path, optional
@@ -152,7 +154,8 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
     t0 = time.perf_counter()
     out = Path(out)
     junit = Path(junit) if junit is not None else out / JUNIT_FILE
-    slots = plan(configs, out, method=method, backend=backend, runs=runs, simulate=simulate)
+    slots = plan(configs, out, method=method, backend=backend, runs=runs, simulate=simulate,
+                 force=force)
     todo = [(i, s) for i, s in enumerate(slots) if isinstance(s, Task)]
     bar = _progress_bar(len(slots), progress)
     bar.update(len(slots) - len(todo))
@@ -190,7 +193,7 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
 
 def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
          backend: str = "bundled", runs: int | None = None,
-         simulate: bool = True) -> list[Task | dict]:
+         simulate: bool = True, force: bool = False) -> list[Task | dict]:
     """A :class:`Task` per config, or its error record when the config does not load.
 
     Loading here (cheap) fixes each run folder's name before anything runs, so that repeated
@@ -212,7 +215,7 @@ def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
         label = _unique(f"{_safe(cfg.name)}-{m}", used)
         slots.append(Task(config=str(path), name=cfg.name, method=m, out=str(out / label),
                           path=str(path.resolve()), folder=str((out / label).resolve()),
-                          backend=backend, runs=runs, simulate=simulate))
+                          backend=backend, runs=runs, simulate=simulate, force=force))
     return slots
 
 
@@ -227,7 +230,8 @@ def run_task(task: Task) -> dict:
     try:
         result = pipeline.run_config(Path(task.path), Path(task.folder), method=task.method,
                             backend=task.backend, runs=task.runs,
-                            simulate_starts=task.simulate, progress=False)
+                                     simulate_starts=task.simulate, progress=False,
+                                     force=task.force)
     except Exception as exc:
         return error_record(task, exc, time.perf_counter() - t0)
     return run_record(task, result, time.perf_counter() - t0)

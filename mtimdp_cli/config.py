@@ -10,6 +10,7 @@ The tables below are also what the invalid-config tests are generated from.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from .errors import ConfigError, Text
 class Field:
     """One config key: its kind, shape (symbolic dims) and allowed values."""
 
-    kind: str  # float, int, bool, str, choice, vector, matrix, boxes, shapes, window, mapping
+    kind: str  # float, int, bool, str, token, choice, vector, matrix, boxes, shapes, window
     required: bool = False
     default: Any = None
     shape: tuple = ()  # symbols "n" (state dim), "m" (input dim), "k" (mixture size)
@@ -36,9 +37,12 @@ class Field:
 
 
 F = Field
+NAME_MAX = 100
+NAME_RE = re.compile(rf"[A-Za-z0-9_-][A-Za-z0-9._-]{{0,{NAME_MAX - 1}}}")
 SCHEMA: dict[str, dict[str, Field]] = {
     "": {
-        "name": F("str", doc="run name; default: the file name without extension"),
+        "name": F("token", doc="run name (letters, digits, '._-', at most 100 characters, "
+                  "not starting with a dot); default: the file name without extension"),
         "seed": F("int", default=0, low=0, doc="master seed for everything random"),
         "horizon": F("int", required=True, low=0, high=100000, doc="K, steps to reach the goal"),
         "method": F("choice", default="mtp", choices=("stp", "mtp"),
@@ -226,11 +230,18 @@ def load_config(path: str | Path) -> Config:
     """Read and validate a YAML config file."""
     path = Path(path)
     src = str(path)
+    from .errors import InputError
+    from .files import read_bytes
+
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError("file", "a readable YAML file", f"{exc.strerror}: {path}",
-                          source=src) from None
+        data = read_bytes(path, "config file")
+    except InputError as exc:
+        raise ConfigError("file", "a readable YAML file", Text(exc.message), source=src) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError("file", "a UTF-8 text file", Text(f"byte 0x{data[exc.start]:02x} at "
+                          f"offset {exc.start}"), source=src) from None
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -238,7 +249,13 @@ def load_config(path: str | Path) -> Config:
         where = f"line {line + 1}" if line is not None else "the file"
         raise ConfigError("yaml", f"valid YAML ({where})", getattr(exc, "problem", str(exc)),
                           source=src) from None
-    return parse_config(raw, source=src, base_dir=path.parent, default_name=path.stem)
+    return parse_config(raw, source=src, base_dir=path.parent, default_name=default_name(path))
+
+
+def default_name(path: Path) -> str:
+    """The run name of a config without ``name``: its file name, made a valid name token."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", path.stem).lstrip(".")[:NAME_MAX]
+    return name or "run"
 
 
 def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = None,
@@ -422,6 +439,12 @@ class _Validator:
         if f.kind == "str":
             if not isinstance(x, str) or not x:
                 raise self.error(name, "a non-empty string", x)
+            return x
+        if f.kind == "token":
+            # It names folders (runs/<name>-<method>): no separators, no '..', no hidden files.
+            if not isinstance(x, str) or not NAME_RE.fullmatch(x):
+                raise self.error(name, f"a name of letters, digits, '.', '_', '-' (at most "
+                                 f"{NAME_MAX} characters, not starting with a dot)", x)
             return x
         if f.kind == "bool":
             if not isinstance(x, bool):

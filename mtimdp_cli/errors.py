@@ -29,7 +29,7 @@ class InputError(MtimdpError):
         super().__init__(f"{where}: {message}")
 
     def __reduce__(self):
-        return (InputError, (self.path, self.message, self.line))
+        return (type(self), (self.path, self.message, self.line))
 
 
 class ModelError(MtimdpError):

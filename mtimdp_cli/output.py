@@ -1,10 +1,19 @@
-"""Writing results: all-or-nothing folders, deterministic JSON."""
+"""Writing results: all-or-nothing folders that never replace what is not ours, deterministic JSON.
+
+A run folder is replaced whole only when it is one this tool wrote (it holds our ``build.json``),
+when it is empty, or when the caller forces it. Temporary folders carry the host and process id
+in their names (``.NAME.mtimdp-tmp-HOST-PID-XXXX``): one left behind by a killed process
+(``kill -9``) is removed by the next write beside it, once that process is gone.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import re
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -13,40 +22,175 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
+
+#: Keys that mark a ``build.json`` as written by mtimdp (see :func:`is_run_folder`).
+BUILD_KEYS = frozenset({"name", "method", "cells", "state_actions", "alpha_union", "guarantee"})
+_TEMP = re.compile(r"\.mtimdp-(?:tmp|old)-(?P<host>[A-Za-z0-9_]*)-(?P<pid>\d+)-")
+
+
+class OutputError(InputError):
+    """An output folder cannot be written (foreign folder, read-only, broken link, ...)."""
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname())[:40]
+
+
+def _temp_prefix(kind: str, name: str) -> str:
+    return f".{name}.mtimdp-{kind}-{_host()}-{os.getpid()}-"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: it exists, owned by someone else
+        return True
+    return True
+
+
+def clean_stale(parent: Path, name: str | None = None) -> list[Path]:
+    """Remove temporary folders in ``parent`` left by dead mtimdp processes of this host.
+
+    ``name`` limits it to the temporaries of ``parent/name``. Returns what was removed.
+    """
+    removed = []
+    host = _host()
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return removed
+    for p in entries:
+        if not p.name.startswith("."):
+            continue
+        m = _TEMP.search(p.name)
+        if m is None or m.group("host") != host or _alive(int(m.group("pid"))):
+            continue
+        if name is not None and not p.name.startswith(f".{name}.mtimdp-"):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def is_run_folder(path: Path) -> bool:
+    """``path`` holds a ``build.json`` written by mtimdp."""
+    f = path / "build.json"
+    try:
+        if not f.is_file() or f.stat().st_size > 64 << 20:
+            return False
+        data = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and BUILD_KEYS <= set(data)
+
+
+def resolve_out(path: str | Path) -> Path:
+    """The folder a run is written to: a symbolic link is followed (the link stays, its target
+    is written), a broken one is an error."""
+    path = Path(path)
+    if path.is_symlink():
+        target = Path(os.path.realpath(path))
+        if not target.exists():
+            raise OutputError(path, f"is a broken symbolic link (to {os.readlink(path)}): "
+                              "remove it or give another --out")
+        return target
+    return path
+
+
+def check_replaceable(path: str | Path, force: bool = False) -> Path:
+    """Refuse early (before any work) to replace a folder that is not ours.
+
+    Returns the resolved folder (see :func:`resolve_out`).
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a file, a broken link, or a non-empty folder without our ``build.json``
+        (unless ``force``).
+    """
+    given = Path(path)
+    path = resolve_out(given)
+    if path.exists() or path.is_symlink():
+        if not path.is_dir():
+            raise OutputError(given, "exists and is not a folder")
+        try:
+            empty = not any(p for p in path.iterdir())
+        except OSError as exc:
+            raise os_error(exc, given) from None
+        if not (force or empty or is_run_folder(path)):
+            raise OutputError(given, "exists and is not a run folder of mtimdp (no build.json "
+                              "of ours): refusing to replace it; choose another --out, or "
+                              "--force to replace it")
+    return path
+
+
+def os_error(exc: OSError, path: object = None) -> OutputError:
+    """An OS error as one line naming the path: ``PATH: Permission denied``."""
+    where = path if path is not None else (exc.filename or "?")
+    text = exc.strerror or errno.errorcode.get(exc.errno or 0, "") or type(exc).__name__
+    return OutputError(where, text)
+
 
 @contextmanager
-def atomic_dir(path: str | Path) -> Iterator[Path]:
+def atomic_dir(path: str | Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it replaces ``path`` whole.
 
-    On an exception the temporary folder is removed and ``path`` is left as it was.
+    ``path`` must be absent, empty, one of our run folders, or ``force`` is set (see
+    :func:`check_replaceable`); a symbolic link is followed and stays a link. On an exception
+    the temporary folder is removed and ``path`` is left as it was; an OS error becomes an
+    :class:`OutputError` naming the path.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    tmp.chmod(0o755)
+    given = Path(path)
+    path = check_replaceable(given, force)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        clean_stale(path.parent, path.name)
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix("tmp", path.name), dir=path.parent))
+        tmp.chmod(0o755)
+    except OSError as exc:
+        raise os_error(exc, given) from None
     try:
         yield tmp
+        check_replaceable(given, force)  # nothing foreign appeared there meanwhile
+        old = None
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=_temp_prefix("old", path.name), dir=path.parent))
+            os.replace(path, old / "x")
+        os.replace(tmp, path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise os_error(exc, given) from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if path.exists():
-        old = path.parent / f".{path.name}.old.{os.getpid()}"
-        os.replace(path, old)
-    os.replace(tmp, path)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 @contextmanager
 def atomic_files(folder: str | Path) -> Iterator[Path]:
-    """Yield a temporary folder; on success each file in it is moved into ``folder``."""
+    """Yield a temporary folder; on success each file in it is moved into ``folder``.
+
+    OS errors (a read-only folder, a name too long) become one :class:`OutputError` naming
+    ``folder``; nothing is left behind.
+    """
     folder = Path(folder)
-    tmp = Path(tempfile.mkdtemp(prefix=".partial.", dir=folder))
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        clean_stale(folder, "partial")
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix("tmp", "partial"), dir=folder))
+    except OSError as exc:
+        raise os_error(exc, folder) from None
     try:
         yield tmp
         for f in sorted(tmp.iterdir()):
             os.replace(f, folder / f.name)
+    except OSError as exc:
+        raise os_error(exc, folder) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

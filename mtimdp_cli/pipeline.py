@@ -187,20 +187,23 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
 
 def run_config(config_path: Path, out: Path | None = None, *, method: str | None = None,
                backend: str = "bundled", model: str | None = None, runs: int | None = None,
-               simulate_starts: bool = True, progress: bool = False) -> dict:
+               simulate_starts: bool = True, progress: bool = False,
+               force: bool = False) -> dict:
     """Build, solve and (optionally) simulate one config into a run folder.
 
     Returns a summary: the build figures, the solution figures, the simulation verdict, the
     ``expect`` checks of the config (see :func:`check_expectations`) and where time went.
     """
     from .abstraction import build_abstraction
+    from .output import check_replaceable
     from .runs import save_build
 
     t0 = time.perf_counter()
     cfg = load_config(config_path)
+    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
+    check_replaceable(out, force)  # refuse before the work
     ab = build_abstraction(cfg, method, progress=progress)
-    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{ab.method}"
-    save_build(ab, out)
+    save_build(ab, out, force=force)
     solved = solve_run(out, backend=backend, model=model, progress=progress)
     result = {"config": str(config_path), "name": cfg.name, "out": str(out),
               "build": {k: v for k, v in ab.summary().items() if k != "warnings"},

@@ -6,6 +6,7 @@ timings), ``DIR/config.yaml`` (the effective config of the run, overrides includ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,10 +23,18 @@ BUILD_FILE = "build.json"
 CONFIG_FILE = "config.yaml"
 
 
-def save_build(ab: Abstraction, folder: str | Path) -> Path:
-    """Write a build to ``folder`` all at once (replacing an older run there)."""
+def save_build(ab: Abstraction, folder: str | Path, *, force: bool = False,
+               extra: Callable[[Path], object] | None = None) -> Path:
+    """Write a build to ``folder`` all at once, replacing an older run there.
+
+    A folder that exists, is not empty and is not a run folder of ours is refused
+    (:class:`~mtimdp_cli.output.OutputError`) unless ``force``. ``extra(tmp)`` may write more
+    files into the new folder before it takes its place (the PRISM export of ``build``).
+    """
     folder = Path(folder)
-    with atomic_dir(folder) as tmp:
+    with atomic_dir(folder, force=force) as tmp:
+        if extra is not None:
+            extra(tmp)
         ab.imdp.save(tmp / MODEL_FILE)
         write_json(tmp / BUILD_FILE, ab.summary())
         (tmp / CONFIG_FILE).write_text(

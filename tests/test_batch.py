@@ -57,10 +57,11 @@ def test_all_pass_summary_equals_run_config(tmp_path):
             write_config(tmp_path / "c", "di15", cells=15,
                          expect={"min_reach_fraction": 0.5, "max_violations": 0})]
     out = tmp_path / "batch"
-    res = run("batch", *cfgs, "--out", out, "--quiet")
+    res = run("batch", *cfgs, "--out", out)
     assert res.exit_code == 0, res.output
     assert "3 configs: 3 passed, 0 failed, 0 errors" in res.output
-    assert [ln.split()[:2] for ln in res.output.splitlines()[:3]] == \
+    table = [ln for ln in res.output.splitlines() if not ln.startswith("warning:")]
+    assert [ln.split()[:2] for ln in table[:3]] == \
         [["di", "PASSED"], ["di_stp", "PASSED"], ["di15", "PASSED"]]
     recs = records(out)
     assert [r["name"] for r in recs] == ["di", "di_stp", "di15"]

@@ -26,7 +26,7 @@ def run(*args):
 def test_build_writes_the_model_and_summary(tmp_path):
     out = tmp_path / "di"
     res = run("build", str(CONFIGS / "double_integrator.yaml"), "--method", "stp", "--out",
-              str(out), "--quiet", "--prism-dir", str(tmp_path / "pm"))
+              str(out), "--prism-dir", str(tmp_path / "pm"))
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "build.json").read_text())
     assert all(k in summary for k in REQUIRED)

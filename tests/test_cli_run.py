@@ -54,7 +54,7 @@ def test_run_leaves_a_complete_run_folder(tmp_path):
 def test_run_reports_failed_expectations_in_text(tmp_path):
     cfg = small_config(tmp_path, min_reach_fraction=0.99)
     res = CliRunner().invoke(cli, ["run", str(cfg), "--out", str(tmp_path / "r"),
-                                   "--no-simulate", "--quiet"])
+                                   "--no-simulate"])
     assert res.exit_code == 0
     assert "expect min_reach_fraction: want 0.99, got " in res.output
     assert "-> FAILED" in res.output

@@ -38,6 +38,8 @@ def bad_values(f):
         yield "yes"
     elif f.kind == "str":
         yield from [5, ""]
+    elif f.kind == "token":
+        yield from [5, "", "../../escape", "/abs/path", ".hidden", "a b", "x" * 101, "a/b"]
     elif f.kind in ("vector", "intvector"):
         yield from [[1, 2, 3, 4, 5], ["a", "b"], [float("nan"), 1.0], 3]
     elif f.kind == "matrix":

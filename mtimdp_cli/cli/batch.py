@@ -7,12 +7,21 @@ from pathlib import Path
 import click
 
 from ..batch import case_names, run_batch
-from .main import cli, common_options, emit, pipeline_options, show_progress, warn
+from ..errors import MtimdpError as UsageFailure
+from .main import (
+    cli,
+    common_options,
+    emit,
+    force_option,
+    pipeline_options,
+    show_progress,
+    warn,
+)
 
 
 @cli.command()
 @click.argument("configs", nargs=-1, required=True, metavar="CONFIG...",
-                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+                type=click.Path(path_type=Path))
 @click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes, one core each (on a 2-core machine: --jobs 2). "
                    "1 runs the configs one after another in this process.")
@@ -22,30 +31,39 @@ from .main import cli, common_options, emit, pipeline_options, show_progress, wa
 @click.option("--junit", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="JUnit XML report (default: OUT/junit.xml).")
 @pipeline_options
+@force_option
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
-          method: str | None, backend: str, runs: int | None, no_simulate: bool, quiet: bool,
-          as_json: bool) -> None:
+          method: str | None, backend: str, runs: int | None, no_simulate: bool, force: bool,
+          quiet: bool, as_json: bool) -> None:
     """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
 
     Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
     JUnit report. Exit status 0 when every config ran and met its expect block, 1 when any
     missed it or could not run, 2 for bad usage.
     """
+    for path in configs:  # a missing file is bad usage, not a failed config
+        if not path.exists():
+            raise UsageFailure(f"{path}: config file not found")
     r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
-                  simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit)
+                  simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit,
+                  force=force)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
     names = case_names(r.records)
     width = max(map(len, names))
-    lines = []
+    lines, bad = [], []
     for x, name in zip(r.records, names):
         reach = "-" if x["reach_fraction"] is None else f"{x['reach_fraction']:.3f}"
         lines.append(f"{name:<{width}}  {x['status'].upper():<6}  reach {reach:>5}  "
                      f"{x['seconds']:7.2f} s  {x['message']}".rstrip())
+        if x["status"] != "passed":
+            bad.append(lines[-1])
     c = r.counts
     lines.append(f"{len(r.records)} configs: {c['passed']} passed, {c['failed']} failed, "
                  f"{c['error']} errors in {r.seconds:.1f} s (jobs {r.jobs}) -> "
                  f"{r.out / 'summary.json'}, {r.junit}")
-    emit(r.to_dict(), as_json, "\n".join(lines))
+    emit(r.to_dict(), as_json, "\n".join(lines), quiet)
+    if quiet and not as_json and not r.ok:  # quiet: only what went wrong, on stderr
+        click.echo("\n".join(bad + lines[-1:]), err=True)
     if not r.ok:
         click.get_current_context().exit(1)

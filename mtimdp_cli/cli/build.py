@@ -10,51 +10,63 @@ from ..abstraction import build_abstraction
 from ..config import load_config
 from ..errors import ModelError
 from ..geometry_check import verify_sample
+from ..output import check_replaceable
 from ..runs import save_build
-from ..solvers.prism_export import EXPORT_ROOT, export_build
-from .main import cli, common_options, emit, show_progress, warn
+from ..solvers.prism_export import SCRIPT_NAME, export_build
+from .main import cli, common_options, emit, force_option, show_progress, warn
+
+#: The PRISM files' folder inside a run folder (unless --prism-dir says otherwise).
+PRISM_SUBDIR = "prism"
 
 
 @cli.command()
-@click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("config", type=click.Path(path_type=Path))
 @click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
               help="Single-target (every cell its own target) or multiple-target abstraction; "
                    "default: the config's `method`.")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Run folder to write (default: runs/<name>-<method>).")
+@click.option("--out", "out", type=click.Path(path_type=Path), default=None,
+              help="Run folder to write (default: runs/<name>-<method>). An existing folder is "
+                   "replaced only if it is a run folder of mtimdp (or empty, or --force).")
 @click.option("--prism/--no-prism", "prism", default=True, show_default=True,
-              help="Also write the PRISM explicit model (prism_models/<name>-<method>/).")
-@click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path(EXPORT_ROOT), show_default=True, help="Where the PRISM folders go.")
+              help="Also write the PRISM explicit model (OUT/prism/).")
+@click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the PRISM folder <name>-<method>/ here instead of OUT/prism/ "
+                   "(e.g. prism_models for the shipped configs).")
 @click.option("--verify-geometry", type=click.IntRange(min=0), default=0, metavar="N",
               help="Re-decide N enabled and N random (cell, target) pairs with the slow "
                    "reference geometry (shapely / LP) and fail on any disagreement.")
+@force_option
 @common_options
-def build(config: Path, method: str | None, out: Path | None, prism: bool, prism_dir: Path,
-          verify_geometry: int, quiet: bool, as_json: bool) -> None:
+def build(config: Path, method: str | None, out: Path | None, prism: bool,
+          prism_dir: Path | None, verify_geometry: int, force: bool, quiet: bool,
+          as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
 
-    Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings) and
-    the effective config, all at once: a failed build leaves no partial folder. Also exports
-    the model for PRISM (skip with --no-prism on very large models).
+    Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings), the
+    effective config and the PRISM files (OUT/prism/), all at once: a failed build leaves no
+    partial folder and nothing outside OUT.
     """
     cfg = load_config(config)
+    out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
+    check_replaceable(out, force)  # before the work, not after it
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
-    out = out or Path("runs") / f"{cfg.name}-{ab.method}"
     if verify_geometry:
         problems = verify_sample(ab, verify_geometry, cfg.seed)
         if problems:
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
                              f"first: {problems[0]}")
-    save_build(ab, out)
+    inside = prism and prism_dir is None
+    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
+        ab.imdp, cfg.name, ab.method, cfg.horizon, folder=tmp / PRISM_SUBDIR)) if inside else None)
     exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
-        if prism else None
+        if prism and prism_dir is not None else None
+    prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
-    where = f"\nPRISM model: {exported.script}" if exported else ""
+    where = f"\nPRISM model: {prism_folder / SCRIPT_NAME}" if prism_folder else ""
     checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
         if verify_geometry else ""
-    emit({**s, "out": str(out), "prism": str(exported.folder) if exported else None,
+    emit({**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
           "geometry_checked_pairs": 2 * verify_geometry}, as_json,
          f"{s['method'].upper()} abstraction of {s['name']}: {s['cells']} cells, "
          f"{s['state_actions']} state-actions, {s['transitions']} transitions, "
@@ -62,4 +74,4 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"
-         f"time: {s['timings']['total']:.3f} s -> {out}{where}{checked}")
+         f"time: {s['timings']['total']:.3f} s -> {out}{where}{checked}", quiet)

@@ -25,7 +25,9 @@ class UserError(click.ClickException):
 def common_options(f: Callable) -> Callable:
     """--quiet and --json, shared by every command; library errors become one-line errors."""
 
-    @click.option("--quiet", "-q", is_flag=True, help="No progress bars or warnings.")
+    @click.option("--quiet", "-q", is_flag=True,
+                  help="Print only errors (and the --json result): no summary, progress or "
+                       "warnings.")
     @click.option("--json", "as_json", is_flag=True,
                   help="Print the result as one JSON object on stdout (for machines).")
     @functools.wraps(f)
@@ -34,6 +36,9 @@ def common_options(f: Callable) -> Callable:
             return f(*args, **kwargs)
         except MtimdpError as exc:
             raise UserError(str(exc)) from None
+        except OSError as exc:  # one line naming the path, whatever the library missed
+            where = exc.filename if exc.filename is not None else "?"
+            raise UserError(f"{where}: {exc.strerror or exc}") from None
 
     return wrapper
 
@@ -56,11 +61,18 @@ def pipeline_options(f: Callable) -> Callable:
     return f
 
 
-def emit(result: dict, as_json: bool, text: str) -> None:
-    """Print the command's result: JSON for machines, ``text`` for people."""
+def force_option(f: Callable) -> Callable:
+    """--force: replace an existing --out folder even if it is not a run folder of mtimdp."""
+    return click.option("--force", is_flag=True,
+                        help="Replace --out even if it is a folder mtimdp did not write "
+                             "(its files are lost).")(f)
+
+
+def emit(result: dict, as_json: bool, text: str, quiet: bool = False) -> None:
+    """Print the command's result: JSON for machines, ``text`` for people (none when quiet)."""
     if as_json:
         click.echo(json.dumps(to_jsonable(result)))
-    else:
+    elif not quiet:
         click.echo(text)
 
 

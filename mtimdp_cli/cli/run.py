@@ -7,24 +7,35 @@ from pathlib import Path
 import click
 
 from ..pipeline import run_config
-from .main import cli, common_options, emit, pipeline_options, show_progress, warn
+from .main import (
+    cli,
+    common_options,
+    emit,
+    force_option,
+    pipeline_options,
+    show_progress,
+    warn,
+)
 
 
 @cli.command()
-@click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Run folder (default: runs/<name>-<method>).")
+@click.argument("config", type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), default=None,
+              help="Run folder (default: runs/<name>-<method>); an existing folder is replaced "
+                   "only if it is a run folder of mtimdp (or empty, or --force).")
 @pipeline_options
+@force_option
 @common_options
 def run(config: Path, method: str | None, out: Path | None, backend: str, runs: int | None,
-        no_simulate: bool, quiet: bool, as_json: bool) -> None:
+        no_simulate: bool, force: bool, quiet: bool, as_json: bool) -> None:
     """Build, solve and simulate CONFIG: the whole job in one command.
 
     Leaves a run folder with abstraction.npz, build.json, solution.json, policy.npy,
     controller.json and simulation.json, and prints a short summary.
     """
     r = run_config(config, out, method=method, backend=backend, runs=runs,
-                   simulate_starts=not no_simulate, progress=show_progress(quiet, as_json))
+                   simulate_starts=not no_simulate, progress=show_progress(quiet, as_json),
+                   force=force)
     warn(r["warnings"], quiet or as_json)
     b, s = r["build"], r["solve"]
     lines = [f"{r['name']}: {b['method'].upper()} abstraction, {b['cells']} cells, "
@@ -40,4 +51,4 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
               f"{'ok' if e['ok'] else 'FAILED'}" for e in r["expect"]]
     lines.append(f"time: build {b['timings']['total']:.3f} s, solve "
                  f"{s['timings']['total']:.3f} s, total {r['seconds']:.3f} s -> {r['out']}")
-    emit(r, as_json, "\n".join(lines))
+    emit(r, as_json, "\n".join(lines), quiet)

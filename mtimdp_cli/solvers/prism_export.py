@@ -135,8 +135,9 @@ def export_name(name: str, method: str) -> str:
 
 def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
                  root: str | Path = EXPORT_ROOT, model: str | None = None,
-                 eps: float = DEFAULT_EPS) -> PrismExport:
+                 eps: float = DEFAULT_EPS, folder: str | Path | None = None) -> PrismExport:
     """The PRISM files of a build: ``<root>/<name>-<method>/<name>-<method>.tra`` etc.
+    (or ``<folder>/<name>-<method>.tra`` when ``folder`` is given).
 
     ``model`` defaults to ``"rmdp"`` for models with sub-regions (the exact multiple-target
     model, what ``mtimdp solve`` solves by default) and ``"imdp"`` otherwise.
@@ -144,7 +145,8 @@ def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
     base = export_name(name, method)
     if model is None:
         model = "rmdp" if imdp.has_subregions else "imdp"
-    return export_prism(imdp, Path(root) / base, base, horizon, model=model, eps=eps)
+    where = Path(folder) if folder is not None else Path(root) / base
+    return export_prism(imdp, where, base, horizon, model=model, eps=eps)
 
 
 def write_tra(m: IMDP, path: Path) -> None:
