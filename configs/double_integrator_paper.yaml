@@ -1,4 +1,5 @@
 # Paper-compatible variant of double_integrator.yaml: reproduces Table I, not certified.
+# `mtimdp compare stp mtp` builds it in the paper mode and, beside it, without the paper section.
 # The paper's double integrator (Section V, Table I). 22x22 cells; the table's other partitions
 # are 11, 15, 18 and 20 cells per axis (`mtimdp compare stp mtp --partitions 11,15,18,20,22`).
 name: double_integrator_paper
@@ -34,3 +35,8 @@ unseen:
   rule: drop             # the paper's code: cells without a sample are dropped (NOT sound)
 labelling:
   goal: overlap          # every cell touching the goal is goal (the paper's code; optimistic)
+paper:                   # the paper's Table I reading of MTP (mtimdp_cli/paper_mode.py): NOT sound
+  mtp_rows: both         # every cell of a pair is a sub-region (L = 2), not only the c* rule's
+  lower_floor: 1.0e-4    # every listed successor's lower bound >= 1e-4 (DynAbs's Pmin)
+  count: dynabs          # transitions as DynAbs writes them (self-loops of cells without action, +3)
+  alpha: enabled_pairs   # alpha = beta x N x (enabled pairs) x 2, as in Table I

@@ -3,7 +3,7 @@ actions -> PAC intervals -> iMDP (with per-sub-region rows for multiple-target m
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -13,6 +13,7 @@ from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
 from .noise import noise_samples
+from .paper_mode import alpha_enabled_pairs, both_cells_subregions, dynabs_transitions, floor_lower
 from .partition import Grid, Labels, label_cells
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -63,7 +64,30 @@ class Abstraction:
             notes.append("unseen: drop (the paper's rule) — NOT covered by the PAC guarantee")
         if self.config.goal_rule == "overlap" and self.labels.goal_partial:
             notes.append("goal labelling 'overlap' — optimistic for the true goal set")
+        if self.config.paper.active:
+            notes.append(self.config.paper.note())
         return "; ".join(notes) if notes else "covered"
+
+    @property
+    def transitions_reported(self) -> int:
+        """Transitions as the config's ``paper.count`` counts them (default: the model's)."""
+        if self.config.paper.count == "dynabs":
+            return dynabs_transitions(self.imdp.n_transitions, self.grid.n_cells,
+                                      self.labels.goal, self.actions.choice_state)
+        return self.imdp.n_transitions
+
+    @property
+    def alpha_reported(self) -> float:
+        """The confidence the config's ``paper.alpha`` reports (default: ``alpha_paper``)."""
+        if self.config.paper.alpha == "enabled_pairs":
+            return alpha_enabled_pairs(self.config.beta, self.grid.n_cells,
+                                       self.actions.n_choices)
+        return self.alpha_paper
+
+    def paper_summary(self) -> dict:
+        """The ``paper`` block of build.json (only for builds in paper mode)."""
+        return {**self.config.paper.to_dict(), "transitions": self.transitions_reported,
+                "alpha": self.alpha_reported, "note": self.config.paper.note()}
 
     def warnings(self) -> list[str]:
         return self.labels.warnings()
@@ -102,6 +126,7 @@ class Abstraction:
             "alpha_union": self.alpha_union,
             "events": self.rows.events,
             "guarantee": self.guarantee,
+            **({"paper": self.paper_summary()} if c.paper.active else {}),
             "horizon": c.horizon,
             "warnings": self.warnings(),
             "timings": self.timings,
@@ -145,13 +170,23 @@ def build_abstraction(config: Config, method: str | None = None,
         if config.max_per_cell is not None:
             actions = keep_nearest(actions, goal_distance(grid, targets, actions, config.goal),
                                    config.max_per_cell)
+        paper = config.paper
+        # The model's sub-regions; ``actions`` keeps the c* rule's (what the controller does).
+        model_actions = both_cells_subregions(actions, targets) \
+            if paper.mtp_rows == "both" and method == "mtp" else actions
     with st.stage("intervals"):
         oc = offset_counts(samples, grid, config.unseen, config.window, config.pilot,
                            config.margin)
-        refs = np.unique(actions.sub_refs)
+        refs = np.unique(model_actions.sub_refs)
         rows = reference_rows(grid, oc, refs, config.beta)
+        if paper.lower_floor > 0:
+            rows = replace(rows, lo=floor_lower(rows.lo, rows.hi, paper.lower_floor))
     with st.stage("imdp"):
-        imdp = assemble_imdp(grid, labels, actions, rows, keep_subregions=(method == "mtp"))
+        # A floored hull no longer contains its sub-region rows (that is its unsoundness), so
+        # the model keeps only the hull then.
+        imdp = assemble_imdp(grid, labels, model_actions, rows,
+                             keep_subregions=(method == "mtp") and paper.sound,
+                             absent_lower=None if paper.lower_floor > 0 else 0.0)
     timings = st.close()
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
@@ -170,8 +205,13 @@ def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,
 
 
 def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: ReferenceRows,
-                  keep_subregions: bool) -> IMDP:
-    """Pool the reference rows and the interval hulls of multi-region choices into one iMDP."""
+                  keep_subregions: bool, absent_lower: float | None = 0.0) -> IMDP:
+    """Pool the reference rows and the interval hulls of multi-region choices into one iMDP.
+
+    ``absent_lower`` is the hull's lower bound of a successor that some sub-region row does not
+    list: 0 (sound), or ``None`` for the least lower bound of the rows that list it (the
+    paper's reading, see :mod:`paper_mode`; NOT sound).
+    """
     S = grid.n_cells + 1
     ref_row = np.searchsorted(rows.refs, actions.sub_refs)  # sub-region -> its row
     L = actions.L
@@ -182,7 +222,7 @@ def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: Ref
     row_ptr, cols, lo, hi = rows.row_ptr, rows.cols, rows.lo, rows.hi
     if len(multi):
         hull_ptr, h_cols, h_lo, h_hi, inverse = hull_rows(rows, ref_row, actions.sub_ptr, multi,
-                                                          S)
+                                                          S, absent_lower)
         choice_row[multi] = len(rows.refs) + inverse
         row_ptr = np.concatenate([row_ptr, row_ptr[-1] + hull_ptr[1:]])
         cols = np.concatenate([cols, h_cols])
@@ -199,10 +239,11 @@ def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: Ref
 
 
 def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, multi: np.ndarray,
-              S: int):
+              S: int, absent_lower: float | None = 0.0):
     """Interval hull ``[min_l lo_l, max_l hi_l]`` of the sub-region rows of each choice in
     ``multi``; a successor missing from some sub-region row gets lower bound 0 (its mass there
-    is inside that row's sink event). Choices with the same set of sub-regions share a row.
+    is inside that row's sink event), or with ``absent_lower=None`` the least lower bound of the
+    rows that list it. Choices with the same set of sub-regions share a row.
 
     Returns
     -------
@@ -223,7 +264,7 @@ def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, mul
     parts = []
     for a, b in zip(np.r_[0, bounds[:-1]], bounds):
         if b > a:
-            parts.append(_hull_chunk(rows, uniq[a:b], n_sub[a:b], S))
+            parts.append(_hull_chunk(rows, uniq[a:b], n_sub[a:b], S, absent_lower))
     counts = np.concatenate([p[0] for p in parts])
     hull_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     cols, lo, hi = (np.concatenate([p[k] for p in parts]) for k in (1, 2, 3))
@@ -233,7 +274,8 @@ def hull_rows(rows: ReferenceRows, ref_row: np.ndarray, sub_ptr: np.ndarray, mul
 HULL_CHUNK = 4_000_000
 
 
-def _hull_chunk(rows: ReferenceRows, uniq: np.ndarray, n_sub: np.ndarray, S: int):
+def _hull_chunk(rows: ReferenceRows, uniq: np.ndarray, n_sub: np.ndarray, S: int,
+                absent_lower: float | None):
     """Hull rows of consecutive sub-region sets: (entries per set, cols, lo, hi)."""
     owner = np.repeat(np.arange(len(uniq)), n_sub)
     members = uniq[uniq >= 0]  # row-major: sets in order
@@ -247,5 +289,6 @@ def _hull_chunk(rows: ReferenceRows, uniq: np.ndarray, n_sub: np.ndarray, S: int
     lo = np.minimum.reduceat(rows.lo[entry], start)
     hi = np.maximum.reduceat(rows.hi[entry], start)
     group_set = key[start] // S
-    lo = np.where(listed_by == n_sub[group_set], lo, 0.0)
+    if absent_lower is not None:
+        lo = np.where(listed_by == n_sub[group_set], lo, absent_lower)
     return np.bincount(group_set, minlength=len(uniq)), key[start] % S, lo, hi

@@ -1,4 +1,10 @@
-"""STP versus MTP over several partitions, on the same noise samples (the paper's Table I)."""
+"""STP versus MTP over several partitions, on the same noise samples (the paper's Table I).
+
+With a ``paper:`` section in the config (:mod:`paper_mode`) every build is made twice: in the
+paper's reading (methods ``stp-paper``, ``mtp-paper``; NOT covered) and in the c* reading
+without it (``stp``, ``mtp``, ``mtp-rmdp``), and the table puts the paper's own values beside
+them.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +19,7 @@ import numpy as np
 from .abstraction import build_abstraction
 from .config import Config
 from .noise import noise_samples
+from .paper_mode import TABLE_I, PaperMode
 from .solvers.bundled import solve
 
 #: Shown where a method enables no action at all (the paper's "--").
@@ -25,14 +32,16 @@ class Entry:
 
     cells_per_axis: int
     dimension: int
-    method: str  # "stp", "mtp" (interval hull: the paper) or "mtp-rmdp" (exact model)
+    method: str  # "stp", "mtp" (interval hull), "mtp-rmdp" (exact model); "-paper": paper mode
     state_actions: int
-    transitions: int
+    transitions: int  # as the paper mode counts them (default: the model's entries)
     seconds: float  # build + solve
     reach_percent: float  # share of partition cells with a positive certified lower bound
     mean_lower: float
     alpha_union: float
     alpha_paper: float
+    alpha_reported: float | None = None  # the paper mode's alpha (None outside it)
+    guarantee: str = "covered"
 
 
 def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
@@ -42,29 +51,43 @@ def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
 
     The noise samples are drawn once and shared by every build, so the methods differ only in
     their target sets. For MTP both the paper's interval hull and, with ``rmdp``, the exact
-    multiple-target model are solved (the second reuses the build).
+    multiple-target model are solved (the second reuses the build). A config in paper mode is
+    also built without it (the c* reading).
     """
     samples = noise_samples(config.noise, config.ndim)
+    readings = [(config, "")]
+    if config.paper.active:
+        readings = [(config, "-paper"), (config.replace(paper=PaperMode()), "")]
     out = []
     for cells in partitions:
-        cfg = config.replace(cells=(cells,) * config.ndim)
-        for method in methods:
-            t0 = time.perf_counter()
-            ab = build_abstraction(cfg, method, samples=samples, progress=progress)
-            t_build = time.perf_counter() - t0
-            models = ["imdp"] + (["rmdp"] if rmdp and ab.imdp.has_subregions else [])
-            for model in models:
-                t1 = time.perf_counter()
-                sol = solve(ab.imdp, cfg.horizon, model=model)
-                lower = sol.lower[: ab.grid.n_cells]
-                out.append(Entry(
-                    cells_per_axis=cells, dimension=cfg.ndim,
-                    method=method if model == "imdp" else f"{method}-rmdp",
-                    state_actions=ab.actions.n_choices, transitions=ab.imdp.n_transitions,
-                    seconds=round(t_build + time.perf_counter() - t1, 4),
-                    reach_percent=round(100 * float((lower > 0).mean()), 2),
-                    mean_lower=round(float(lower.mean()), 6), alpha_union=ab.alpha_union,
-                    alpha_paper=ab.alpha_paper))
+        for base, suffix in readings:
+            cfg = base.replace(cells=(cells,) * config.ndim)
+            for method in methods:
+                out += _entries(cfg, method, suffix, samples, rmdp, progress)
+    return out
+
+
+def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: bool,
+             progress: bool) -> list[Entry]:
+    t0 = time.perf_counter()
+    ab = build_abstraction(cfg, method, samples=samples, progress=progress)
+    t_build = time.perf_counter() - t0
+    models = ["imdp"] + (["rmdp"] if rmdp and ab.imdp.has_subregions else [])
+    out = []
+    for model in models:
+        t1 = time.perf_counter()
+        sol = solve(ab.imdp, cfg.horizon, model=model)
+        lower = sol.lower[: ab.grid.n_cells]
+        out.append(Entry(
+            cells_per_axis=cfg.cells[0], dimension=cfg.ndim,
+            method=(method if model == "imdp" else f"{method}-rmdp") + suffix,
+            state_actions=ab.actions.n_choices, transitions=ab.transitions_reported,
+            seconds=round(t_build + time.perf_counter() - t1, 4),
+            reach_percent=round(100 * float((lower > 0).mean()), 2),
+            mean_lower=round(float(lower.mean()), 6), alpha_union=ab.alpha_union,
+            alpha_paper=ab.alpha_paper,
+            alpha_reported=ab.alpha_reported if cfg.paper.active else None,
+            guarantee=ab.guarantee))
     return out
 
 
@@ -96,24 +119,92 @@ def pivot(entries: list[Entry]) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def pivot_paper(entries: list[Entry]) -> tuple[list[str], list[list[str]]]:
+    """Table I as the paper prints it: per partition the paper mode's transitions, reach and
+    alpha beside the paper's values ("[paper]"), then the c* reading without the paper mode."""
+    by = {(e.cells_per_axis, e.method): e for e in entries}
+    methods = [m for m in ("stp", "mtp") if any(e.method == f"{m}-paper" for e in entries)]
+    header = ["Partition"]
+    for title in ("Trans", "Reach %"):
+        for m in methods:
+            header += [f"{title} {m.upper()}", f"{title} {m.upper()} [paper]"]
+    if "mtp" in methods:
+        header += ["alpha MTP", "alpha MTP [paper]"]
+    sound = [m for m in ("stp", "mtp", "mtp-rmdp") if any(e.method == m for e in entries)]
+    header += [f"Reach % {m.upper()} c*" for m in sound]
+    if "mtp" in sound:
+        header += ["Trans MTP c*", "alpha_paper MTP c*", "alpha_union MTP c*"]
+    rows = []
+    for cells, dim in dict.fromkeys((e.cells_per_axis, e.dimension) for e in entries):
+        row = [f"{cells}^{dim}"]
+        for key, col in (("transitions", 0), ("reach_percent", 1)):
+            for m in methods:
+                row += [_cell(by.get((cells, f"{m}-paper")), key), _paper(m, cells, dim, col)]
+        if "mtp" in methods:
+            row += [_cell(by.get((cells, "mtp-paper")), "alpha_reported"),
+                    _paper("mtp", cells, dim, 2)]
+        row += [_cell(by.get((cells, m)), "reach_percent") for m in sound]
+        if "mtp" in sound:
+            row += [_cell(by.get((cells, "mtp")), k)
+                    for k in ("transitions", "alpha_paper", "alpha_union")]
+        rows.append(row)
+    return header, rows
+
+
+def _cell(e: Entry | None, key: str) -> str:
+    return NONE if e is None or e.state_actions == 0 else _fmt(getattr(e, key))
+
+
+def _paper(method: str, cells: int, dim: int, col: int) -> str:
+    """The paper's own Table I value ("--" where it has none)."""
+    value = TABLE_I[method].get(cells) if dim == 2 else None
+    return NONE if value is None or value[col] is None else _fmt(value[col])
+
+
+def notes(entries: list[Entry]) -> list[str]:
+    """What the columns are covered by: one line for the paper mode, one for the c* reading."""
+    out = []
+    for name, paper in (("paper mode", True), ("c* reading", False)):
+        parts = [p for e in entries if e.method.endswith("-paper") == paper
+                 for p in e.guarantee.split("; ")]
+        if parts:
+            out.append(f"{name}: " + "; ".join(dict.fromkeys(parts)))
+    return out
+
+
 def render(entries: list[Entry], fmt: str) -> str:
-    """Format as ``table`` (aligned text), ``markdown``, ``csv`` or ``json``."""
+    """Format as ``table`` (aligned text), ``markdown``, ``csv`` or ``json``.
+
+    With paper-mode entries the table is :func:`pivot_paper` and the text formats end with the
+    guarantee notes of the paper mode ("NOT covered").
+    """
     if fmt == "json":
-        return json.dumps([asdict(e) for e in entries], indent=2)
-    header, rows = pivot(entries)
+        return json.dumps([_plain(e) for e in entries], indent=2)
+    paper = any(e.method.endswith("-paper") for e in entries)
+    header, rows = pivot_paper(entries) if paper else pivot(entries)
+    tail = notes(entries) if paper else []
     if fmt == "csv":
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerows([header] + rows)
         return buf.getvalue().rstrip("\n")
     if fmt == "markdown":
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+        body = ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines + body + ([""] + tail if tail else []))
     widths = [max(len(x) for x in col) for col in zip(header, *rows)]
-    return "\n".join("  ".join(x.rjust(w) for x, w in zip(r, widths)) for r in [header] + rows)
+    table = ["  ".join(x.rjust(w) for x, w in zip(r, widths)) for r in [header] + rows]
+    return "\n".join(table + tail)
+
+
+def _plain(e: Entry) -> dict:
+    """JSON of an entry; the paper-mode keys only where the paper mode is on."""
+    d = asdict(e)
+    if d["alpha_reported"] is None:
+        del d["alpha_reported"], d["guarantee"]
+    return d
 
 
 def _fmt(x: float | int) -> str:
     if isinstance(x, (int, np.integer)):
         return str(int(x))
     return f"{x:.3g}" if abs(x) < 0.01 else f"{x:.4g}"
-

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, Text
+from .paper_mode import PaperMode
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "goal": F("choice", default="inner", choices=("inner", "overlap"),
                   doc="inner: cells inside G (sound); overlap: cells touching G (paper's code)"),
     },
+    "paper": {  # the paper's Table I reading (mtimdp_cli/paper_mode.py); NOT covered
+        "mtp_rows": F("choice", default="c_star", choices=("c_star", "both"),
+                      doc="MTP sub-regions: the c* rule's (sound) or every cell of the target set"),
+        "lower_floor": F("float", default=0.0, low=0.0, high=0.01,
+                         doc="lower bound of every listed successor at least this (DynAbs: 1e-4;"
+                             " NOT sound); 0: off"),
+        "count": F("choice", default="model", choices=("model", "dynabs"),
+                   doc="transitions as the model has them or as DynAbs writes them"),
+        "alpha": F("choice", default="theorem2", choices=("theorem2", "enabled_pairs"),
+                   doc="reported confidence: beta N M L_max or beta N (enabled pairs) 2"),
+    },
     "expect": {
         "min_reach_fraction": F("float", low=0.0, high=1.0),
         "min_lower_bound": F("float", low=0.0, high=1.0),
@@ -172,6 +184,7 @@ class Config:
     goal_rule: str
     expect: dict
     simulate: dict
+    paper: PaperMode = PaperMode()
 
     @property
     def ndim(self) -> int:
@@ -215,6 +228,7 @@ class Config:
             "labelling": {"goal": self.goal_rule},
             "expect": {k: _plain(v) for k, v in self.expect.items()},
             "simulate": dict(self.simulate),
+            **({"paper": self.paper.to_dict()} if self.paper.active else {}),
         }
 
 
@@ -320,6 +334,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
         simulate=vals["simulate"],
+        paper=PaperMode(**vals["paper"]),
     )
 
 

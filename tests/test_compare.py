@@ -48,16 +48,18 @@ def test_mtp_everywhere_and_never_below_stp(paper_entries):
 
 
 def test_rendered_table_shows_dashes_where_stp_has_no_action(paper_entries):
-    rows = list(csv.reader(io.StringIO(render(paper_entries, "csv"))))
+    c_star = [e for e in paper_entries if not e.method.endswith("-paper")]  # the c* reading
+    rows = list(csv.reader(io.StringIO(render(c_star, "csv"))))
     header, body = rows[0], rows[1:]
     assert header[:3] == ["Partition", "Transitions STP", "Transitions MTP"]
     assert [r[0] for r in body] == ["11^2", "15^2", "18^2", "20^2", "22^2"]
     col = header.index("Reach [%] STP")
     assert [r[col] for r in body[:2]] == ["--", "--"] and body[2][col] != "--"
-    md = render(paper_entries, "markdown").splitlines()
+    md = render(c_star, "markdown").splitlines()
     assert md[0].startswith("| Partition |") and md[1].startswith("|---|") and len(md) == 7
-    data = json.loads(render(paper_entries, "json"))
+    data = json.loads(render(c_star, "json"))
     assert len(data) == 15 and {d["method"] for d in data} == {"stp", "mtp", "mtp-rmdp"}
+    assert all("guarantee" not in d and "alpha_reported" not in d for d in data)
 
 
 def test_cli_compare_and_bad_partitions():

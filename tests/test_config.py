@@ -103,7 +103,7 @@ def test_missing_required_keys(sec, key):
 NAMED = [
     ("unknown top-level key", lambda r: r.update(horizn=5),
      "c.yaml: horizn: expected a known key (one of confidence, domain, expect, goal, horizon, "
-     "inputs, labelling, method, name, noise, partition, seed, simulate, system, targets, "
+     "inputs, labelling, method, name, noise, paper, partition, seed, simulate, system, targets, "
      "unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
      "c.yaml: system.C: expected a known key (one of A, B, q), got unknown key"),

@@ -31,6 +31,10 @@ def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, n
     share of cells with a positive certified bound, mean bound and confidence; "--" where a
     method enables no action. All builds share the same noise samples. MTP is solved both as
     the paper's interval hull (MTP) and as the exact multiple-target model (MTP-RMDP).
+
+    A config with a `paper:` section (configs/double_integrator_paper.yaml) is built in that
+    paper mode, NOT covered by the guarantee, and printed beside the paper's own Table I values
+    and the c* reading without the section.
     """
     cfg = load_config(config)
     try:
