@@ -86,7 +86,7 @@ class Abstraction:
 
     def paper_summary(self) -> dict:
         """The ``paper`` block of build.json (only for builds in paper mode)."""
-        return {**self.config.paper.to_dict(), "transitions": self.transitions_reported,
+        return {"settings": self.config.paper.to_dict(), "transitions": self.transitions_reported,
                 "alpha": self.alpha_reported, "note": self.config.paper.note()}
 
     def warnings(self) -> list[str]:

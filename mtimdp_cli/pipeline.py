@@ -94,7 +94,7 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     cells = int(run.build.get("sink_state", imdp.n_states - 1))
     result = {**summary(sol, cells), **extra, **_eps_note(imdp, sol),
               "sink_state": cells}
-    for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee"):
+    for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee", "paper"):
         if key in run.build:
             result[key] = run.build[key]
     with atomic_files(folder) as tmp:

@@ -52,6 +52,9 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
     where = f"\nPRISM model: {exported.script}" if exported else ""
+    paper = (f"\npaper mode: {s['paper']['transitions']} transitions ({s['paper']['count']} "
+             f"count), alpha {s['paper']['alpha']:.3g}") \
+        if "paper" in s else ""
     checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
         if verify_geometry else ""
     emit({**s, "out": str(out), "prism": str(exported.folder) if exported else None,
@@ -62,4 +65,4 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"
-         f"time: {s['timings']['total']:.3f} s -> {out}{where}{checked}")
+         f"time: {s['timings']['total']:.3f} s -> {out}{where}{paper}{checked}")
