@@ -205,7 +205,8 @@ def test_build_and_solve_files_say_not_covered(tmp_path):
                                    "--json", "--quiet"])
     assert res.exit_code == 0, res.output
     build = json.loads((out / "build.json").read_text())
-    assert build["paper"]["transitions"] == 93897 and build["paper"]["settings"]["mtp_rows"] == "both"
+    assert build["paper"]["transitions"] == 93897
+    assert build["paper"]["settings"]["mtp_rows"] == "both"
     assert "paper mode" in build["guarantee"] and "NOT covered" in build["guarantee"]
     sol = json.loads((out / "solution.json").read_text())
     assert sol["guarantee"] == build["guarantee"] and sol["model"] == "imdp"
