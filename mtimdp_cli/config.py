@@ -9,7 +9,9 @@ The tables below are also what the invalid-config tests are generated from.
 
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -222,8 +224,16 @@ def _plain(x: Any) -> Any:
     return np.asarray(x).tolist() if isinstance(x, np.ndarray) else x
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a YAML config file."""
+def load_config(path: str | Path, overrides: Sequence[tuple[str, Any]] = ()) -> Config:
+    """Read and validate a YAML config file, with ``overrides`` applied first (see
+    :func:`apply_overrides`)."""
+    path = Path(path)
+    raw = apply_overrides(read_config_file(path), overrides)
+    return parse_config(raw, source=str(path), base_dir=path.parent, default_name=path.stem)
+
+
+def read_config_file(path: str | Path) -> Any:
+    """The YAML contents of a config file, not yet validated (what :func:`parse_config` takes)."""
     path = Path(path)
     src = str(path)
     try:
@@ -238,7 +248,75 @@ def load_config(path: str | Path) -> Config:
         where = f"line {line + 1}" if line is not None else "the file"
         raise ConfigError("yaml", f"valid YAML ({where})", getattr(exc, "problem", str(exc)),
                           source=src) from None
-    return parse_config(raw, source=src, base_dir=path.parent, default_name=path.stem)
+    return raw
+
+
+#: Where override-key errors point (the command-line option that carries them).
+OVERRIDE_SOURCE = "--set"
+
+
+def override_field(key: str) -> tuple[str, str, Field]:
+    """The section, key and :class:`Field` an override key names.
+
+    ``SECTION.KEY`` (``partition.cells``, ``noise.seed``), a top-level key (``seed``,
+    ``horizon``) or a list section (``goal``, ``unsafe``: the whole list of boxes).
+    Raises :class:`ConfigError` (source ``--set``) for a key the tables do not have.
+    """
+    if key in SCHEMA[""]:
+        return "", key, SCHEMA[""][key]
+    if key in LIST_SECTIONS:
+        return key, LIST_SECTIONS[key], SCHEMA[key][LIST_SECTIONS[key]]
+    sec, _, name = key.partition(".")
+    if sec in SCHEMA and sec and sec not in LIST_SECTIONS:
+        if name in SCHEMA[sec]:
+            return sec, name, SCHEMA[sec][name]
+        known = ", ".join(f"{sec}.{k}" for k in SCHEMA[sec])
+        raise ConfigError(key, f"a known key (one of {known})", Text("unknown key"),
+                          source=OVERRIDE_SOURCE)
+    sections = sorted([*SCHEMA[""], *(f"{s}.KEY" for s in SCHEMA if s and s not in LIST_SECTIONS),
+                       *LIST_SECTIONS])
+    raise ConfigError(key, "a config key (one of " + ", ".join(sections) + ")",
+                      Text("unknown key"), source=OVERRIDE_SOURCE)
+
+
+def apply_overrides(raw: Any, overrides: Sequence[tuple[str, Any]]) -> Any:
+    """A copy of the YAML mapping ``raw`` with each ``(key, value)`` set, in order.
+
+    Keys as for :func:`override_field`. Two conveniences, so that a sweep can say
+    ``partition.cells=20`` and ``noise.count=2e4``: a number given for a per-axis list
+    (shape ``n``) stands for that number on every axis (n from ``system.A``), and a whole
+    float given for an integer key is that integer. Values are validated afterwards, with
+    the rest of the config, by :func:`parse_config`.
+    """
+    if not overrides or not isinstance(raw, dict):
+        return raw
+    out = copy.deepcopy(raw)
+    for key, value in overrides:
+        sec, name, f = override_field(key)
+        value = _coerce_override(f, value, out)
+        if not sec:
+            out[name] = value
+        elif sec in LIST_SECTIONS:
+            out[sec] = value
+        else:
+            section = out.get(sec)
+            out[sec] = {**(section if isinstance(section, dict) else {}), name: value}
+    return out
+
+
+def _coerce_override(f: Field, value: Any, raw: dict) -> Any:
+    def whole(x: Any) -> Any:
+        if isinstance(x, float) and f.kind in ("int", "intvector") and x.is_integer():
+            return int(x)
+        return x
+
+    if f.shape == ("n",) and isinstance(value, (int, float)) and not isinstance(value, bool):
+        A = raw.get("system", {}).get("A") if isinstance(raw.get("system"), dict) else None
+        if isinstance(A, list) and A:
+            return [whole(value)] * len(A)
+    if isinstance(value, list):
+        return [whole(x) for x in value]
+    return whole(value)
 
 
 def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = None,

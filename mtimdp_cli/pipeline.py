@@ -185,19 +185,25 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     return data, warnings
 
 
-def run_config(config_path: Path, out: Path | None = None, *, method: str | None = None,
-               backend: str = "bundled", model: str | None = None, runs: int | None = None,
-               simulate_starts: bool = True, progress: bool = False) -> dict:
+def run_config(config_path: Path | Config, out: Path | None = None, *,
+               method: str | None = None, backend: str = "bundled", model: str | None = None,
+               runs: int | None = None, simulate_starts: bool = True,
+               progress: bool = False) -> dict:
     """Build, solve and (optionally) simulate one config into a run folder.
 
-    Returns a summary: the build figures, the solution figures, the simulation verdict, the
-    ``expect`` checks of the config (see :func:`check_expectations`) and where time went.
+    ``config_path`` is a YAML file or an already validated :class:`Config` (e.g. one with
+    sweep overrides applied). Returns a summary: the build figures, the solution figures,
+    the simulation verdict, the ``expect`` checks of the config (see
+    :func:`check_expectations`) and where time went.
     """
     from .abstraction import build_abstraction
     from .runs import save_build
 
     t0 = time.perf_counter()
-    cfg = load_config(config_path)
+    if isinstance(config_path, Config):
+        cfg, config_path = config_path, config_path.source
+    else:
+        cfg = load_config(config_path)
     ab = build_abstraction(cfg, method, progress=progress)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{ab.method}"
     save_build(ab, out)

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from ..batch import case_names, run_batch
+from .cluster import cluster_options, executor_for
 from .main import cli, common_options, emit, pipeline_options, show_progress, warn
 
 
@@ -21,19 +22,23 @@ from .main import cli, common_options, emit, pipeline_options, show_progress, wa
               help="Batch folder: run folders, summary.json, summary.csv.")
 @click.option("--junit", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="JUnit XML report (default: OUT/junit.xml).")
+@cluster_options
 @pipeline_options
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
-          method: str | None, backend: str, runs: int | None, no_simulate: bool, quiet: bool,
-          as_json: bool) -> None:
+          scheduler: str | None, local_dask: bool, method: str | None, backend: str,
+          runs: int | None, no_simulate: bool, quiet: bool, as_json: bool) -> None:
     """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
 
     Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
     JUnit report. Exit status 0 when every config ran and met its expect block, 1 when any
-    missed it or could not run, 2 for bad usage.
+    missed it or could not run, 2 for bad usage. With --scheduler or --dask the configs run on
+    a Dask cluster whose workers share this machine's file system (config and run folders).
     """
-    r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
-                  simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit)
+    with executor_for(scheduler, local_dask, jobs) as cluster:
+        r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
+                      simulate=not no_simulate, progress=show_progress(quiet, as_json),
+                      junit=junit, executor=cluster.executor if cluster else None)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
     names = case_names(r.records)
     width = max(map(len, names))
@@ -44,7 +49,8 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
                      f"{x['seconds']:7.2f} s  {x['message']}".rstrip())
     c = r.counts
     lines.append(f"{len(r.records)} configs: {c['passed']} passed, {c['failed']} failed, "
-                 f"{c['error']} errors in {r.seconds:.1f} s (jobs {r.jobs}) -> "
+                 f"{c['error']} errors in {r.seconds:.1f} s "
+                 f"({f'Dask {cluster.address}' if cluster else f'jobs {r.jobs}'}) -> "
                  f"{r.out / 'summary.json'}, {r.junit}")
     emit(r.to_dict(), as_json, "\n".join(lines))
     if not r.ok:

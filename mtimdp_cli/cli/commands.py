@@ -1,3 +1,3 @@
 """Import every command module so that they register on the group."""
 
-from . import batch, build, compare, export, plot, run, simulate, solve  # noqa: F401
+from . import batch, build, compare, export, plot, run, simulate, solve, sweep  # noqa: F401
