@@ -8,6 +8,8 @@ from typing import Any
 
 import click
 
+from .main import UserError
+
 
 def cluster_options(f: Callable) -> Callable:
     """--scheduler ADDRESS and --dask, shared by `batch` and `sweep`."""
@@ -29,7 +31,7 @@ def executor_for(scheduler: str | None, local_dask: bool, jobs: int) -> Iterator
     """None (run here / in a process pool), or a connected
     :class:`mtimdp_cli.cluster.Cluster`."""
     if scheduler is not None and local_dask:
-        raise click.UsageError("give --scheduler ADDRESS or --dask, not both")
+        raise UserError("give --scheduler ADDRESS or --dask, not both")
     if scheduler is None and not local_dask:
         yield None
         return
