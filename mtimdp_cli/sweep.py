@@ -41,6 +41,7 @@ from .config import (
     apply_overrides,
     override_field,
     parse_config,
+    default_name,
     read_config_file,
 )
 from .errors import ConfigError, Text
@@ -121,7 +122,7 @@ def parse_set(text: str) -> Axis:
     except yaml.YAMLError:
         raise SweepError(key, "a YAML value or list [a, b, ...]", values,
                          source=OVERRIDE_SOURCE) from None
-    if f.kind not in ("str", "choice"):
+    if f.kind not in ("str", "token", "choice"):
         parsed = _numbers(parsed)
     if isinstance(parsed, list):
         if not parsed:
@@ -218,6 +219,7 @@ class SweepTask:
     runs: int | None = None
     simulate: bool = True
     ship: bool = False
+    force: bool = False
 
     @property
     def size(self) -> tuple[int, int]:
@@ -227,7 +229,7 @@ class SweepTask:
 
 def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | None = None,
                backend: str = "bundled", runs: int | None = None, simulate: bool = True,
-               ship: bool = False) -> list[SweepTask]:
+               ship: bool = False, force: bool = False) -> list[SweepTask]:
     """A validated :class:`SweepTask` per grid point, in grid order.
 
     Raises :class:`ConfigError` for the config or for the first grid point whose config does
@@ -243,7 +245,7 @@ def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | N
         source = str(config)
         try:
             cfg = parse_config(eff, source=source, base_dir=config.parent,
-                               default_name=config.stem)
+                               default_name=default_name(config))
         except ConfigError as exc:
             if not point:
                 raise
@@ -254,10 +256,11 @@ def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | N
         folder = Path(out) / label
         tasks.append(SweepTask(
             index=i, label=label, params=tuple(point), raw=eff, source=source,
-            base_dir=str(config.parent.resolve()), default_name=config.stem, name=cfg.name,
+            base_dir=str(config.parent.resolve()), default_name=default_name(config),
+            name=cfg.name,
             method=method or cfg.method, out=str(folder), folder=str(folder.resolve()),
             cells=math.prod(cfg.cells), samples=cfg.noise.count, backend=backend, runs=runs,
-            simulate=simulate, ship=ship))
+            simulate=simulate, ship=ship, force=force))
     return tasks
 
 
@@ -276,7 +279,8 @@ def run_sweep_task(task: SweepTask) -> dict:
         cfg = parse_config(task.raw, source=task.source, base_dir=Path(task.base_dir),
                            default_name=task.default_name)
         result = pipeline.run_config(cfg, folder, method=task.method, backend=task.backend,
-                                     runs=task.runs, simulate_starts=task.simulate)
+                                     runs=task.runs, simulate_starts=task.simulate,
+                                     force=task.force)
         extra = _task_figures(result, folder)
         if scratch is not None:
             extra["archive"] = _pack(folder)
@@ -344,8 +348,8 @@ def _pack(folder: Path) -> bytes:
     return buf.getvalue()
 
 
-def _unpack(data: bytes, folder: Path) -> None:
-    with atomic_dir(folder) as tmp, tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+def _unpack(data: bytes, folder: Path, force: bool = False) -> None:
+    with atomic_dir(folder, force) as tmp, tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
         if hasattr(tarfile, "data_filter"):
             tar.extractall(tmp, filter="data")
         else:  # pragma: no cover - Python without extraction filters
@@ -402,7 +406,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
               simulate: bool = True, executor: Any = None, slots: int | None = None,
               where: str | None = None, ship: bool = False, best: str | None = None,
               budget: Budget = Budget(), plots: Sequence[tuple[str, str]] = (),
-              progress: bool = False) -> SweepResult:
+              progress: bool = False, force: bool = False) -> SweepResult:
     """Run every grid point of ``axes`` over ``config``; write the summary, plots and best.
 
     Parameters
@@ -432,6 +436,9 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
         Time and memory budgets (coarse to fine, see :func:`predict`).
     plots : sequence of (metric, key)
         One PNG each: the metric against a swept key.
+    force : bool
+        Replace folders in ``out`` that are not run folders of mtimdp (else such a task's
+        record is an error, as in :func:`mtimdp_cli.batch.run_batch`).
     """
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
@@ -439,7 +446,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     t0 = time.perf_counter()
     out = Path(out)
     tasks = plan_sweep(config, axes, out, method=method, backend=backend, runs=runs,
-                       simulate=simulate, ship=ship)
+                       simulate=simulate, ship=ship, force=force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)
@@ -468,13 +475,13 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     for task, rec in zip(tasks, records):
         archive = rec.pop("archive", None)
         if archive is not None:
-            _unpack(archive, Path(task.folder))
+            _unpack(archive, Path(task.folder), task.force)
     chosen = None
     if best is not None:
         i = best_index(records, best)
         if i is not None:
             src = Path(tasks[i].folder)
-            with atomic_dir(out / BEST_DIR) as tmp:
+            with atomic_dir(out / BEST_DIR, force) as tmp:
                 shutil.copytree(src, tmp, dirs_exist_ok=True)
             chosen = {"metric": best, "value": records[i][best], "task": records[i]["task"],
                       "params": records[i]["params"], "from": records[i]["out"],

@@ -315,7 +315,7 @@ def test_best_picks_the_largest_mean_bound(tmp_path):
     # Same through the CLI, with another metric: the text names the winner.
     res = CliRunner().invoke(cli, ["sweep", str(cfg), "--set", "partition.cells=[11,14]",
                                    "--best", "reach_fraction", "--no-simulate",
-                                   "--out", str(tmp_path / "cli"), "-q"])
+                                   "--out", str(tmp_path / "cli")])
     assert res.exit_code == 0, res.output
     reach = {x["task"]: x["reach_fraction"] for x in r.records if x["params"]["noise.seed"] == 0}
     top = max(("cells=11_seed=0", "cells=14_seed=0"), key=lambda t: reach[t])
@@ -379,7 +379,7 @@ def test_plot_and_jobs(tmp_path):
     cfg = small_config(tmp_path)
     args = ["sweep", str(cfg), "--set", "partition.cells=[11,13]", "--set", "noise.seed=0..1",
             "--plot", "mean_lower:partition.cells", "--plot", "transitions:noise.seed",
-            "--no-simulate", "-q"]
+            "--no-simulate"]
     res = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "a"), "--jobs", "2"])
     assert res.exit_code == 0, res.output
     assert "(2 worker processes)" in res.output

@@ -8,7 +8,15 @@ from pathlib import Path
 import click
 
 from .cluster import cluster_options, executor_for
-from .main import cli, common_options, emit, pipeline_options, show_progress, warn
+from .main import (
+    cli,
+    common_options,
+    emit,
+    force_option,
+    pipeline_options,
+    show_progress,
+    warn,
+)
 
 
 @cli.command()
@@ -36,11 +44,13 @@ from .main import cli, common_options, emit, pipeline_options, show_progress, wa
 @click.option("--max-memory", default=None, metavar="SIZE",
               help="Start no task predicted to need more memory, e.g. 4G or 500M.")
 @pipeline_options
+@force_option
 @common_options
 def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: str | None,
           local_dask: bool, ship: bool, plots: tuple[str, ...], best: str | None,
           budget: float | None, max_memory: str | None, method: str | None, backend: str,
-          runs: int | None, no_simulate: bool, quiet: bool, as_json: bool) -> None:
+          runs: int | None, no_simulate: bool, force: bool, quiet: bool,
+          as_json: bool) -> None:
     """Run CONFIG over a grid of --set overrides; tabulate, plot and pick the best.
 
     Every grid point is validated before anything runs and runs into OUT/<overrides>/ (e.g.
@@ -59,7 +69,7 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
     with executor_for(scheduler, local_dask, jobs) as cluster:
         r = sw.run_sweep(config, axes, out, jobs, method=method, backend=backend, runs=runs,
                          simulate=not no_simulate, ship=ship, best=best, budget=limits,
-                         plots=plot_pairs, progress=show_progress(quiet, as_json),
+                         plots=plot_pairs, progress=show_progress(quiet, as_json), force=force,
                          executor=cluster.executor if cluster else None,
                          slots=cluster.slots if cluster else None,
                          where=f"Dask {cluster.address}" if cluster else None)
@@ -75,6 +85,9 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
         b = r.best
         lines.append("best: no task ran" if b is None else
                      f"best {best}: {b['value']:.4f} at {b['task']} -> {b['out']}")
-    emit(r.to_dict(), as_json, "\n".join(lines))
+    emit(r.to_dict(), as_json, "\n".join(lines), quiet)
+    if quiet and not as_json and not r.ok:  # quiet: only what went wrong, on stderr
+        bad = [line for x, line in zip(r.records, lines) if x["status"] in ("failed", "error")]
+        click.echo("\n".join(bad + [lines[len(r.records)]]), err=True)
     if not r.ok:
         click.get_current_context().exit(1)
