@@ -39,9 +39,9 @@ from . import batch, pipeline
 from .config import (
     OVERRIDE_SOURCE,
     apply_overrides,
+    default_name,
     override_field,
     parse_config,
-    default_name,
     read_config_file,
 )
 from .errors import ConfigError, Text
@@ -349,7 +349,8 @@ def _pack(folder: Path) -> bytes:
 
 
 def _unpack(data: bytes, folder: Path, force: bool = False) -> None:
-    with atomic_dir(folder, force) as tmp, tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+    with atomic_dir(folder, force) as tmp, \
+            tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
         if hasattr(tarfile, "data_filter"):
             tar.extractall(tmp, filter="data")
         else:  # pragma: no cover - Python without extraction filters

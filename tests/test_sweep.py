@@ -252,7 +252,7 @@ def test_cli_on_a_running_scheduler(tmp_path, dask_cluster):
 
     other = small_config(tmp_path / "b", "di13", partition={"cells": [13, 13]})
     res = CliRunner().invoke(cli, ["batch", str(cfg), str(other), "--scheduler", address,
-                                   "--out", str(tmp_path / "batch"), "--no-simulate", "-q"])
+                                   "--out", str(tmp_path / "batch"), "--no-simulate"])
     assert res.exit_code == 0, res.output
     assert f"(Dask {address})" in res.output
     ref = batch.run_batch([cfg, other], tmp_path / "bref", simulate=False)
