@@ -8,6 +8,7 @@ import click
 
 from ..batch import case_names, run_batch
 from ..errors import MtimdpError as UsageFailure
+from .cluster import cluster_options, executor_for
 from .main import (
     cli,
     common_options,
@@ -30,24 +31,29 @@ from .main import (
               help="Batch folder: run folders, summary.json, summary.csv.")
 @click.option("--junit", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="JUnit XML report (default: OUT/junit.xml).")
+@cluster_options
 @pipeline_options
 @force_option
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
-          method: str | None, backend: str, runs: int | None, no_simulate: bool, force: bool,
-          quiet: bool, as_json: bool) -> None:
+          scheduler: str | None, local_dask: bool, method: str | None, backend: str,
+          runs: int | None, no_simulate: bool, force: bool, quiet: bool,
+          as_json: bool) -> None:
     """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
 
     Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
     JUnit report. Exit status 0 when every config ran and met its expect block, 1 when any
-    missed it or could not run, 2 for bad usage.
+    missed it or could not run, 2 for bad usage. With --scheduler or --dask the configs run on
+    a Dask cluster whose workers share this machine's file system (config and run folders).
     """
     for path in configs:  # a missing file is bad usage, not a failed config
         if not path.exists():
             raise UsageFailure(f"{path}: config file not found")
-    r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
-                  simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit,
-                  force=force)
+    with executor_for(scheduler, local_dask, jobs) as cluster:
+        r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
+                      simulate=not no_simulate, progress=show_progress(quiet, as_json),
+                      junit=junit, force=force,
+                      executor=cluster.executor if cluster else None)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
     names = case_names(r.records)
     width = max(map(len, names))
@@ -60,7 +66,8 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
             bad.append(lines[-1])
     c = r.counts
     lines.append(f"{len(r.records)} configs: {c['passed']} passed, {c['failed']} failed, "
-                 f"{c['error']} errors in {r.seconds:.1f} s (jobs {r.jobs}) -> "
+                 f"{c['error']} errors in {r.seconds:.1f} s "
+                 f"({f'Dask {cluster.address}' if cluster else f'jobs {r.jobs}'}) -> "
                  f"{r.out / 'summary.json'}, {r.junit}")
     emit(r.to_dict(), as_json, "\n".join(lines), quiet)
     if quiet and not as_json and not r.ok:  # quiet: only what went wrong, on stderr
