@@ -7,6 +7,7 @@ asked for: the other commands start without it.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -64,7 +65,8 @@ def dask_cluster(scheduler: str | None = None, workers: int = 2) -> Iterator[Clu
     try:
         if scheduler is None:
             local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                 dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+                                 dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"},
+                                 silence_logs=logging.ERROR)
             client = Client(local)
         else:
             try:

@@ -182,6 +182,9 @@ def _value_text(v: Any) -> str:
         return f"{int(v)}" if v.is_integer() and abs(v) < 1e15 else f"{v:g}"
     if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
         return "x".join(_value_text(x) for x in v)
+    if isinstance(v, list) and v and all(
+            isinstance(row, list) and all(isinstance(x, (int, float)) for x in row) for row in v):
+        return ",".join(_value_text(x) for row in v for x in row)  # a matrix, row by row
     if isinstance(v, (list, dict)):
         return json.dumps(v, separators=(",", ":"))
     return str(v)
@@ -717,7 +720,7 @@ def plot_sweep(records: Sequence[dict], metric: str, key: str, path: Path) -> Pa
     ax.set_ylabel(metric)
     ax.set_title(f"{metric} against {key}", fontsize=10)
     ax.grid(True, alpha=0.3)
-    if len(groups) > 1 or any(len(rows) > 1 for rows in groups.values()):
+    if len(groups) > 1:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

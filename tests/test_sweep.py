@@ -102,6 +102,9 @@ def test_grid_order_and_labels():
                             "noise.count=[2e4]"])
     assert [sweep.point_label(p, ax2) for p in sweep.grid_points(ax2)] == \
         ["cells=20x20_beta=1e-08_count=20000", "cells=40x30_beta=1e-08_count=20000"]
+    ax3 = sweep.parse_sets(["noise.cov=[[[0.01, 0], [0, 0.02]]]", "inputs.lower=[[-1, -2.5]]"])
+    assert [sweep.point_label(p, ax3) for p in sweep.grid_points(ax3)] == \
+        ["cov=0.01,0,0,0.02_lower=-1x-2.5"]
     assert sweep.point_label((), []) == "base"
 
 
@@ -192,7 +195,7 @@ def dask_cluster():
     """A real Dask cluster: 2 worker processes, 1 thread each."""
     distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=":0")
     client = distributed.Client(cluster)
     yield client
     client.close()
@@ -417,3 +420,31 @@ def test_parse_config_of_a_task_is_the_plan(tmp_path):
     c = parse_config(t.raw, source=t.source)
     assert c.cells == (11, 13) and t.cells == 143 and t.samples == 20000
     assert t.folder == str((tmp_path / "cells=11x13").resolve())
+
+
+def test_workers_of_another_version_are_refused():
+    from mtimdp_cli import __version__, cluster
+    from mtimdp_cli.errors import BackendError
+
+    class Client:
+        def __init__(self, seen):
+            self.seen = seen
+
+        def nthreads(self):
+            return {"tcp://a:1": 1}
+
+        def run(self, fn):
+            if isinstance(self.seen, Exception):
+                raise self.seen
+            assert fn is cluster.worker_version and fn() == __version__
+            return self.seen
+
+    cluster._check_workers(Client({"tcp://a:1": __version__}), __version__)
+    with pytest.raises(BackendError, match=r"worker tcp://b:2 runs mtimdp-cli 0\.0\.1, this "
+                       r"process " + __version__.replace(".", r"\.")):
+        cluster._check_workers(Client({"tcp://a:1": __version__, "tcp://b:2": "0.0.1"}),
+                               __version__)
+    with pytest.raises(BackendError, match="workers cannot run mtimdp-cli .ModuleNotFoundError: "
+                       "No module named 'mtimdp_cli'.; install mtimdp-cli"):
+        cluster._check_workers(Client(ModuleNotFoundError("No module named 'mtimdp_cli'")),
+                               __version__)
