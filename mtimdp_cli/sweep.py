@@ -45,7 +45,7 @@ from .config import (
     read_config_file,
 )
 from .errors import ConfigError, Text
-from .output import atomic_dir, atomic_files, to_jsonable
+from .output import OutputError, atomic_dir, atomic_files, check_replaceable, to_jsonable
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
@@ -451,6 +451,13 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     out = Path(out)
     tasks = plan_sweep(config, axes, out, method=method, backend=backend, runs=runs,
                        simulate=simulate, ship=ship, force=force)
+    # Refuse before the work: OUT must be a folder, and no run folder may replace foreign data.
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "exists and is not a folder")
+    for t in tasks:
+        check_replaceable(t.folder, force)
+    if best is not None:
+        check_replaceable(out / BEST_DIR, force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)

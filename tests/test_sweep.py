@@ -448,3 +448,26 @@ def test_workers_of_another_version_are_refused():
                        "No module named 'mtimdp_cli'.; install mtimdp-cli"):
         cluster._check_workers(Client(ModuleNotFoundError("No module named 'mtimdp_cli'")),
                                __version__)
+
+
+def test_foreign_folders_are_refused_before_the_work(tmp_path):
+    cfg = small_config(tmp_path)
+    out = tmp_path / "sw"
+    foreign = out / "seed=1"
+    foreign.mkdir(parents=True)
+    (foreign / "notes.txt").write_text("mine")
+    args = ["sweep", str(cfg), "--set", "noise.seed=0..1", "--no-simulate", "--out", str(out)]
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 2, res.output
+    assert res.output.strip().splitlines() == [
+        f"Error: {foreign}: exists and is not a run folder of mtimdp (no build.json of ours): "
+        "refusing to replace it; choose another --out, or --force to replace it"]
+    assert sorted(p.name for p in out.iterdir()) == ["seed=1"]  # nothing ran
+    res = CliRunner().invoke(cli, [*args, "--force", "-q"])
+    assert res.exit_code == 0, res.output
+    assert not (foreign / "notes.txt").exists() and (foreign / "solution.json").is_file()
+    (tmp_path / "file").write_text("x")
+    from mtimdp_cli.output import OutputError
+
+    with pytest.raises(OutputError, match="file: exists and is not a folder"):
+        sweep.run_sweep(cfg, sweep.parse_sets(["seed=1"]), tmp_path / "file")

@@ -59,6 +59,15 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
     per --plot. Metrics: mean_lower, reach_fraction, min_lower, max_lower, mean_rate,
     mean_bound_simulated, alpha_union, state_actions, transitions, violations, seconds. Exit
     status 0 when every task that ran passed its expect block, 1 otherwise, 2 for bad usage.
+
+    \b
+    Examples:
+      mtimdp sweep configs/example1.yaml --set noise.count=[2e4,2e5,2e6] \\
+          --plot mean_lower:noise.count
+      mtimdp sweep configs/double_integrator.yaml --set noise.seed=0..9 --jobs 2
+      mtimdp sweep configs/rotation.yaml --set partition.cells=[20,30,40,50] \\
+          --best mean_lower --budget 120
+      mtimdp sweep CONFIG --set noise.seed=0..99 --scheduler tcp://HOST:8786
     """
     from .. import sweep as sw
 
@@ -71,7 +80,7 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
                          simulate=not no_simulate, ship=ship, best=best, budget=limits,
                          plots=plot_pairs, progress=show_progress(quiet, as_json), force=force,
                          executor=cluster.executor if cluster else None,
-                         slots=cluster.slots if cluster else None,
+                         slots=cluster.slots if cluster and limits else None,
                          where=f"Dask {cluster.address}" if cluster else None)
     seen = Counter(w for x in r.records for w in x["warnings"])
     warn([f"{w} ({k} of {len(r.records)} tasks)" for w, k in seen.items()], quiet or as_json)
