@@ -15,7 +15,8 @@ from .main import cli, common_options, emit, show_progress, warn
 @click.option("--backend", type=click.Choice(BACKENDS), default="bundled", show_default=True,
               help="bundled value iteration, real PRISM, or Storm (stormpy).")
 @click.option("--horizon", "-K", type=click.IntRange(min=0), default=None,
-              help="Steps K (default: the build's horizon; required for a .tra file).")
+              help="Steps K of the abstraction (lumped steps when system.lump > 1; default: the "
+                   "build's horizon; required for a .tra file).")
 @click.option("--model", type=click.Choice(["rmdp", "imdp"]), default=None,
               help="rmdp: exact multiple-target model (default when the model has "
                    "sub-regions); imdp: the interval hull (the paper's model).")
