@@ -21,6 +21,7 @@ from .config import Config
 from .noise import noise_samples
 from .paper_mode import TABLE_I, PaperMode
 from .solvers.bundled import solve
+from .soundness import check_against_gaussian
 
 #: Shown where a method enables no action at all (the paper's "--").
 NONE = "--"
@@ -42,17 +43,22 @@ class Entry:
     alpha_paper: float
     alpha_reported: float | None = None  # the paper mode's alpha (None outside it)
     guarantee: str = "covered"
+    #: With ``gaussian_check``: (choice, successor) entries whose lower bound exceeds the true
+    #: Gaussian probability, and the largest excess (:mod:`soundness`; interval-hull rows only).
+    lower_violations: int | None = None
+    max_lower_excess: float | None = None
 
 
 def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
             partitions: tuple[int, ...] = (11, 15, 18, 20, 22), rmdp: bool = True,
-            progress: bool = False) -> list[Entry]:
+            progress: bool = False, gaussian_check: bool = False) -> list[Entry]:
     """Build and solve every method at every partition size (cells per axis, all axes).
 
     The noise samples are drawn once and shared by every build, so the methods differ only in
     their target sets. For MTP both the paper's interval hull and, with ``rmdp``, the exact
     multiple-target model are solved (the second reuses the build). A config in paper mode is
-    also built without it (the c* reading).
+    also built without it (the c* reading). ``gaussian_check`` compares every entry of every
+    build with the true probabilities of its Gaussian noise (:func:`check_against_gaussian`).
     """
     samples = noise_samples(config.noise, config.ndim)
     readings = [(config, "")]
@@ -63,15 +69,20 @@ def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
         for base, suffix in readings:
             cfg = base.replace(cells=(cells,) * config.ndim)
             for method in methods:
-                out += _entries(cfg, method, suffix, samples, rmdp, progress)
+                out += _entries(cfg, method, suffix, samples, rmdp, progress, gaussian_check)
     return out
 
 
 def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: bool,
-             progress: bool) -> list[Entry]:
+             progress: bool, gaussian_check: bool) -> list[Entry]:
     t0 = time.perf_counter()
     ab = build_abstraction(cfg, method, samples=samples, progress=progress)
     t_build = time.perf_counter() - t0
+    checked = {}
+    if gaussian_check:
+        rep = check_against_gaussian(ab)
+        checked = {"lower_violations": rep.lower_violations,
+                   "max_lower_excess": rep.max_lower_excess}
     models = ["imdp"] + (["rmdp"] if rmdp and ab.imdp.has_subregions else [])
     out = []
     for model in models:
@@ -87,7 +98,7 @@ def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: b
             mean_lower=round(float(lower.mean()), 6), alpha_union=ab.alpha_union,
             alpha_paper=ab.alpha_paper,
             alpha_reported=ab.alpha_reported if cfg.paper.active else None,
-            guarantee=ab.guarantee))
+            guarantee=ab.guarantee, **(checked if model == "imdp" else {})))
     return out
 
 
@@ -116,6 +127,22 @@ def pivot(entries: list[Entry]) -> tuple[list[str], list[list[str]]]:
         row += [_fmt(e.alpha_union), _fmt(e.alpha_paper)] if e and e.state_actions else \
             [NONE, NONE]
         rows.append(row)
+    return _with_check(entries, header, rows, [(m, m.upper()) for m in methods])
+
+
+def _with_check(entries: list[Entry], header: list[str], rows: list[list[str]],
+                methods: list[tuple[str, str]]) -> tuple[list[str], list[list[str]]]:
+    """Append the Gaussian check's columns (when it ran) for the given (method, title)s."""
+    methods = [(m, t) for m, t in methods
+               if any(e.method == m and e.lower_violations is not None for e in entries)]
+    if not methods:
+        return header, rows
+    by = {(e.cells_per_axis, e.method): e for e in entries}
+    header = header + [f"{k} {t}" for m, t in methods for k in ("lo>true", "max excess")]
+    keys = list(dict.fromkeys(e.cells_per_axis for e in entries))
+    rows = [row + [_cell(by.get((cells, m)), k) for m, _ in methods
+                   for k in ("lower_violations", "max_lower_excess")]
+            for row, cells in zip(rows, keys)]
     return header, rows
 
 
@@ -148,7 +175,9 @@ def pivot_paper(entries: list[Entry]) -> tuple[list[str], list[list[str]]]:
             row += [_cell(by.get((cells, "mtp")), k)
                     for k in ("transitions", "alpha_paper", "alpha_union")]
         rows.append(row)
-    return header, rows
+    checks = [(f"{m}-paper", m.upper()) for m in methods] + [(m, f"{m.upper()} c*")
+                                                           for m in sound if "rmdp" not in m]
+    return _with_check(entries, header, rows, checks)
 
 
 def _cell(e: Entry | None, key: str) -> str:
@@ -201,7 +230,7 @@ def _plain(e: Entry) -> dict:
     d = asdict(e)
     if d["alpha_reported"] is None:
         del d["alpha_reported"], d["guarantee"]
-    return d
+    return {k: v for k, v in d.items() if v is not None}
 
 
 def _fmt(x: float | int) -> str:

@@ -218,3 +218,20 @@ def test_build_and_solve_files_say_not_covered(tmp_path):
     assert res.exit_code == 0, res.output
     assert "paper" not in json.loads((plain / "build.json").read_text())
     assert "\npaper:" not in (plain / "config.yaml").read_text()
+
+
+def test_cli_compare_gaussian_check_columns():
+    res = CliRunner().invoke(cli, ["compare", "stp", "mtp", str(PAPER), "--partitions", "22",
+                                   "--format", "csv", "--gaussian-check", "--quiet"])
+    assert res.exit_code == 0, res.output
+    header, row = (line.split(",") for line in res.output.splitlines()[:2])
+    got = dict(zip(header, row))
+    assert int(got["lo>true MTP"]) > 1000 and abs(float(got["max excess MTP"]) - 0.063) < 0.001
+    assert 0 < float(got["max excess STP"]) <= 1e-4  # STP only through the floor itself
+    assert got["lo>true MTP c*"] == "0" and got["lo>true STP c*"] == "0"
+    sound = str(CONFIGS / "double_integrator.yaml")
+    plain = CliRunner().invoke(cli, ["compare", "stp", "mtp", sound, "--partitions", "18",
+                                     "--format", "json", "--gaussian-check", "--quiet"])
+    data = json.loads(plain.output)
+    assert {d["method"]: d.get("lower_violations") for d in data} == \
+        {"stp": 0, "mtp": 0, "mtp-rmdp": None}

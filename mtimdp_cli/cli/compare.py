@@ -22,9 +22,12 @@ from .main import cli, common_options, show_progress
               default="table", show_default=True)
 @click.option("--no-rmdp", is_flag=True,
               help="Skip the exact multiple-target model (only the paper's interval hull).")
+@click.option("--gaussian-check", is_flag=True,
+              help="Compare every entry with the true probability of the config's Gaussian "
+                   "noise: entries whose lower bound exceeds it, and the largest excess.")
 @common_options
 def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, no_rmdp: bool,
-            quiet: bool, as_json: bool) -> None:
+            gaussian_check: bool, quiet: bool, as_json: bool) -> None:
     """Compare abstraction METHODS (stp, mtp) of CONFIG over several partitions.
 
     Reproduces the paper's Table I: per partition the transitions, time (build + solve),
@@ -44,5 +47,5 @@ def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, n
     if any(s < 1 for s in sizes):
         raise ConfigError("--partitions", "positive numbers of cells", partitions)
     entries = run_compare(cfg, tuple(dict.fromkeys(methods)), sizes, rmdp=not no_rmdp,
-                          progress=show_progress(quiet, as_json))
+                          progress=show_progress(quiet, as_json), gaussian_check=gaussian_check)
     click.echo(render(entries, "json" if as_json else fmt))
