@@ -18,7 +18,7 @@ import numpy as np
 
 from .abstraction import build_abstraction
 from .config import Config
-from .noise import noise_samples
+from .noise import step_samples
 from .paper_mode import TABLE_I, PaperMode
 from .solvers.bundled import solve
 from .soundness import check_against_gaussian
@@ -60,7 +60,7 @@ def compare(config: Config, methods: tuple[str, ...] = ("stp", "mtp"),
     also built without it (the c* reading). ``gaussian_check`` compares every entry of every
     build with the true probabilities of its Gaussian noise (:func:`check_against_gaussian`).
     """
-    samples = noise_samples(config.noise, config.ndim)
+    samples = step_samples(config.noise, config.ndim, config.lump)
     readings = [(config, "")]
     if config.paper.active:
         readings = [(config, "-paper"), (config.replace(paper=PaperMode()), "")]
@@ -87,7 +87,7 @@ def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: b
     out = []
     for model in models:
         t1 = time.perf_counter()
-        sol = solve(ab.imdp, cfg.horizon, model=model)
+        sol = solve(ab.imdp, cfg.lumped_horizon, model=model)
         lower = sol.lower[: ab.grid.n_cells]
         out.append(Entry(
             cells_per_axis=cfg.cells[0], dimension=cfg.ndim,

@@ -26,7 +26,8 @@ DRN_ROOT = "storm_models"
               help="rmdp: exact multiple-target model via intermediate states (default when the "
                    "model has sub-regions, as `mtimdp solve`); imdp: the interval hull.")
 @click.option("--horizon", "-K", type=click.IntRange(min=0), default=None,
-              help="Steps K in the property (default: the build's horizon).")
+              help="Steps K in the property (steps of the abstraction, lumped steps when "
+                   "system.lump > 1; default: the build's horizon).")
 @common_options
 def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon: int | None,
            quiet: bool, as_json: bool) -> None:
