@@ -93,12 +93,25 @@ def offset_probabilities(offsets: np.ndarray, width: np.ndarray, mean: np.ndarra
     return box_probability((d - 0.5) * width, (d + 0.5) * width, mean, cov)
 
 
+def lumped_gaussian(mean: np.ndarray, cov: np.ndarray, A: np.ndarray,
+                    T: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean (n,) and covariance (n, n) of the T-step noise ``w_T = sum_i A^(T-1-i) w_i``
+    (module :mod:`lumping`) for i.i.d. ``w_i ~ N(mean, cov)``; T = 1 gives them back."""
+    if T == 1:
+        return mean, cov
+    from .lumping import powers
+
+    P = powers(np.asarray(A, np.float64), T - 1)  # A^0 .. A^(T-1)
+    return P.sum(axis=0) @ mean, np.einsum("tij,jk,tlk->il", P, cov, P)
+
+
 def check_against_gaussian(ab, worst: int = 5) -> SoundnessReport:
     """Compare every listed entry of ``ab.imdp`` with the true Gaussian probabilities.
 
     Parameters
     ----------
-    ab : :class:`mtimdp_cli.abstraction.Abstraction` built with ``noise.generator: gaussian``.
+    ab : :class:`mtimdp_cli.abstraction.Abstraction` built with ``noise.generator: gaussian``
+        (with ``system.lump`` T > 1: the T-step noise, Gaussian too).
     worst : how many of the worst entries to describe in the report.
 
     Raises
@@ -111,7 +124,9 @@ def check_against_gaussian(ab, worst: int = 5) -> SoundnessReport:
         what = "recorded samples" if nz.samples_file is not None else f"generator {nz.generator}"
         raise MtimdpError(f"{ab.config.source}: the closed-form check needs noise.generator: "
                           f"gaussian, the build uses {what}")
-    mean, cov = np.asarray(nz.params["mean"], float), np.asarray(nz.params["cov"], float)
+    mean, cov = lumped_gaussian(np.asarray(nz.params["mean"], float),
+                                np.asarray(nz.params["cov"], float), ab.config.A,
+                                getattr(ab.config, "lump", 1))
     diagonal = np.allclose(cov, np.diag(np.diag(cov)), rtol=0, atol=0)
     tol = TOL_DIAGONAL if diagonal else TOL_CORRELATED
     m, acts, grid = ab.imdp, ab.actions, ab.grid

@@ -235,3 +235,22 @@ def test_cli_compare_gaussian_check_columns():
     data = json.loads(plain.output)
     assert {d["method"]: d.get("lower_violations") for d in data} == \
         {"stp": 0, "mtp": 0, "mtp-rmdp": None}
+
+
+def test_lumped_gaussian_and_a_sound_lumped_build():
+    from mtimdp_cli.lumping import lumped_samples
+    from mtimdp_cli.soundness import lumped_gaussian
+
+    A = np.array([[1.0, 1.0], [0.0, 1.0]])
+    mean, cov = np.array([0.1, -0.2]), np.array([[0.15, 0.02], [0.02, 0.1]])
+    w = np.random.default_rng(3).multivariate_normal(mean, cov, size=600_000)
+    lw = lumped_samples(w, A, 3)
+    m3, c3 = lumped_gaussian(mean, cov, A, 3)
+    assert np.allclose(lw.mean(axis=0), m3, atol=0.01)
+    assert np.allclose(np.cov(lw.T), c3, rtol=0.02, atol=0.005)
+    cfg = load_config(CONFIGS / "double_integrator.yaml").replace(cells=(18, 18), lump=2,
+                                                                  horizon=4)
+    ab = build_abstraction(cfg, "mtp")
+    assert ab.actions.n_choices > 0
+    rep = check_against_gaussian(ab)
+    assert rep.ok and rep.entries > 0, rep
