@@ -107,44 +107,21 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
     idx_lo = np.maximum(idx_lo, 0)
     idx_hi = np.minimum(idx_hi, grid.shape - 1)
+    stp_lo, stp_hi = _single_target_box(grid, system, z0, radius, tol, idx_lo, idx_hi)
 
     parts = []
     n_candidates = 0
     for f, shape in enumerate(targets.shapes):
         s = np.asarray(shape, np.int64)
         t = targets.stride
-        a_lo = -(-np.maximum(idx_lo - s + 1, 0) // t)  # anchors on the lattice, in lattice units
-        a_hi = np.minimum(idx_hi, grid.shape - s) // t
-        owner, anchors = box_points(a_lo, a_hi)
-        anchors = anchors * t
-        n_candidates += len(owner)
-        offs = targets.block_offsets(f)
-        m = len(offs)
-        elementary = (2 * m + 1) ** K * max(m, len(normals))
-        lp = m > 1 and elementary > MAX_ELEMENTARY
-        per_pair = 1 if m == 1 or lp else elementary
-        step = max(1, CHUNK_ELEMENTS // per_pair)
-        for start in range(0, len(owner), step):
-            own = owner[start:start + step]
-            anc = anchors[start:start + step]
-            members = anc[:, None, :] + offs[None]
-            flat = grid.flat_index(members)
-            blo, bhi = system.pre_box(grid.lower + (members + 0.5) * grid.width)
-            if m == 1:
-                q0 = z0[own][:, None, :]
-                ok = np.all((blo <= q0 - radius + tol) & (q0 + radius <= bhi + tol), axis=-1)
-                used = ok
-                enabled = ok[:, 0]
-            elif lp:
-                enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
-                                          vertices, blo, bhi, tol)
-            else:
-                enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
-                                                support_q, tol)
-            keep = np.flatnonzero(enabled)
-            if len(keep):
-                parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
-                              flat[keep]))
+        lo_f, hi_f = (stp_lo, stp_hi) if np.all(s == 1) else (idx_lo, idx_hi)
+        a_lo = -(-np.maximum(lo_f - s + 1, 0) // t)  # anchors on the lattice, in lattice units
+        a_hi = np.minimum(hi_f, grid.shape - s) // t
+        for owner, anchors in _candidate_chunks(a_lo, a_hi):
+            anchors = anchors * t
+            n_candidates += len(owner)
+            parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
+                                       z0, radius, vertices, normals, support_q, tol))
     if not parts:
         z = np.zeros(0, np.int64)
         return EnabledActions(z, z, np.zeros(1, np.int64), z, n_candidates)
@@ -158,6 +135,89 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     sub_ptr = np.concatenate([[0], np.cumsum(used.sum(axis=1))]).astype(np.int64)
     return EnabledActions(choice_state=state[order], choice_action=action[order],
                           sub_ptr=sub_ptr, sub_refs=flat[used], candidates=n_candidates)
+
+
+def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                  cells: np.ndarray, owner: np.ndarray, anchors: np.ndarray, centre: np.ndarray,
+                  z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
+                  normals: np.ndarray, support_q: np.ndarray, tol: float) -> list[tuple]:
+    """Decide the candidate pairs (cell ``cells[owner]``, target set of family ``f`` anchored
+    at ``anchors``); returns the enabled ones as (states, target ids, used, member cells)."""
+    parts = []
+    G, K = system.G, len(system.G)
+    offs = targets.block_offsets(f)
+    m = len(offs)
+    elementary = (2 * m + 1) ** K * max(m, len(normals))
+    lp = m > 1 and elementary > MAX_ELEMENTARY
+    per_pair = 1 if m == 1 or lp else elementary
+    step = max(1, CHUNK_ELEMENTS // per_pair)
+    for start in range(0, len(owner), step):
+        own = owner[start:start + step]
+        anc = anchors[start:start + step]
+        members = anc[:, None, :] + offs[None]
+        flat = grid.flat_index(members)
+        blo, bhi = system.pre_box(grid.lower + (members + 0.5) * grid.width)
+        if m == 1:
+            q0 = z0[own][:, None, :]
+            ok = np.all((blo <= q0 - radius + tol) & (q0 + radius <= bhi + tol), axis=-1)
+            used = ok
+            enabled = ok[:, 0]
+        elif lp:
+            enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
+                                      vertices, blo, bhi, tol)
+        else:
+            enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
+                                            support_q, tol)
+        keep = np.flatnonzero(enabled)
+        if len(keep):
+            parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
+                          flat[keep]))
+    return parts
+
+
+#: Candidate (cell, anchor) pairs materialized at once (bounds memory on 6-D grids).
+CHUNK_CANDIDATES = 4_000_000
+
+
+def _candidate_chunks(a_lo: np.ndarray, a_hi: np.ndarray):
+    """:func:`box_points` of the per-cell anchor boxes, in chunks of consecutive cells with at
+    most ``CHUNK_CANDIDATES`` points each (or one cell, if it alone has more). Owners index the
+    full cell list, so the chunks concatenate to ``box_points(a_lo, a_hi)``."""
+    counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+    cum = np.concatenate([[0], np.cumsum(counts)])
+    start, N = 0, len(counts)
+    while start < N:
+        end = int(np.searchsorted(cum, cum[start] + CHUNK_CANDIDATES, side="right")) - 1
+        end = min(max(end, start + 1), N)
+        owner, pts = box_points(a_lo[start:end], a_hi[start:end])
+        if len(owner):
+            yield owner + start, pts
+        start = end
+
+
+def _single_target_box(grid: Grid, system: LinearSystem, z0: np.ndarray, radius: np.ndarray,
+                       tol: float, idx_lo: np.ndarray, idx_hi: np.ndarray):
+    """Index boxes that contain every single-cell target enabled in each cell.
+
+    Square B: the cell lies in Pre(c) iff ``h(c) = B^-1 (c - q)`` lies in the box
+    ``K = [z0 + r + u_lo - tol, z0 - r + u_hi + tol]`` (the test of :func:`_decide_shape`), so c
+    lies in ``q + B K``, whose bounding box is far smaller than the forward reachable box on
+    sheared (lumped) systems. Wide B: the reachable box itself. Only a candidate filter: every
+    pair in it is still decided exactly.
+    """
+    if not system.square:
+        return idx_lo, idx_hi
+    zlo, zhi = system.z_box
+    kc = z0 + (zlo + zhi) / 2
+    kr = (zhi - zlo) / 2 - radius + tol  # (n,): the same for every cell
+    if np.any(kr < 0):  # no cell fits into any Pre set
+        return idx_lo, idx_lo - 1
+    mid = kc @ system.B.T + system.q
+    rad = np.abs(system.B) @ kr
+    slack = 1e-7  # in cells: rounding of c = q + B h(c)
+    lo = np.ceil((mid - rad - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
+    hi = np.floor((mid + rad - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
+    return np.maximum(lo, idx_lo), np.minimum(hi, idx_hi)
 
 
 def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledActions:

@@ -176,3 +176,29 @@ def test_closed_loop_finds_no_violated_bound_hull_and_rmdp(name, tmp_path):
     solve_run(out, model="rmdp")
     sim, _ = simulate_run(out, runs=150)
     assert sim["violations"] == 0 and sim["lump"] == 2
+
+
+@pytest.mark.parametrize("name,method", [("robot", "stp"), ("robot", "mtp"), ("uav_2d", "stp"),
+                                         ("building_1room", "mtp")])
+def test_candidate_filters_change_no_decision(name, method, monkeypatch):
+    """The single-target candidate box (square B_T) and the chunked candidate generation are
+    filters only: the same enabled pairs and sub-regions as the plain forward-reachable box in
+    one chunk."""
+    import mtimdp_cli.enabled_actions as ea
+    from mtimdp_cli.abstraction import grid_of, system_of
+    from mtimdp_cli.partition import label_cells
+    from mtimdp_cli.target_sets import TargetSets
+
+    cfg = load_config(SUITE / f"{name}.yaml")
+    grid, system = grid_of(cfg), system_of(cfg)
+    lab = label_cells(grid, cfg.goal, cfg.unsafe, cfg.goal_rule)
+    targets = TargetSets.for_method(grid, method, cfg.target_shapes, cfg.singletons, cfg.lattice)
+    active = ~(lab.goal | lab.unsafe)
+    monkeypatch.setattr(ea, "CHUNK_CANDIDATES", 997)
+    fast = ea.enabled_actions(grid, system, targets, active)
+    monkeypatch.setattr(ea, "CHUNK_CANDIDATES", 10**12)
+    monkeypatch.setattr(ea, "_single_target_box", lambda g, s, z0, r, tol, lo, hi: (lo, hi))
+    plain = ea.enabled_actions(grid, system, targets, active)
+    for key in ("choice_state", "choice_action", "sub_ptr", "sub_refs"):
+        assert np.array_equal(getattr(fast, key), getattr(plain, key)), key
+    assert fast.candidates < plain.candidates  # the box is tighter on these sheared systems
