@@ -1,0 +1,193 @@
+"""The DynAbs benchmark suite (issue 9): ``python -m benchmarks.suite [MODEL ...]``.
+
+For every config of ``configs/dynabs/`` and both methods (STP, MTP with the interval hull), in a
+fresh process each (so peak memory is the run's own):
+
+* in-process: ``build_abstraction`` + bundled ``solve`` (cells, enabled pairs, transitions as a
+  PRISM file would list them, pooled row entries, reach %, mean certified bound, build and solve
+  seconds, peak RSS);
+* whole-process: ``mtimdp build CONFIG --no-prism`` then ``mtimdp solve DIR`` as a user times
+  them (wall seconds of the two commands, and the larger peak RSS of the two).
+
+DynAbs's figures (its whole-process wall time and its STP enabled pairs on the same model and
+partition) are not produced here: DynAbs and PRISM are built outside the repository; the
+figures measured on this machine are recorded in ``benchmarks/dynabs_measured.json`` with the
+command that produced each, and printed beside ours. Results merge into
+``benchmarks/suite_results.json``.
+
+``MODEL`` may name the methods and carry overrides: ``uav_3d@stp``,
+``spacecraft@stp:cells=11,23,5,5,3,3`` (a smaller partition), ``shuttle:shapes=0,1`` (MTP pairs
+along axes 0 and 1 only).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+SUITE = HERE.parent / "configs" / "dynabs"
+RESULTS = HERE / "suite_results.json"
+DYNABS = HERE / "dynabs_measured.json"
+MODELS = ("robot", "building_1room", "spacecraft_1d", "uav_2d", "shuttle", "spacecraft_2d",
+          "building_2room", "uav_3d", "spacecraft")
+#: Per-run limit: a model that does not finish in this time is reported as the measured limit.
+TIMEOUT_S = 1800
+
+
+def parse_spec(spec: str) -> tuple[str, dict]:
+    """``name[@methods][:key=v1,v2;key=...]`` -> (name, overrides); keys: cells, shapes."""
+    name, _, rest = spec.partition(":")
+    name = name.partition("@")[0]
+    over: dict = {}
+    for part in filter(None, rest.split(";")):
+        key, _, val = part.partition("=")
+        over[key] = [int(v) for v in val.split(",")]
+    return name, over
+
+
+def effective_config(spec: str, tmp: Path):
+    """Write the config with its overrides to ``tmp`` and return (Config, path)."""
+    import yaml
+
+    from mtimdp_cli.config import load_config
+
+    name, over = parse_spec(spec)
+    raw = yaml.safe_load((SUITE / f"{name}.yaml").read_text())
+    if "cells" in over:
+        raw["partition"]["cells"] = over["cells"]
+    if "shapes" in over:  # MTP pair shapes only along the listed axes
+        n = len(raw["partition"]["cells"])
+        raw["targets"]["shapes"] = [[2 if j == a else 1 for j in range(n)] for a in over["shapes"]]
+    path = tmp / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return load_config(path), path
+
+
+def in_process(spec: str, method: str) -> dict:
+    """One build + solve inside this process (run as ``python -m benchmarks.suite --one``)."""
+
+    from mtimdp_cli.abstraction import build_abstraction
+    from mtimdp_cli.solvers.bundled import solve
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg, _ = effective_config(spec, Path(tmp))
+    t0 = time.perf_counter()
+    ab = build_abstraction(cfg, method)
+    t1 = time.perf_counter()
+    sol = solve(ab.imdp, cfg.lumped_horizon, model="imdp")
+    t2 = time.perf_counter()
+    lower = sol.lower[: ab.grid.n_cells]
+    return {"cells": ab.grid.n_cells, "enabled_pairs": ab.actions.n_choices,
+            "candidate_pairs": ab.actions.candidates, "transitions": ab.imdp.n_transitions,
+            "pooled_entries": int(len(ab.imdp.cols)), "reach_percent":
+            round(100 * float((lower > 0).mean()), 2), "mean_bound": round(float(lower.mean()), 4),
+            "build_s": round(t1 - t0, 3), "solve_s": round(t2 - t1, 3),
+            "stages": ab.timings, "peak_mb": round(_self_peak_mb(), 1),
+            "bytes_per_pooled_entry": round(_self_peak_mb() * 2**20 / max(len(ab.imdp.cols), 1),
+                                            1),
+            "horizon_lumped": cfg.lumped_horizon, "dimension": ab.grid.ndim}
+
+
+def whole_process(spec: str, method: str) -> dict:
+    """``mtimdp build --no-prism`` + ``mtimdp solve`` as two commands, wall time and peak RSS."""
+    exe = [sys.executable, "-m", "mtimdp_cli"]
+    env = {**os.environ, "PYTHONPATH": str(HERE.parent)}
+    with tempfile.TemporaryDirectory() as tmp:
+        _, path = effective_config(spec, Path(tmp))
+        out = Path(tmp) / "run"
+        times = {}
+        for step, args in (("build", ["build", str(path), "--method", method, "--out", str(out),
+                                      "--no-prism", "-q"]),
+                           ("solve", ["solve", str(out), "--model", "imdp", "-q"])):
+            t0 = time.perf_counter()
+            proc = subprocess.run(exe + args, env=env, capture_output=True, text=True,
+                                  timeout=TIMEOUT_S)
+            times[f"{step}_s"] = round(time.perf_counter() - t0, 3)
+            if proc.returncode:
+                return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1], **times}
+        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {**times, "total_s": round(times["build_s"] + times["solve_s"], 3),
+            "peak_mb": round(peak, 1)}
+
+
+def _self_peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def run_one(spec: str, method: str) -> dict:
+    """Both measurements of one (model, method), each in a fresh process."""
+    res = {}
+    for kind in ("in_process", "whole_process"):
+        try:
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.suite", "--one", kind, spec,
+                                   method], cwd=HERE.parent, capture_output=True, text=True,
+                                  timeout=TIMEOUT_S + 60,
+                                  env={**os.environ, "PYTHONPATH": str(HERE.parent)})
+        except subprocess.TimeoutExpired:
+            res[kind] = {"error": f"not finished within {TIMEOUT_S} s"}
+            continue
+        if proc.returncode:
+            res[kind] = {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
+        else:
+            res[kind] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return res
+
+
+def table(results: dict, dynabs: dict) -> list[str]:
+    """Markdown table: one row per (model, method), DynAbs's figures beside the STP row."""
+    head = ("| model | method | cells | enabled pairs (DynAbs) | transitions | reach % | "
+            "mean bound | build s | solve s | whole-process s (DynAbs) | peak MB |")
+    lines = [head, "|---" * (head.count("|") - 1) + "|"]
+    for spec, per in results.items():
+        d = dynabs.get(spec, {})
+        for method in ("stp", "mtp"):
+            r = per.get(method)
+            if r is None:
+                continue
+            ip, wp = r.get("in_process", {}), r.get("whole_process", {})
+            if "error" in ip:
+                lines.append(f"| {spec} | {method} | | | | | | | | | {ip['error']} |")
+                continue
+            pairs = f"{ip['enabled_pairs']:,}"
+            whole = f"{wp['total_s']:.2f}" if "total_s" in wp else wp.get("error", "n/a")
+            if method == "stp" and d:
+                pairs += f" ({d['enabled_pairs']:,})" if "enabled_pairs" in d else \
+                    f" ({d.get('note', 'n/a')})"
+                whole += f" ({d['wall_s']:.1f})" if "wall_s" in d else ""
+            peak = max(ip.get("peak_mb", 0), wp.get("peak_mb", 0))
+            lines.append(f"| {spec} | {method} | {ip['cells']:,} | {pairs} | "
+                         f"{ip['transitions']:,} | {ip['reach_percent']} | {ip['mean_bound']} | "
+                         f"{ip['build_s']} | {ip['solve_s']} | {whole} | {peak:.0f} |")
+    return lines
+
+
+def main(argv: list[str]) -> None:
+    if argv[:1] == ["--one"]:
+        kind, spec, method = argv[1:4]
+        fn = in_process if kind == "in_process" else whole_process
+        print(json.dumps(fn(spec, method)))
+        return
+    specs = argv or list(MODELS)
+    results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    for spec in specs:
+        head, _, rest = spec.partition(":")
+        name, _, methods = head.partition("@")
+        spec = name + (":" + rest if rest else "")
+        results.setdefault(spec, {})
+        for method in methods.split(",") if methods else ("stp", "mtp"):
+            print(f"suite: {spec} {method} ...", file=sys.stderr, flush=True)
+            results[spec][method] = run_one(spec, method)
+            RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    dynabs = json.loads(DYNABS.read_text()) if DYNABS.exists() else {}
+    print("\n".join(table(results, dynabs)))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
