@@ -44,6 +44,6 @@ targets:
   singletons: true
 unseen:
   rule: window
-  window: [[-4, 4], [-7, 7]]   # +-4 sigma of the lumped noise, in cells
+  window: [[-3, 3], [-6, 6]]   # +-4 sigma of the lumped noise, in cells
 labelling:
   goal: inner

@@ -50,6 +50,6 @@ targets:
   singletons: true
 unseen:
   rule: window
-  window: [[-3, 3], [-3, 3], [-3, 3], [-3, 3]]   # +-4 sigma of the lumped noise, in cells
+  window: [[-2, 2], [-2, 2], [-2, 2], [-2, 2]]   # +-4 sigma of the lumped noise, in cells
 labelling:
   goal: inner

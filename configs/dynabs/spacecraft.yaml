@@ -56,6 +56,6 @@ targets:
   singletons: true
 unseen:
   rule: window
-  window: [[-6, 6], [-3, 3], [-2, 2], [-1, 1], [-1, 1], [-2, 2]]   # +-4 sigma of the lumped noise, in cells
+  window: [[-5, 5], [-2, 2], [-1, 1], [0, 0], [0, 0], [-1, 1]]   # +-4 sigma of the lumped noise, in cells
 labelling:
   goal: inner

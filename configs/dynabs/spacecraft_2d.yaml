@@ -49,6 +49,6 @@ targets:
   singletons: true
 unseen:
   rule: window
-  window: [[-2, 2], [-2, 2], [-1, 1], [-1, 1]]   # +-4 sigma of the lumped noise, in cells
+  window: [[-1, 1], [-1, 1], [0, 0], [0, 0]]   # +-4 sigma of the lumped noise, in cells
 labelling:
   goal: inner

@@ -71,6 +71,6 @@ targets:
   singletons: true
 unseen:
   rule: window
-  window: [[-2, 2], [-2, 2], [-2, 2], [-2, 2], [-2, 2], [-2, 2]]   # +-4 sigma of the lumped noise, in cells
+  window: [[-1, 1], [-1, 1], [-1, 1], [-1, 1], [-1, 1], [-1, 1]]   # +-4 sigma of the lumped noise, in cells
 labelling:
   goal: inner
