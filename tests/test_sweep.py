@@ -471,3 +471,14 @@ def test_foreign_folders_are_refused_before_the_work(tmp_path):
 
     with pytest.raises(OutputError, match="file: exists and is not a folder"):
         sweep.run_sweep(cfg, sweep.parse_sets(["seed=1"]), tmp_path / "file")
+
+
+def test_cli_start_up_imports_neither_dask_nor_matplotlib():
+    import subprocess
+    import sys
+
+    code = ("import sys; from mtimdp_cli.cli.main import cli; "
+            "print(sorted(m for m in ('dask', 'distributed', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
