@@ -121,7 +121,7 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
         offs = targets.block_offsets(f)
         m = len(offs)
         elementary = (2 * m + 1) ** K * max(m, len(normals))
-        lp = m > 1 and elementary > MAX_ELEMENTARY
+        lp = m > 1 and K > n and elementary > MAX_ELEMENTARY  # square systems: never
         per_pair = 1 if m == 1 or lp else elementary
         step = max(1, CHUNK_ELEMENTS // per_pair)
         for start in range(0, len(owner), step):

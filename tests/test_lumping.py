@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import mtimdp_cli.cli.commands  # noqa: F401  (registers the commands)
 from mtimdp_cli.abstraction import build_abstraction, grid_of, system_of
@@ -357,3 +359,46 @@ def test_run_config_copy_is_a_valid_config_again(di1_run):
     again = load_config(di1_run / "config.yaml")
     assert again.lump == 2 and again.B.shape == (2, 1)
     assert copy.deepcopy(again.to_raw())["system"]["lump"] == 2
+
+
+@st.composite
+def wide_systems2(draw):
+    p = draw(st.integers(3, 4))
+    A = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4))).reshape(2, 2)
+    A = A + 1.2 * np.eye(2)
+    if abs(np.linalg.det(A)) < 0.2:
+        A = A + np.eye(2)
+    B = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=2 * p, max_size=2 * p)))
+    B = B.reshape(2, p) + np.hstack([np.eye(2), np.zeros((2, p - 2))])
+    ulo = np.array(draw(st.lists(st.floats(-0.6, 0.0), min_size=p, max_size=p)))
+    span = np.array(draw(st.lists(st.floats(0.2, 0.8), min_size=p, max_size=p)))
+    return LinearSystem(A=A, B=B, q=np.zeros(2), u_lower=ulo, u_upper=ulo + span)
+
+
+@settings(max_examples=10, deadline=None)
+@given(wide_systems2())
+def test_random_wide_2d_systems_match_shapely_hulls(system):
+    grid = Grid(np.full(2, -1.0), np.full(2, 1.0), (4, 4))
+    targets = TargetSets(grid, ((1, 1), (2, 1), (1, 2), (2, 2)))
+    actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
+    cells = np.repeat(np.arange(grid.n_cells), targets.count)
+    tids = np.tile(np.arange(targets.count), grid.n_cells)
+    assert verify_actions(grid, system, targets, actions, cells, tids) == []
+
+
+def test_wide_3d_system_matches_the_qhull_reference():
+    """3-D, 4 inputs: K = 6 facet directions, so unions go through the LP fallback; the
+    reference builds its facets with qhull from the images of U's 16 vertices."""
+    system = LinearSystem(A=np.array([[1.0, 0.1, 0], [0, 1.0, 0.1], [0.05, 0, 0.95]]),
+                          B=np.array([[1.0, 0, 0, 0.4], [0, 1.0, 0, -0.3], [0, 0, 1.0, 0.5]]),
+                          q=np.zeros(3), u_lower=np.full(4, -0.4), u_upper=np.full(4, 0.4))
+    assert len(system.normals) == 6
+    grid = Grid(np.full(3, -0.9), np.full(3, 0.9), (3, 3, 3))
+    targets = TargetSets(grid, ((1, 1, 1), (2, 1, 1)))
+    actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
+    assert actions.n_choices > 20 and np.any(actions.L > 1)
+    # every enabled pair and 40 random others (the LP reference is slow: ~0.1 s a pair)
+    rng = np.random.default_rng(0)
+    cells = np.concatenate([actions.choice_state, rng.integers(0, grid.n_cells, 40)])
+    tids = np.concatenate([actions.choice_action, rng.integers(0, targets.count, 40)])
+    assert verify_actions(grid, system, targets, actions, cells, tids) == []

@@ -83,6 +83,12 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
                f"(CI upper < bound at delta = {data['delta']:g}; "
                f"false-alarm bound {data['false_alarm_bound']:.2g}); "
                f"{data['seconds']:.2f} s -> {folder / SIMULATION_FILE}")
+    if "lump" in data:
+        summary += (f"\nlump {data['lump']}: K = {data['horizon']} lumped steps = "
+                    f"{data['horizon_steps']} time steps; the bound certifies the labels at "
+                    f"lumped times only (mean rate {data['certified_mean_rate']:.4f}); with "
+                    f"every intermediate step checked too: {data['every_step_mean_rate']:.4f} "
+                    "(simulation only, not certified)")
     if limit is not None and v > limit:
         summary += f"\nexpect.max_violations = {limit} EXCEEDED"
     emit(data, as_json, "\n".join(r.rstrip() for r in rows) + "\n" + summary)
