@@ -10,6 +10,7 @@ import numpy as np
 from .arrays import distance_to_boxes, ranges
 from .config import Config
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
+from .errors import InputError
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
 from .lumping import lumped_samples, lumped_system
@@ -174,6 +175,11 @@ def build_abstraction(config: Config, method: str | None = None,
             samples = step_samples(config.noise, config.ndim, config.lump)
         n_step = len(samples)
         samples = lumped_samples(samples, config.A, config.lump)
+        if config.unseen == "window" and config.window is None and \
+                config.pilot >= len(samples) and config.noise.samples_file is not None:
+            raise InputError(config.noise.samples_file, f"{n_step} samples give {len(samples)} "
+                             f"(lumped, system.lump = {config.lump}) samples, not more than "
+                             f"unseen.pilot = {config.pilot}: none would be left to count")
     with st.stage("partition"):
         grid = grid_of(config)
         system = system_of(config)

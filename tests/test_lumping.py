@@ -18,7 +18,7 @@ from mtimdp_cli.abstraction import build_abstraction, grid_of, system_of
 from mtimdp_cli.cli.main import cli
 from mtimdp_cli.config import load_config, parse_config
 from mtimdp_cli.enabled_actions import enabled_actions
-from mtimdp_cli.errors import ConfigError
+from mtimdp_cli.errors import ConfigError, InputError
 from mtimdp_cli.geometry_check import verify_actions
 from mtimdp_cli.lumping import auto_lump, lumped_matrices, lumped_samples, lumped_system
 from mtimdp_cli.noise import step_samples
@@ -133,6 +133,10 @@ def test_build_records_counts_and_horizons(tmp_path):
     assert ab.summary()["samples_per_step"] == 4001
     assert ab.summary()["samples_lumped"] == 2000
     assert np.array_equal(lumped_samples(w, cfg.A, 2)[:5], lumped_samples(w[:10], cfg.A, 2))
+    np.save(tmp_path / "few.npy", w[:2001])  # 1000 lumped samples = unseen.pilot
+    raw["noise"] = {"samples_file": str(tmp_path / "few.npy")}
+    with pytest.raises(InputError, match="2001 samples give 1000 .* not more than unseen.pilot"):
+        build_abstraction(parse_config(raw, source="c.yaml"), "stp")
 
 
 # -- square B_T: the lumped build equals the fully actuated build of (A^2, B_2, U^2) --------------
