@@ -45,7 +45,7 @@ from .config import (
     read_config_file,
 )
 from .errors import ConfigError, Text
-from .output import atomic_dir, atomic_files, to_jsonable
+from .output import OutputError, atomic_dir, atomic_files, check_replaceable, to_jsonable
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
@@ -182,6 +182,9 @@ def _value_text(v: Any) -> str:
         return f"{int(v)}" if v.is_integer() and abs(v) < 1e15 else f"{v:g}"
     if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
         return "x".join(_value_text(x) for x in v)
+    if isinstance(v, list) and v and all(
+            isinstance(row, list) and all(isinstance(x, (int, float)) for x in row) for row in v):
+        return ",".join(_value_text(x) for row in v for x in row)  # a matrix, row by row
     if isinstance(v, (list, dict)):
         return json.dumps(v, separators=(",", ":"))
     return str(v)
@@ -448,6 +451,13 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     out = Path(out)
     tasks = plan_sweep(config, axes, out, method=method, backend=backend, runs=runs,
                        simulate=simulate, ship=ship, force=force)
+    # Refuse before the work: OUT must be a folder, and no run folder may replace foreign data.
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "exists and is not a folder")
+    for t in tasks:
+        check_replaceable(t.folder, force)
+    if best is not None:
+        check_replaceable(out / BEST_DIR, force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)
@@ -717,7 +727,7 @@ def plot_sweep(records: Sequence[dict], metric: str, key: str, path: Path) -> Pa
     ax.set_ylabel(metric)
     ax.set_title(f"{metric} against {key}", fontsize=10)
     ax.grid(True, alpha=0.3)
-    if len(groups) > 1 or any(len(rows) > 1 for rows in groups.values()):
+    if len(groups) > 1:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
