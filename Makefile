@@ -31,6 +31,7 @@ test: lint
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python -m benchmarks.run
+	$(BIN)/python -m benchmarks.suite
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache

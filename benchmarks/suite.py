@@ -7,7 +7,7 @@ fresh process each (so peak memory is the run's own):
   PRISM file would list them, pooled row entries, reach %, mean certified bound, build and solve
   seconds, peak RSS);
 * whole-process: ``mtimdp build CONFIG --no-prism`` then ``mtimdp solve DIR`` as a user times
-  them (wall seconds of the two commands, and the larger peak RSS of the two).
+  them (wall seconds of the two commands, their CPU seconds, and the larger peak RSS).
 
 DynAbs's figures (its whole-process wall time and its STP enabled pairs on the same model and
 partition) are not produced here: DynAbs and PRISM are built outside the repository; the
@@ -73,11 +73,13 @@ def effective_config(spec: str, tmp: Path):
 def in_process(spec: str, method: str) -> dict:
     """One build + solve inside this process (run as ``python -m benchmarks.suite --one``)."""
 
+    from benchmarks.cases import warm
     from mtimdp_cli.abstraction import build_abstraction
     from mtimdp_cli.solvers.bundled import solve
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg, _ = effective_config(spec, Path(tmp))
+    warm()  # compile/load the numba kernels first: in-process figures are steady-state work
     t0 = time.perf_counter()
     ab = build_abstraction(cfg, method)
     t1 = time.perf_counter()
@@ -106,15 +108,24 @@ def whole_process(spec: str, method: str) -> dict:
         for step, args in (("build", ["build", str(path), "--method", method, "--out", str(out),
                                       "--no-prism", "-q"]),
                            ("solve", ["solve", str(out), "--model", "imdp", "-q"])):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _children_cpu_s()
             proc = subprocess.run(exe + args, env=env, capture_output=True, text=True,
                                   timeout=TIMEOUT_S)
             times[f"{step}_s"] = round(time.perf_counter() - t0, 3)
+            times[f"{step}_cpu_s"] = round(_children_cpu_s() - c0, 3)
             if proc.returncode:
                 return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1], **times}
         peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     return {**times, "total_s": round(times["build_s"] + times["solve_s"], 3),
+            "cpu_s": round(times["build_cpu_s"] + times["solve_cpu_s"], 3),
             "peak_mb": round(peak, 1)}
+
+
+def _children_cpu_s() -> float:
+    """User + system CPU seconds of the waited-for child processes so far (under load the
+    wall time of a short command is mostly waiting for a core)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _self_peak_mb() -> float:
@@ -143,7 +154,7 @@ def run_one(spec: str, method: str) -> dict:
 def table(results: dict, dynabs: dict) -> list[str]:
     """Markdown table: one row per (model, method), DynAbs's figures beside the STP row."""
     head = ("| model | method | cells | enabled pairs (DynAbs) | transitions | reach % | "
-            "mean bound | build s | solve s | whole-process s (DynAbs) | peak MB |")
+            "mean bound | build s | solve s | whole process: wall / CPU s (DynAbs) | peak MB |")
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
     for spec, per in results.items():
         d = dynabs.get(spec, {})
@@ -156,11 +167,13 @@ def table(results: dict, dynabs: dict) -> list[str]:
                 lines.append(f"| {spec} | {method} | | | | | | | | | {ip['error']} |")
                 continue
             pairs = f"{ip['enabled_pairs']:,}"
-            whole = f"{wp['total_s']:.2f}" if "total_s" in wp else wp.get("error", "n/a")
+            whole = f"{wp['total_s']:.1f} / {wp.get('cpu_s', float('nan')):.1f}" \
+                if "total_s" in wp else wp.get("error", "n/a")
             if method == "stp" and d:
                 pairs += f" ({d['enabled_pairs']:,})" if "enabled_pairs" in d else \
                     f" ({d.get('note', 'n/a')})"
-                whole += f" ({d['wall_s']:.1f})" if "wall_s" in d else ""
+                if "wall_s" in d:
+                    whole += f" ({d['wall_s']:.1f} / {d.get('cpu_s', float('nan')):.1f})"
             peak = max(ip.get("peak_mb", 0), wp.get("peak_mb", 0))
             lines.append(f"| {spec} | {method} | {ip['cells']:,} | {pairs} | "
                          f"{ip['transitions']:,} | {ip['reach_percent']} | {ip['mean_bound']} | "
