@@ -18,6 +18,8 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, Text
+from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
+from .spec.model import TYPES as SPEC_TYPES
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "": {
         "name": F("str", doc="run name; default: the file name without extension"),
         "seed": F("int", default=0, low=0, doc="master seed for everything random"),
-        "horizon": F("int", required=True, low=0, high=100000, doc="K, steps to reach the goal"),
+        "horizon": F("horizon", required=True, low=0, high=100000,
+                     doc="K, steps to reach the goal; inf: no bound (see spec.tolerance)"),
         "method": F("choice", default="mtp", choices=("stp", "mtp"),
                     doc="single-target (STP) or multiple-target (MTP) abstraction"),
     },
@@ -62,7 +65,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "lower": F("vector", required=True, shape=("m",)),
         "upper": F("vector", required=True, shape=("m",)),
     },
-    "goal": {"boxes": F("boxes", required=True, doc="list of {lower, upper} boxes")},
+    "goal": {"boxes": F("boxes", doc="list of {lower, upper} boxes")},
     "unsafe": {"boxes": F("boxes", default=(), doc="list of {lower, upper} boxes")},
     "noise": {
         "samples_file": F("str", doc=".npy or .csv file of recorded noise samples, Z x n"),
@@ -117,6 +120,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
                    doc="level of each start's confidence interval (1 - delta)"),
         "starts": F("choice", default="centres", choices=("centres",)),
     },
+    "spec": {
+        "type": F("choice", default="reach_avoid", choices=SPEC_TYPES,
+                  doc="the task: reach_avoid, reach, safety or temporal (regions + ltlf/dfa)"),
+        "tolerance": F("float", default=DEFAULT_TOLERANCE, low=0.0, high=1.0, low_open=True,
+                       doc="horizon inf: stop when the lower and upper sequences are this close"),
+        "max_iterations": F("int", default=100000, low=1, high=10**8,
+                            doc="horizon inf: cap on interval-iteration steps"),
+        "regions": F("regions", doc="temporal: {name: [boxes]}"),
+        "ltlf": F("str", doc="temporal: co-safe LTLf formula over the region names"),
+        "dfa": F("dfa", doc="temporal: {states, initial, accepting, transitions}"),
+    },
 }
 #: Sections whose YAML value is a list rather than a mapping (stored under one pseudo-key).
 LIST_SECTIONS = {"goal": "boxes", "unsafe": "boxes"}
@@ -157,7 +171,7 @@ class Config:
     u_upper: np.ndarray
     goal: np.ndarray  # (k, 2, n): lower/upper corners
     unsafe: np.ndarray
-    horizon: int
+    horizon: int | None  # None: horizon inf (spec.infinite)
     method: str
     noise: NoiseSpec
     beta: float
@@ -172,6 +186,7 @@ class Config:
     goal_rule: str
     expect: dict
     simulate: dict
+    spec: Spec = field(default_factory=Spec)  # the task (default: finite reach-avoid)
 
     @property
     def ndim(self) -> int:
@@ -197,8 +212,10 @@ class Config:
         unseen: dict[str, Any] = {"rule": self.unseen, "pilot": self.pilot, "margin": self.margin}
         if self.window is not None:
             unseen["window"] = _plain(self.window)
+        extra = {} if self.spec.is_default else {"spec": self.spec.to_raw()}
         return {
-            "name": self.name, "seed": self.seed, "horizon": self.horizon, "method": self.method,
+            "name": self.name, "seed": self.seed,
+            "horizon": "inf" if self.horizon is None else self.horizon, "method": self.method,
             "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q)},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
@@ -215,6 +232,7 @@ class Config:
             "labelling": {"goal": self.goal_rule},
             "expect": {k: _plain(v) for k, v in self.expect.items()},
             "simulate": dict(self.simulate),
+            **extra,
         }
 
 
@@ -284,8 +302,15 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     if np.any(uhi - ulo <= 0):
         raise v.error("inputs", "a box with non-empty interior (Assumption 1: Pre sets must "
                       "have volume)", Text(f"lower {ulo.tolist()}, upper {uhi.tolist()}"))
-    goal = v.boxes_inside("goal", vals["goal"]["boxes"], lo, hi, allow_empty=False)
+    goal_boxes = vals["goal"]["boxes"]
+    goal = v.boxes_inside("goal", np.zeros((0, 2, n)) if goal_boxes is None else goal_boxes, lo,
+                          hi, allow_empty=True)
     unsafe = v.boxes_inside("unsafe", vals["unsafe"]["boxes"], lo, hi, allow_empty=True)
+    regions = vals["spec"]["regions"]
+    for name, boxes in (regions or {}).items():
+        v.boxes_inside(f"spec.regions.{name}", boxes, lo, hi, allow_empty=False)
+    spec = make_spec(v, vals["spec"], top["horizon"], goal_boxes is not None, goal, unsafe,
+                     regions)
     noise = _noise_spec(v, vals["noise"], top["seed"], base_dir, n)
     tg = vals["targets"]
     if top["method"] == "mtp" and not tg["shapes"] and not tg["singletons"]:
@@ -311,7 +336,8 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     return Config(
         name=top["name"] or default_name, source=source, seed=top["seed"], A=A, B=B, q=q,
         domain_lower=lo, domain_upper=hi, cells=tuple(int(c) for c in vals["partition"]["cells"]),
-        u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe, horizon=top["horizon"],
+        u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe,
+        horizon=None if spec.infinite else top["horizon"],
         method=top["method"], noise=noise, beta=vals["confidence"]["beta"],
         target_shapes=tuple(tuple(s) for s in tg["shapes"]), singletons=tg["singletons"],
         lattice=None if tg["lattice"] is None else tuple(int(v) for v in tg["lattice"]),
@@ -319,7 +345,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
-        simulate=vals["simulate"],
+        simulate=vals["simulate"], spec=spec,
     )
 
 
@@ -452,6 +478,21 @@ class _Validator:
             return arr
         if f.kind == "boxes":
             return self.boxes(name, x, dims)
+        if f.kind == "horizon":  # a step count K, or inf (YAML .inf or the word inf)
+            if x == math.inf or (isinstance(x, str) and x.strip().lower() in ("inf", ".inf")):
+                return math.inf
+            if isinstance(x, bool) or not isinstance(x, int) or not f.low <= x <= f.high:
+                raise self.error(name, "an integer" + _range_text(f) + ", or inf", x)
+            return int(x)
+        if f.kind == "regions":
+            if not isinstance(x, dict) or not x or not all(
+                    isinstance(k, str) and k.isidentifier() for k in x):
+                raise self.error(name, "a mapping {name: [boxes]} with identifier names", x)
+            return {k: self.boxes(f"{name}.{k}", b, dims) for k, b in sorted(x.items())}
+        if f.kind == "dfa":
+            if not isinstance(x, dict):
+                raise self.error(name, "a mapping {states, initial, accepting, transitions}", x)
+            return x
         if f.kind == "shapes":
             if not isinstance(x, list) or not all(
                     isinstance(s, list) and s and all(isinstance(i, int) and not isinstance(i, bool)

@@ -48,6 +48,12 @@ def bad_values(f):
         yield from ["x", [{"lower": [0, 0]}], [{"lower": [1, 1], "upper": [0, 0]}]]
     elif f.kind == "shapes":
         yield from ["x", [[0, 1]], [[1.5, 1]]]
+    elif f.kind == "horizon":
+        yield from ["abc", 1.5, True, -1, 100001, "infinity"]
+    elif f.kind == "regions":
+        yield from ["x", {}, {"a": "x"}, {"a b": []}, {"a": []}]
+    elif f.kind == "dfa":
+        yield from ["x", [1]]
     elif f.kind == "window":
         yield from [[[1, 0], [0, 0]], [[0.5, 1], [0, 1]], [[0, 1]]]
 
@@ -103,7 +109,7 @@ def test_missing_required_keys(sec, key):
 NAMED = [
     ("unknown top-level key", lambda r: r.update(horizn=5),
      "c.yaml: horizn: expected a known key (one of confidence, domain, expect, goal, horizon, "
-     "inputs, labelling, method, name, noise, partition, seed, simulate, system, targets, "
+     "inputs, labelling, method, name, noise, partition, seed, simulate, spec, system, targets, "
      "unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
      "c.yaml: system.C: expected a known key (one of A, B, q), got unknown key"),

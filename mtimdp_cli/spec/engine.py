@@ -1,0 +1,423 @@
+"""Robust value iteration on a layered product: finite horizon, and infinite horizon by interval
+iteration with graph precomputation and optimistic verification.
+
+The game: the controller picks a choice, nature picks a distribution inside the choice's interval
+set (for ``model="rmdp"`` first one of its sub-region rows), and the worse automaton state where a
+label is uncertain. Objectives (see :class:`product.Product`):
+
+* ``reach``: maximize the probability of reaching an accepting layer (controller max, nature
+  min). The value is the least fixed point of the Bellman operator ``F``. The lower sequence starts
+  below it (0, and 1 on the states that reach almost surely, found by graph analysis) and every
+  iterate is a sound lower bound.
+* ``safety``: the probability of never entering ``fail`` (nor a state without a choice) is
+  ``1 - R`` with ``R`` the least fixed point of the *reach-fail* operator (controller min, nature
+  max). Iterating safety from "all safe" comes from above and certifies nothing; the certified
+  value is ``1 - U`` with ``U`` an upper bound on ``R``.
+
+Upper sequences and end components: ``U_0`` (1 off the probability-0 states) satisfies
+``F(U_0) <= U_0``, so every iterate is a pre-fixed point and, by Knaster-Tarski, at least the
+least fixed point, whatever the end components. End components only stop the upper sequence from
+*converging* (it may approach a larger fixed point). That is handled as Storm's optimistic value
+iteration does (Hartmanns & Kaminski, CAV 2020): once the lower sequence has settled, the guess
+``G = min(U, L + tol/2)`` is tried, and accepted only if ``F(G) <= G`` holds on every undecided
+state: then ``G`` is itself a pre-fixed point and a sound upper bound. The graph precomputation
+(probability-0 and probability-1 states, as PRISM and Storm do) uses exact support tests
+(``lo > 0``, ``hi > 0``), conservative in the direction that matters for soundness.
+
+Vectorized: per step one kernel call per live layer over the pooled rows the layer's choices use,
+then gathers and ``reduceat`` reductions; Python loops run over steps, layers and fixed-point
+rounds only.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..arrays import ranges
+from ..errors import ModelError
+from ..imdp import IMDP
+from ..solvers.kernels import make_kernel
+from .product import Product
+
+NO_ACTION = -1
+#: Margin of the "nature must put mass here" test on sums of upper bounds (rounding of sum hi).
+SUM_TOL = 1e-9
+#: How often (in steps) optimistic verification may be tried at most.
+OVI_EVERY = 8
+
+
+class Plan:
+    """One layer's choices: ``states`` (A,) with ``counts`` choices each, ``choices`` (Ca,)
+    global choice ids, evaluated over the distinct pooled rows they use."""
+
+    def __init__(self, imdp: IMDP, states: np.ndarray, choices: np.ndarray, counts: np.ndarray,
+                 model: str, kernel: str):
+        self.states = states
+        self.counts = counts
+        self.seg = np.cumsum(counts) - counts
+        self.choices = choices
+        self.labels = imdp.choice_action[choices]
+        self.pos = np.arange(len(choices), dtype=np.int64)
+        self.sub_starts = None
+        if model == "rmdp" and imdp.sub_ptr is not None:
+            n_sub = np.diff(imdp.sub_ptr)[choices]
+            used = imdp.sub_rows[ranges(imdp.sub_ptr[choices], n_sub)]
+            self.sub_starts = np.cumsum(n_sub) - n_sub
+        else:
+            used = imdp.choice_row[choices]
+        self.rows, gather = np.unique(used, return_inverse=True)
+        self.gather = gather.astype(np.int64).ravel()
+        self.kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, self.rows, kernel)
+        lens = imdp.row_lengths[self.rows]
+        ent = ranges(imdp.row_ptr[self.rows], lens)
+        self._erow = np.repeat(np.arange(len(self.rows)), lens)
+        self._ecol = imdp.cols[ent]
+        self._elo_pos = imdp.lo[ent] > 0
+        self._ehi_pos = imdp.hi[ent] > 0
+        self._ehi = imdp.hi[ent]
+        self._nrows = len(self.rows)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.states) == 0
+
+    def choice_values(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per choice ``(min_p p.x, max_p p.y)``, nature also picking the sub-region."""
+        a, b = self.kern.evaluate(x, y)
+        a, b = a[self.gather], b[self.gather]
+        if self.sub_starts is not None:
+            a = np.minimum.reduceat(a, self.sub_starts)
+            b = np.maximum.reduceat(b, self.sub_starts)
+        return a, b
+
+    def best(self, vals: np.ndarray, maximize: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Per state the best choice value and the position of the first choice attaining it."""
+        red = np.maximum if maximize else np.minimum
+        best = red.reduceat(vals, self.seg)
+        hit = vals == np.repeat(best, self.counts)
+        first = np.minimum.reduceat(np.where(hit, self.pos, len(self.pos)), self.seg)
+        return best, first
+
+    # -- exact support tests (graph precomputation) -----------------------------------------
+    def _per_choice_all(self, row_ok: np.ndarray) -> np.ndarray:
+        ok = row_ok[self.gather]
+        if self.sub_starts is not None:  # nature picks the sub-region: must hold for all
+            ok = np.logical_and.reduceat(ok, self.sub_starts)
+        return ok
+
+    def stays(self, inside: np.ndarray) -> np.ndarray:
+        """(Ca,) no possible successor (``hi > 0``) outside ``inside`` (S,) bool, whatever
+        nature does."""
+        out = np.bincount(self._erow, ~inside[self._ecol] & self._ehi_pos,
+                          minlength=self._nrows) > 0
+        return self._per_choice_all(~out)
+
+    def surely_hits(self, target: np.ndarray) -> np.ndarray:
+        """(Ca,) every distribution nature may pick puts positive mass on ``target``: some
+        successor there has ``lo > 0``, or the upper bounds elsewhere sum to less than 1."""
+        lo_in = np.bincount(self._erow, target[self._ecol] & self._elo_pos,
+                            minlength=self._nrows) > 0
+        hi_out = np.bincount(self._erow, np.where(target[self._ecol], 0.0, self._ehi),
+                             minlength=self._nrows)
+        return self._per_choice_all(lo_in | (hi_out < 1 - SUM_TOL))
+
+    def may_hit(self, target: np.ndarray) -> np.ndarray:
+        """(Ca,) :meth:`surely_hits` without its rounding margin, for the probability-0 test
+        (which fixes upper values only: a rounding-level misclassification can move the upper
+        sequence by rounding-level amounts, never the certified lower one)."""
+        lo_in = np.bincount(self._erow, target[self._ecol] & self._elo_pos,
+                            minlength=self._nrows) > 0
+        hi_out = np.bincount(self._erow, np.where(target[self._ecol], 0.0, self._ehi),
+                             minlength=self._nrows)
+        return self._per_choice_all(lo_in | (hi_out < 1))
+
+    def any_state(self, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per state: some choice ok, and the first such choice's position (or -1)."""
+        first = np.minimum.reduceat(np.where(ok, self.pos, len(self.pos)), self.seg)
+        has = first < len(self.pos)
+        return has, np.where(has, first, -1)
+
+
+def full_plan(imdp: IMDP, states: np.ndarray, model: str, kernel: str) -> Plan:
+    counts = np.diff(imdp.state_ptr)[states]
+    return Plan(imdp, states, ranges(imdp.state_ptr[states], counts), counts, model, kernel)
+
+
+def policy_plan(imdp: IMDP, states: np.ndarray, choice: np.ndarray, model: str,
+                kernel: str) -> Plan:
+    """The plan of a fixed policy: ``choice`` (A,) global choice id per state, -1 = none."""
+    keep = choice >= 0
+    return Plan(imdp, states[keep], choice[keep], np.ones(int(keep.sum()), np.int64), model,
+                kernel)
+
+
+@dataclass(frozen=True, eq=False)
+class LayerSolution:
+    """Values of every post state ``(q, s)`` and the policy.
+
+    ``lower``/``upper`` (Q, S); ``policy`` (K, Q, S) action labels (K = 1 for a stationary
+    policy), ``choice`` (K, Q, S) global choice ids; infinite horizon: ``iterations``, ``gap``
+    (largest ``upper - lower`` over undecided states), ``converged``, ``verified`` (the upper bound
+    came from an accepted optimistic guess), ``prob0``/``prob1`` counts.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    policy: np.ndarray
+    choice: np.ndarray
+    iterations: int = 0
+    gap: float = 0.0
+    converged: bool = True
+    verified: bool = False
+    prob0: int = 0
+    prob1: int = 0
+    seconds: float = 0.0
+
+
+class Layered:
+    """The product game over an iMDP (see the module docstring)."""
+
+    def __init__(self, imdp: IMDP, product: Product, model: str = "imdp",
+                 kernel: str = "auto"):
+        if model not in ("imdp", "rmdp"):
+            raise ModelError(f"unknown model {model!r}: expected imdp or rmdp")
+        self.imdp, self.prod, self.model, self.kernel = imdp, product, model, kernel
+        self.S, self.Q = imdp.n_states, product.n_layers
+        n_choices = np.diff(imdp.state_ptr)
+        self.active = (n_choices > 0) & ~product.fail  # states that choose
+        self.states = np.flatnonzero(self.active)
+        self.live = product.live & ~product.accept  # layers that need iteration
+        self.layers = np.flatnonzero(self.live)
+        self._plan: Plan | None = None
+
+    @property
+    def plan(self) -> Plan:
+        if self._plan is None:
+            self._plan = full_plan(self.imdp, self.states, self.model, self.kernel)
+        return self._plan
+
+    # -- terminal values ---------------------------------------------------------------------
+    def fixed(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, S) bool mask of post states with a fixed value, and that value (fail first:
+        entering a fail state fails even if the automaton would accept)."""
+        Q, S = self.Q, self.S
+        fixed = np.ones((Q, S), bool)
+        fixed[np.ix_(self.layers, self.states)] = False
+        value = np.zeros((Q, S))
+        if self.prod.objective == "reach":
+            value[self.prod.accept, :] = 1.0
+        value[:, self.prod.fail] = 0.0
+        return fixed, value
+
+    # -- finite horizon ----------------------------------------------------------------------
+    def finite(self, horizon: int) -> LayerSolution:
+        """Exact K-step values: pessimistic (certified) and optimistic, time-dependent policy.
+
+        Reach: ``W_K`` = 1 on accepting layers. Safety: ``W_K`` = 1 off ``fail`` (at the last step
+        nothing is left to steer); before it states without a choice fail.
+        """
+        t0 = time.perf_counter()
+        K, Q, S = int(horizon), self.Q, self.S
+        fixed, value = self.fixed()
+        lo = value.copy()
+        if self.prod.objective == "safety":
+            lo[:, ~self.prod.fail] = 1.0
+        hi = lo.copy()
+        policy = np.full((K, Q, S), NO_ACTION, np.int64)
+        choice = np.full((K, Q, S), -1, np.int64)
+        plan = self.plan if len(self.layers) else None
+        for t in range(K - 1, -1, -1):
+            vx, vy = self.prod.resolve(lo), self.prod.resolve(hi, "max")
+            lo, hi = value.copy(), value.copy()
+            for q in self.layers:
+                if plan.empty:
+                    break
+                a, b = plan.choice_values(vx[q], vy[q])
+                best, first = plan.best(a, True)
+                best_hi = np.maximum.reduceat(b, plan.seg)
+                lo[q, plan.states] = np.minimum(best, 1.0)
+                hi[q, plan.states] = np.minimum(best_hi, 1.0)
+                policy[t, q, plan.states] = plan.labels[first]
+                choice[t, q, plan.states] = plan.choices[first]
+        return LayerSolution(lower=lo, upper=np.maximum(hi, lo), policy=policy, choice=choice,
+                             seconds=time.perf_counter() - t0)
+
+    # -- graph precomputation ----------------------------------------------------------------
+    def _target(self) -> np.ndarray:
+        """(Q, S) post states counted as reached: accepting layers (reach) / fail or
+        choice-less states (the reach-fail game of safety)."""
+        fixed, value = self.fixed()
+        if self.prod.objective == "reach":
+            return fixed & (value == 1.0)
+        return np.broadcast_to(~self.active, (self.Q, self.S)).copy()
+
+    def prob0_reach(self, plans: dict) -> np.ndarray:
+        """(Q, S) post states of the reach game with value 0: the complement of the positive
+        attractor (a choice whose every distribution puts mass on states already in it),
+        computed with the superset test ``may_hit``, so only true zeros are declared."""
+        pos = self._target()
+        while True:
+            pre = self.prod.resolve(pos, "min")  # nature picks the label: all must be positive
+            new = pos.copy()
+            for q, plan in plans.items():
+                has, _ = plan.any_state(plan.may_hit(pre[q]))
+                new[q, plan.states] |= has
+            if np.array_equal(new, pos):
+                break
+            pos = new
+        zero = ~pos
+        zero[~self._undecided_mask(plans)] = False
+        return zero
+
+    def prob1_reach(self, plans: dict, zero: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, S) post states that reach the target almost surely against nature (nested
+        fixed point nu Y. mu X: a choice keeps every possible successor in Y and surely puts
+        mass into X), and the attractor choice (global id) of each."""
+        target = self._target()
+        und = self._undecided_mask(plans)
+        Y = (und & ~zero) | target
+        while True:
+            X = target.copy()
+            pick = np.full((self.Q, self.S), -1, np.int64)
+            while True:
+                xpre, ypre = self.prod.resolve(X, "min"), self.prod.resolve(Y, "min")
+                new = X.copy()
+                for q, plan in plans.items():
+                    ok = plan.stays(ypre[q]) & plan.surely_hits(xpre[q])
+                    has, first = plan.any_state(ok)
+                    add = has & ~X[q, plan.states] & Y[q, plan.states]
+                    new[q, plan.states[add]] = True
+                    pick[q, plan.states[add]] = plan.choices[first[add]]
+                if np.array_equal(new, X):
+                    break
+                X = new
+            if np.array_equal(X, Y):
+                break
+            Y = X
+        one = X & und
+        return one, np.where(one, pick, -1)
+
+    def sure_safe(self, plans: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Safety: (Q, S) states with a choice that keeps every possible successor (hi > 0)
+        inside the set forever (reach-fail value 0), and that choice."""
+        und = self._undecided_mask(plans)
+        Z = und.copy()
+        while True:
+            new = np.zeros_like(Z)
+            pick = np.full((self.Q, self.S), -1, np.int64)
+            for q, plan in plans.items():
+                has, first = plan.any_state(plan.stays(Z[q]))
+                keep = has & Z[q, plan.states]
+                new[q, plan.states[keep]] = True
+                pick[q, plan.states[keep]] = plan.choices[first[keep]]
+            if np.array_equal(new, Z):
+                return Z, pick
+            Z = new
+
+    def _undecided_mask(self, plans: dict) -> np.ndarray:
+        m = np.zeros((self.Q, self.S), bool)
+        for q, plan in plans.items():
+            m[q, plan.states] = True
+        return m
+
+    # -- infinite horizon --------------------------------------------------------------------
+    def infinite(self, tolerance: float, max_iterations: int,
+                 policy_choice: np.ndarray | None = None) -> LayerSolution:
+        """Interval iteration to ``tolerance``; with ``policy_choice`` (Q, S) global choice ids
+        (-1: none), the values of that stationary policy instead of the optimum.
+
+        Returns values of the objective's *reach* game: for safety the caller takes
+        ``1 - upper`` as the certified value.
+        """
+        t0 = time.perf_counter()
+        reach = self.prod.objective == "reach"
+        plans: dict[int, Plan] = {}
+        for q in self.layers:
+            p = self.plan if policy_choice is None else policy_plan(
+                self.imdp, self.states, policy_choice[q, self.states], self.model, self.kernel)
+            if not p.empty:
+                plans[int(q)] = p
+        target = self._target()
+        und = self._undecided_mask(plans)
+        # decided states: reach: 1 on the target, else 0; reach-fail (safety): every state that
+        # does not choose (fail, no choice, no policy action) has reached "fail"
+        fixed_value = target.astype(np.float64) if reach else (~und).astype(np.float64)
+        pick0 = np.full((self.Q, self.S), -1, np.int64)
+        if reach:
+            zero = self.prob0_reach(plans)
+            one, pick1 = self.prob1_reach(plans, zero)
+        else:
+            zero, pick0 = self.sure_safe(plans)
+            one, pick1 = np.zeros_like(zero), np.full((self.Q, self.S), -1, np.int64)
+        free = und & ~zero & ~one
+        lo = fixed_value.copy()
+        lo[one] = 1.0
+        hi = lo.copy()
+        hi[free] = 1.0
+        # policy: the attractor choice on probability-1 states, the safe choice on sure-safe
+        # states, otherwise (below) the last strictly improving choice
+        choice = np.full((self.Q, self.S), -1, np.int64)
+        choice[one] = pick1[one]
+        if not reach:
+            choice[zero] = pick0[zero]
+        label_worst = "min" if reach else "max"
+        it, gap, verified, last_try = 0, float(np.max(hi - lo, initial=0.0)), False, -OVI_EVERY
+        converged = gap <= tolerance
+        started = np.zeros((self.Q, self.S), bool)
+        while not converged and it < max_iterations:
+            it += 1
+            new_lo, new_hi, best_choice = self._step(plans, lo, hi, reach, label_worst)
+            improve = free & ((new_lo > lo) if reach else (new_hi < hi))
+            pick = free & (improve | ~started)
+            choice[pick] = best_choice[pick]
+            started |= free
+            change = float(np.max(np.abs(new_lo - lo)[free], initial=0.0))
+            lo = np.where(free, np.maximum(lo, new_lo), lo)
+            hi = np.where(free, np.minimum(hi, new_hi), hi)
+            gap = float(np.max((hi - lo)[free], initial=0.0))
+            if gap <= tolerance:
+                converged = True
+                break
+            if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
+                last_try = it
+                guess = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
+                _, g_hi, _ = self._step(plans, lo, guess, reach, label_worst)
+                if np.all(g_hi[free] <= guess[free]):
+                    hi, verified = guess, True
+                    gap = float(np.max((hi - lo)[free], initial=0.0))
+                    converged = gap <= tolerance
+        if policy_choice is not None:
+            choice = np.where(und, policy_choice, -1)
+        policy = np.full((1, self.Q, self.S), NO_ACTION, np.int64)
+        if self.imdp.n_choices:
+            policy[0] = np.where(choice >= 0, self.imdp.choice_action[np.maximum(choice, 0)],
+                                 NO_ACTION)
+        return LayerSolution(lower=lo, upper=np.maximum(hi, lo), policy=policy,
+                             choice=choice[None], iterations=it, gap=gap, converged=converged,
+                             verified=verified, prob0=int(zero.sum()), prob1=int(one.sum()),
+                             seconds=time.perf_counter() - t0)
+
+    def _step(self, plans: dict, lo: np.ndarray, hi: np.ndarray, reach: bool,
+              label_worst: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One Bellman step of both sequences of the reach game (or reach-fail game)."""
+        vlo, vhi = self.prod.resolve(lo, label_worst), self.prod.resolve(hi, label_worst)
+        new_lo, new_hi = lo.copy(), hi.copy()
+        best_choice = np.full((self.Q, self.S), -1, np.int64)
+        for q, plan in plans.items():
+            if reach:  # controller max, nature min: min p.lo and min p.hi = -max p.(-hi)
+                a, b = plan.choice_values(vlo[q], -vhi[q])
+                c_lo, c_hi = a, -b
+            else:  # controller min, nature max: max p.lo = -min p.(-lo), max p.hi
+                a, b = plan.choice_values(-vlo[q], vhi[q])
+                c_lo, c_hi = -a, b
+            b_lo, _ = plan.best(c_lo, reach)
+            b_hi, first = plan.best(c_hi, reach)
+            if reach:
+                _, first = plan.best(c_lo, True)
+            new_lo[q, plan.states] = np.clip(b_lo, 0.0, 1.0)
+            new_hi[q, plan.states] = np.clip(b_hi, 0.0, 1.0)
+            best_choice[q, plan.states] = plan.choices[first]
+        return new_lo, new_hi, best_choice
