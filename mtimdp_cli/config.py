@@ -131,6 +131,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                        doc="horizon inf: stop when the lower and upper sequences are this close"),
         "max_iterations": F("int", default=100000, low=1, high=10**8,
                             doc="horizon inf: cap on interval-iteration steps"),
+        "steps": F("int", default=200, low=1, high=10**6,
+                   doc="horizon inf: steps per simulated trajectory"),
         "regions": F("regions", doc="temporal: {name: [boxes]}"),
         "ltlf": F("str", doc="temporal: co-safe LTLf formula over the region names"),
         "dfa": F("dfa", doc="temporal: {states, initial, accepting, transitions}"),

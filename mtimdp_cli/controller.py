@@ -39,6 +39,8 @@ from .system import LinearSystem
 from .target_sets import TargetSets
 
 FORMAT_VERSION = 1
+#: Files of tasks other than finite-horizon reach-avoid (they carry the task and the automaton).
+FORMAT_VERSION_TASK = 2
 #: Name of the controller file in a run folder.
 CONTROLLER_FILE = "controller.json"
 
@@ -125,6 +127,17 @@ class Controller:
     guarantee : str
         "covered", or why the bounds are not covered by the PAC guarantee.
     format_version : int
+        1 for finite-horizon reach-avoid; 2 for the other tasks, which add:
+    task : str
+        "reach_avoid", "reach", "safety" or "temporal".
+    stationary : bool
+        Infinite horizon: ``policy`` has one row, used at every step (``horizon`` is 0).
+    automaton : dict or None
+        Temporal tasks: the DFA (``atoms``, ``states``, ``initial``, ``accepting``, ``delta``
+        ``(Q, 2^atoms)``) and the ``regions`` (name -> list of [lower, upper] boxes); the policy
+        then has ``Q * N`` columns, automaton state major.
+    layer_bound : (Q, N) float64 or None
+        Certified value per automaton state (after reading the cell's label) and cell.
     """
 
     name: str
@@ -151,6 +164,10 @@ class Controller:
     alpha_paper: float
     guarantee: str
     format_version: int = FORMAT_VERSION
+    task: str = "reach_avoid"
+    stationary: bool = False
+    automaton: dict | None = None
+    layer_bound: np.ndarray | None = None
     # Derived once (not saved): grid, system, G, tolerances, id -> row map, member tables.
     _grid: Grid = field(init=False, repr=False)
     _system: LinearSystem = field(init=False, repr=False)
@@ -174,6 +191,9 @@ class Controller:
         object.__setattr__(self, "horizon", int(self.horizon))
         object.__setattr__(self, "alpha_union", float(self.alpha_union))
         object.__setattr__(self, "alpha_paper", float(self.alpha_paper))
+        if self.layer_bound is not None:
+            object.__setattr__(self, "layer_bound",
+                               np.ascontiguousarray(self.layer_bound, np.float64))
         self._check()
         object.__setattr__(self, "_grid", Grid(self.domain_lower, self.domain_upper, self.cells))
         system = LinearSystem(self.A, self.B, self.q, self.u_lower, self.u_upper)
@@ -213,11 +233,51 @@ class Controller:
     def n_cells(self) -> int:
         return self._grid.n_cells
 
-    def enabled_cells(self, k: int = 0) -> np.ndarray:
-        """(E,) cells with a policy action at step ``k``, increasing (none when ``k >= K``)."""
-        if not 0 <= k < self.horizon:
+    @property
+    def n_layers(self) -> int:
+        """Automaton states (1 without an automaton)."""
+        return 1 if self.automaton is None else len(self.automaton["accepting"])
+
+    def enabled_cells(self, k: int = 0, q: int | None = None) -> np.ndarray:
+        """(E,) cells with a policy action at step ``k`` (automaton state ``q``, default the
+        state after reading the cell's own label from the initial one), increasing (none when
+        ``k >= K``)."""
+        if not self.stationary and not 0 <= k < self.horizon:
             return np.zeros(0, np.int64)
-        return np.flatnonzero(self.policy[k] >= 0)
+        row = self.policy[0 if self.stationary else k]
+        if self.automaton is None:
+            return np.flatnonzero(row >= 0)
+        N = self.n_cells
+        cells = np.arange(N)
+        if q is None:
+            qs = self.advance(np.full(N, self.automaton["initial"]), self.grid.centres(cells))
+        else:
+            qs = np.full(N, q)
+        return cells[row[qs * N + cells] >= 0]
+
+    # -- the automaton ------------------------------------------------------------------------
+    def advance(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Automaton states after reading the labels of the points ``x`` (P, n) from ``q`` (P,).
+
+        A point's label is exact (which region boxes contain it); without an automaton the state
+        stays 0.
+        """
+        q = np.asarray(q, np.int64)
+        if self.automaton is None:
+            return np.zeros_like(q)
+        x = np.asarray(x, np.float64)
+        letter = np.zeros(len(x), np.int64)
+        for i, name in enumerate(self.automaton["atoms"]):
+            inside = np.zeros(len(x), bool)
+            for lo, hi in self.automaton["regions"][name]:
+                inside |= np.all((x >= np.asarray(lo)) & (x <= np.asarray(hi)), axis=1)
+            letter |= np.where(inside, 1 << i, 0)
+        return np.asarray(self.automaton["delta"], np.int64)[q, letter]
+
+    def initial_state(self, x: np.ndarray) -> np.ndarray:
+        """(P,) automaton state after reading the start points' labels."""
+        q0 = 0 if self.automaton is None else int(self.automaton["initial"])
+        return self.advance(np.full(len(np.asarray(x)), q0), x)
 
     def tolerances(self) -> tuple[float, float]:
         """``(member_slack, clip_tol)`` in input units (see the module docstring).
@@ -239,7 +299,8 @@ class Controller:
 
     # -- the control law ----------------------------------------------------------------------
     def input(self, x: np.ndarray, k: int | np.ndarray,
-              cell: np.ndarray | None = None) -> ControlResult:
+              q: np.ndarray | int | None = None, cell: np.ndarray | None = None
+              ) -> ControlResult:
         """The input ``u*(x, pi(cell(x), k))`` of the paper's control law, vectorized.
 
         Parameters
@@ -247,7 +308,11 @@ class Controller:
         x : (P, n) float
             States.
         k : int or (P,) int
-            Time steps, ``k >= 0``; ``k >= K`` gives status DONE.
+            Time steps, ``k >= 0``; ``k >= K`` gives status DONE (never for a stationary
+            policy).
+        q : int or (P,) int, optional
+            Automaton state after reading the label of ``x`` (see :meth:`advance`); default:
+            :meth:`initial_state` of ``x``. An accepting state gives status GOAL.
         cell : (P,) int, optional
             ``grid.locate(x)`` when the caller already has it (saves the lookup).
 
@@ -279,7 +344,27 @@ class Controller:
         status = self._cell_status[cell]  # OUTSIDE / UNSAFE / GOAL / OK by the cell alone
         live = status == Status.OK
         action = np.full(P, -1, np.int64)
-        if k_arr.ndim == 0:
+        if self.format_version >= FORMAT_VERSION_TASK:
+            col = cell
+            if self.automaton is not None:
+                qv = self.initial_state(x) if q is None else \
+                    np.broadcast_to(np.asarray(q, np.int64), (P,))
+                acc = np.asarray(self.automaton["accepting"], bool)[qv]
+                status[live & acc] = Status.GOAL
+                live &= ~acc
+                col = qv * self.n_cells + np.minimum(cell, self.n_cells - 1)
+            if self.stationary:
+                action[live] = self.policy[0][col[live]]
+            elif k_arr.ndim == 0 and int(k_arr) >= K:
+                status[live] = Status.DONE
+                live[:] = False
+            else:
+                kk = np.broadcast_to(k_arr, (P,))
+                done = live & (kk >= K)
+                status[done] = Status.DONE
+                live &= ~done
+                action[live] = self.policy[kk[live], col[live]]
+        elif k_arr.ndim == 0:
             if int(k_arr) >= K:
                 status[live] = Status.DONE
                 live[:] = False
@@ -358,7 +443,8 @@ class Controller:
         """JSON-able contents, in the file's key order (small fields first, tables last)."""
         out: dict[str, Any] = {}
         for f in fields(self):
-            if f.name.startswith("_"):
+            if f.name.startswith("_") or (self.format_version < FORMAT_VERSION_TASK
+                                          and f.name in _TASK_FIELDS):
                 continue
             v = getattr(self, f.name)
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else \
@@ -414,11 +500,12 @@ class Controller:
         if "format_version" not in raw:
             raise InputError(path, "missing field 'format_version' (not a controller file?)")
         version = raw["format_version"]
-        if version != FORMAT_VERSION or isinstance(version, bool):
+        if version not in (FORMAT_VERSION, FORMAT_VERSION_TASK) or isinstance(version, bool):
             raise InputError(path, f"controller format_version {version!r}, this mtimdp reads "
-                             f"version {FORMAT_VERSION}")
-        kwargs: dict[str, Any] = {}
-        for name, kind in _FIELD_KINDS.items():
+                             f"versions {FORMAT_VERSION} and {FORMAT_VERSION_TASK}")
+        kwargs: dict[str, Any] = {"format_version": version}
+        kinds = dict(_FIELD_KINDS, **(_TASK_FIELDS if version == FORMAT_VERSION_TASK else {}))
+        for name, kind in kinds.items():
             if name not in raw:
                 raise InputError(path, f"missing field '{name}'")
             try:
@@ -427,6 +514,9 @@ class Controller:
                 raise InputError(path, f"field '{name}': {exc}") from None
         if kwargs["policy"].size == 0:  # K = 0: JSON's [] does not carry the column count
             kwargs["policy"] = kwargs["policy"].reshape(0, int(np.prod(kwargs["cells"])))
+        if version == FORMAT_VERSION_TASK and kwargs["automaton"] is not None and \
+                not isinstance(kwargs["automaton"], dict):
+            raise InputError(path, "field 'automaton': expected an object or null")
         try:
             return cls(**kwargs)
         except ValueError as exc:
@@ -439,11 +529,13 @@ class Controller:
         if n < 1:
             raise ValueError("field 'domain_lower': expected at least one axis")
         N, K = int(np.prod(self.cells)), self.horizon
+        Q = 1 if self.automaton is None else len(self.automaton.get("accepting", []))
+        rows = 1 if self.stationary else K
         if self.target_members.ndim != 2:
             raise ValueError("field 'target_members': expected a list of rows")
         T, m = self.target_members.shape
         shapes = {"domain_upper": (n,), "cells": (n,), "A": (n, n), "B": (n, n), "q": (n,),
-                  "u_lower": (n,), "u_upper": (n,), "policy": (K, N),
+                  "u_lower": (n,), "u_upper": (n,), "policy": (rows, Q * N),
                   "target_ids": (len(self.target_ids),), "target_members": (T, m),
                   "lower_bound": (N,), "upper_bound": (N,), "goal": (N,), "unsafe": (N,)}
         for name, shape in shapes.items():
@@ -488,6 +580,20 @@ class Controller:
             raise ValueError("field 'policy': expected -1 or an id listed in target_ids")
         if np.any(self.goal & self.unsafe):
             raise ValueError("fields 'goal'/'unsafe': a cell cannot be both")
+        if self.layer_bound is not None and self.layer_bound.shape != (Q, N):
+            raise ValueError(f"field 'layer_bound': expected shape {[Q, N]}")
+        if self.automaton is not None:
+            d = self.automaton
+            try:
+                delta = np.asarray(d["delta"], np.int64)
+                ok = delta.shape == (Q, 1 << len(d["atoms"])) and delta.min() >= 0 and \
+                    delta.max() < Q and 0 <= int(d["initial"]) < Q and \
+                    set(d["regions"]) >= set(d["atoms"])
+            except (KeyError, TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError("field 'automaton': expected atoms, states, initial, accepting, "
+                                 "a complete delta table and the regions of every atom")
 
 
 #: How each file field is read: scalar kinds, or (dtype, ndim) for arrays.
@@ -502,8 +608,19 @@ _FIELD_KINDS: dict[str, Any] = {
 }
 
 
+#: Fields of format version 2 (tasks other than finite-horizon reach-avoid).
+_TASK_FIELDS: dict[str, Any] = {"task": "str", "stationary": "bool", "automaton": "any",
+                                "layer_bound": ("float", 2)}
+
+
 def _convert(value: Any, kind: Any) -> Any:
     """One JSON value -> the field's Python/numpy value; ValueError says what was expected."""
+    if kind == "any":
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true or false, got {_short(value)}")
+        return value
     if kind == "str":
         if not isinstance(value, str):
             raise ValueError(f"expected a string, got {_short(value)}")

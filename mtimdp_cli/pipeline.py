@@ -85,6 +85,10 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     module is available) ``controller.json`` into it, all at once. Returns the summary."""
     t0 = time.perf_counter()
     run = load_run(folder)
+    if not run.config.spec.is_default:  # other tasks live in their own room
+        from .spec.run import solve_task_run
+        return solve_task_run(run, folder, backend=backend, horizon=horizon, model=model,
+                              prism=prism, progress=progress)
     imdp = run.imdp
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if imdp.has_subregions else "imdp")
@@ -173,7 +177,8 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     if noise == "config" and seed == cfg.noise.seed:
         warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "
                         "training samples and is not an independent check")
-    res = simulate(ctl, source, starts, runs, seed, delta, progress=progress)
+    res = simulate(ctl, source, starts, runs, seed, delta, progress=progress,
+                   steps=cfg.spec.steps)
     data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
             "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,
             "status": "violations" if res.n_violations else "ok"}

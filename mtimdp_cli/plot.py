@@ -68,9 +68,10 @@ def _axes_labels(ax: Any, controller: Controller) -> None:
     ax.set_aspect("auto")
 
 
-def _heatmap_axes(plt: Any, controller: Controller, title: str) -> tuple[Any, Any]:
+def _heatmap_axes(plt: Any, controller: Controller, title: str,
+                  bound: np.ndarray | None = None) -> tuple[Any, Any]:
     cells, note = plane(controller)
-    values = controller.lower_bound[cells]
+    values = (controller.lower_bound if bound is None else bound)[cells]
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
     # imshow's first array axis is vertical: transpose so x1 runs horizontally.
     im = ax.imshow(values.T, origin="lower", extent=_extent(controller), vmin=0.0, vmax=1.0,
@@ -108,6 +109,27 @@ def plot_heatmap(controller: Controller, path: str | Path) -> Path:
     return _save(plt, fig, path)
 
 
+def plot_layer_heatmaps(controller: Controller, folder: str | Path) -> list[Path]:
+    """Temporal tasks: one heatmap per automaton state q (``heatmap_q<i>.png``), the certified
+    value of each cell when the automaton is in q after reading the cell's label.
+
+    Returns
+    -------
+    list of Path (empty without an automaton).
+    """
+    if controller.automaton is None or controller.layer_bound is None:
+        return []
+    plt = _pyplot()
+    c, aut = controller, controller.automaton
+    out = []
+    for i, name in enumerate(aut["states"]):
+        tag = " (accepting)" if aut["accepting"][i] else ""
+        fig, _ = _heatmap_axes(plt, c, f"{c.name}: certified value in automaton state {name}"
+                               f"{tag} ({c.task}, {c.model})", bound=c.layer_bound[i])
+        out.append(_save(plt, fig, Path(folder) / f"heatmap_q{i}.png"))
+    return out
+
+
 def plot_partition(controller: Controller, path: str | Path) -> Path:
     """The partition: goal, unsafe, cells with an action at k = 0, cells without one.
 
@@ -121,8 +143,7 @@ def plot_partition(controller: Controller, path: str | Path) -> Path:
 
     cells, note = plane(controller)
     # 0 no action, 1 action at k = 0, 2 goal, 3 unsafe
-    kind = np.where(controller.policy[0] >= 0, 1, 0) if controller.horizon else \
-        np.zeros(controller.n_cells, np.int64)
+    kind = np.isin(np.arange(controller.n_cells), controller.enabled_cells(0)).astype(np.int64)
     kind = np.where(controller.goal, 2, np.where(controller.unsafe, 3, kind))[cells]
     colours = ["#bdbdbd", "#ffffff", "#4daf4a", "#e41a1c"]
     names = ["no action (k = 0)", "action (k = 0)", "goal", "unsafe"]
@@ -175,8 +196,12 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     plt = _pyplot()
     starts = np.asarray(starts, np.float64)
     x0 = np.repeat(starts, runs, axis=0)
-    outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
-                               record=True)
+    roll = rollout
+    if controller.format_version > 1:  # other tasks: the automaton is tracked there
+        from .spec.closed_loop import task_rollout
+        roll = task_rollout(None)
+    outcome, path_xy = roll(controller, noise_draw, x0, np.random.default_rng(seed),
+                            record=True)
     fig, ax = _heatmap_axes(plt, controller,
                             f"{controller.name}: {len(x0)} closed-loop trajectories "
                             f"(seed {seed}) over the certified lower bound")
@@ -213,7 +238,8 @@ def trajectory_starts(controller: Controller, count: int = 6) -> np.ndarray:
     -------
     (P, n) float64, P <= count (0 when no cell qualifies).
     """
-    cells = controller.enabled_cells(0) if controller.horizon else np.zeros(0, np.int64)
+    cells = controller.enabled_cells(0) if controller.horizon or controller.stationary else \
+        np.zeros(0, np.int64)
     cells = cells[controller.lower_bound[cells] > 0]
     if not len(cells):
         return np.zeros((0, controller.ndim))

@@ -205,7 +205,8 @@ class SimulationResult:
 
 
 def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
-             seed: int, delta: float = 1e-3, progress: bool = False) -> SimulationResult:
+             seed: int, delta: float = 1e-3, progress: bool = False,
+             steps: int | None = None) -> SimulationResult:
     """Monte Carlo estimate of the reach-avoid probability of each start under the controller.
 
     Parameters
@@ -224,6 +225,9 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
         Level of the Clopper-Pearson intervals.
     progress : bool
         Show a progress bar over the trajectory chunks on stderr.
+    steps : int, optional
+        Trajectory length for a stationary (infinite-horizon) controller of another task
+        (format version 2, see :mod:`mtimdp_cli.spec.closed_loop`).
 
     Returns
     -------
@@ -243,6 +247,12 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     if not np.all(np.isfinite(starts)):
         raise ValueError("starts must be finite")
     rng = np.random.default_rng(seed)
+    roll, extra = rollout, {}
+    if controller.format_version > 1:  # other tasks: the automaton is tracked there
+        from .spec.closed_loop import task_rollout
+
+        roll, extra = task_rollout(steps), {"task": controller.task,
+                                            "steps": steps_of(controller, steps)}
     P = len(starts)
     total = P * runs
     outcome = np.empty(total, np.int8)
@@ -251,7 +261,7 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     for lo in tqdm(chunks, desc="simulate", unit="chunk", disable=not progress, leave=False,
                    delay=0.5):
         idx = np.arange(lo, min(lo + CHUNK, total))
-        outcome[idx], _ = rollout(controller, noise_draw, starts[idx // runs], rng)
+        outcome[idx], _ = roll(controller, noise_draw, starts[idx // runs], rng)
     key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
     counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
     successes = counts[:, GOAL]
@@ -263,7 +273,12 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                             outcomes=counts, rate=successes / runs, ci_lower=ci_lo,
                             ci_upper=ci_hi, bound=bound, violation=ci_hi < bound,
                             delta=float(delta), seed=int(seed), horizon=controller.horizon,
-                            seconds=time.perf_counter() - t0)
+                            seconds=time.perf_counter() - t0, extra=extra)
+
+
+def steps_of(controller: Controller, steps: int | None) -> int:
+    """Trajectory length: K, or ``steps`` (default 200) for a stationary policy."""
+    return int(steps or 200) if controller.stationary else controller.horizon
 
 
 def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,

@@ -163,3 +163,14 @@ def test_uncertain_label_lets_nature_choose():
 def test_plain_product_layers(kind):
     p = plain_product(A, kind)
     assert p.n_layers == (1 if kind == "safety" else 2)
+
+
+def test_resolve_gather_equals_dense_reduction():
+    rng = np.random.default_rng(3)
+    for b_unc in (False, True):
+        prod = c_product(b_uncertain=b_unc)
+        post = rng.random((prod.n_layers, C.n_states))
+        for worst in ("min", "max"):
+            assert np.array_equal(prod.resolve(post, worst), prod.resolve_dense(post, worst))
+            assert np.array_equal(prod.resolve(post > 0.5, worst),
+                                  prod.resolve_dense(post > 0.5, worst))

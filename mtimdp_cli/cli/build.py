@@ -47,6 +47,7 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     partial folder and nothing outside OUT.
     """
     cfg = load_config(config)
+    prism = prism and cfg.spec.is_default  # other tasks: `solve --backend` exports the product
     out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # before the work, not after it
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))

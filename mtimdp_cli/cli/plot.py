@@ -9,7 +9,13 @@ import click
 from ..errors import MtimdpError
 from ..output import atomic_files
 from ..pipeline import load_controller, load_run_config
-from ..plot import plot_heatmap, plot_partition, plot_trajectories, trajectory_starts
+from ..plot import (
+    plot_heatmap,
+    plot_layer_heatmaps,
+    plot_partition,
+    plot_trajectories,
+    trajectory_starts,
+)
 from ..simulation import fresh_seed, noise_source
 from .main import cli, common_options, emit, warn
 from .simulate import parse_x0
@@ -52,7 +58,7 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     out.mkdir(parents=True, exist_ok=True)
     with atomic_files(out) as tmp:
         written = [plot_heatmap(ctl, tmp / "heatmap.png"),
-                   plot_partition(ctl, tmp / "partition.png")]
+                   plot_partition(ctl, tmp / "partition.png"), *plot_layer_heatmaps(ctl, tmp)]
         if source is not None:
             starts = trajectory_starts(ctl) if starts is None else starts
             written.append(plot_trajectories(ctl, source, starts, tmp / "trajectories.png",

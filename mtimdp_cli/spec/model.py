@@ -48,6 +48,7 @@ class Spec:
     infinite: bool = False
     tolerance: float = DEFAULT_TOLERANCE
     max_iterations: int = 100000
+    steps: int = 200
     regions: dict = field(default_factory=dict)
     ltlf: str | None = None
     dfa_raw: dict | None = None
@@ -60,7 +61,7 @@ class Spec:
 
     def to_raw(self) -> dict:
         out: dict[str, Any] = {"type": self.type, "tolerance": self.tolerance,
-                               "max_iterations": self.max_iterations}
+                               "max_iterations": self.max_iterations, "steps": self.steps}
         if self.regions:
             out["regions"] = {k: [{"lower": b[0].tolist(), "upper": b[1].tolist()} for b in v]
                               for k, v in self.regions.items()}
@@ -110,7 +111,7 @@ def make_spec(v: Any, values: dict, horizon: Any, goal_given: bool, goal: np.nda
             raise v.error(f"spec.{temporal_keys[0]}", "no automaton keys unless spec.type is "
                           "temporal", Text(f"spec.type {typ}"))
         return Spec(type=typ, infinite=infinite, tolerance=values["tolerance"],
-                    max_iterations=values["max_iterations"])
+                    max_iterations=values["max_iterations"], steps=values["steps"])
     if not regions:
         raise v.error("spec.regions", "at least one named region {name: [boxes]} for a temporal "
                       "task", Text("nothing"))
@@ -135,12 +136,13 @@ def make_spec(v: Any, values: dict, horizon: Any, goal_given: bool, goal: np.nda
         except ValueError as exc:
             raise v.error("spec.ltlf", "a formula with a small automaton", Text(str(exc))) from None
         return Spec(type=typ, infinite=infinite, tolerance=values["tolerance"],
-                    max_iterations=values["max_iterations"], regions=regions, ltlf=text,
+                    max_iterations=values["max_iterations"], steps=values["steps"],
+                    regions=regions, ltlf=text,
                     dfa=dfa)
     dfa = dfa_from_config(v, values["dfa"], regions)
     return Spec(type=typ, infinite=infinite, tolerance=values["tolerance"],
-                max_iterations=values["max_iterations"], regions=regions,
-                dfa_raw=values["dfa"], dfa=dfa)
+                max_iterations=values["max_iterations"], steps=values["steps"],
+                regions=regions, dfa_raw=values["dfa"], dfa=dfa)
 
 
 def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:

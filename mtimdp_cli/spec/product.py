@@ -56,6 +56,15 @@ class Product:
     dfa: DFA | None = None
     uncertain: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        # Most (q, s) have one possible q': resolve those by a gather, the rest by a min.
+        count = self.succ.sum(axis=2)
+        if np.any(count == 0):
+            raise ValueError("every (q, s) needs a successor automaton state")
+        object.__setattr__(self, "_next", self.succ.argmax(axis=2))
+        multi = np.argwhere(count > 1)
+        object.__setattr__(self, "_multi", (multi[:, 0], multi[:, 1]))
+
     @property
     def n_layers(self) -> int:
         return len(self.accept)
@@ -82,6 +91,25 @@ class Product:
         post : (Q, S) float64 or bool
         worst : ``"min"`` (nature minimizes the value) or ``"max"``.
         """
+        if self.n_layers == 1:
+            return post
+        out = post[self._next, np.arange(post.shape[1])[None, :]]
+        mq, ms = self._multi
+        if len(mq) == 0:
+            return out
+        cand = self.succ[mq, ms]  # (M, Q)
+        vals = post[:, ms].T  # (M, Q)
+        if post.dtype == bool:
+            out[mq, ms] = (~cand | vals).all(axis=1) if worst == "min" else \
+                (cand & vals).any(axis=1)
+        else:
+            fill = np.inf if worst == "min" else -np.inf
+            red = np.where(cand, vals, fill)
+            out[mq, ms] = red.min(axis=1) if worst == "min" else red.max(axis=1)
+        return out
+
+    def resolve_dense(self, post: np.ndarray, worst: str = "min") -> np.ndarray:
+        """:meth:`resolve` by the dense (Q, S, Q) reduction (the tests' reference)."""
         if self.n_layers == 1:
             return post
         if post.dtype == bool:
