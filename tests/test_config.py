@@ -111,8 +111,8 @@ def test_missing_required_keys(sec, key):
 NAMED = [
     ("unknown top-level key", lambda r: r.update(horizn=5),
      "c.yaml: horizn: expected a known key (one of confidence, domain, expect, goal, horizon, "
-     "inputs, labelling, method, name, noise, partition, seed, simulate, spec, system, targets, "
-     "unsafe, unseen), got unknown key"),
+     "inputs, labelling, method, name, noise, paper, partition, seed, simulate, spec, system, "
+     "targets, unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
      "c.yaml: system.C: expected a known key (one of A, B, q), got unknown key"),
     ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),
