@@ -258,10 +258,13 @@ def test_load_errors(cases, tmp_path):
     p = _write(tmp_path, [1, 2])
     with pytest.raises(InputError, match="expected a JSON object, got list"):
         Controller.load(p)
-    p = _write(tmp_path, {**good, "format_version": 2})
+    p = _write(tmp_path, {**good, "format_version": 3})
     with pytest.raises(InputError) as e:
         Controller.load(p)
-    assert str(e.value) == f"{p}: controller format_version 2, this mtimdp reads version 1"
+    assert str(e.value) == f"{p}: controller format_version 3, this mtimdp reads versions 1 and 2"
+    p = _write(tmp_path, {**good, "format_version": 2})  # version 2 carries the task fields
+    with pytest.raises(InputError, match="missing field 'task'"):
+        Controller.load(p)
     p = _write(tmp_path, {k: v for k, v in good.items() if k != "format_version"})
     with pytest.raises(InputError, match="missing field 'format_version'"):
         Controller.load(p)
