@@ -57,9 +57,10 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
                              f"first: {problems[0]}")
     inside = prism and prism_dir is None
+    K = cfg.lumped_horizon  # the abstraction's steps (lumped steps when system.lump > 1)
     save_build(ab, out, force=force, extra=(lambda tmp: export_build(
-        ab.imdp, cfg.name, ab.method, cfg.horizon, folder=tmp / PRISM_SUBDIR)) if inside else None)
-    exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
+        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR)) if inside else None)
+    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir) \
         if prism and prism_dir is not None else None
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
