@@ -76,7 +76,11 @@ def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: b
     out = []
     for model in models:
         t1 = time.perf_counter()
-        sol = solve(ab.imdp, cfg.lumped_horizon, model=model)
+        if cfg.spec.is_default:
+            sol = solve(ab.imdp, cfg.lumped_horizon, model=model)
+        else:  # another task: its own solver, the same figures of its certified value
+            from .spec.solve import solve_task
+            sol = solve_task(ab.imdp, ab.grid, cfg.spec, cfg.lumped_horizon, model=model)
         lower = sol.lower[: ab.grid.n_cells]
         out.append(Entry(
             cells_per_axis=cfg.cells[0], dimension=cfg.ndim,

@@ -219,9 +219,9 @@ class Config:
         return len(self.cells)
 
     @property
-    def lumped_horizon(self) -> int:
-        """The horizon in steps of the abstraction: ``horizon / lump``."""
-        return self.horizon // self.lump
+    def lumped_horizon(self) -> int | None:
+        """The horizon in steps of the abstraction: ``horizon / lump`` (None: horizon inf)."""
+        return None if self.horizon is None else self.horizon // self.lump
 
     def replace(self, **changes: Any) -> Config:
         from dataclasses import replace
