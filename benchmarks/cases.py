@@ -185,6 +185,8 @@ def case_solver_prism() -> dict:
     return out
 
 
+from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered below)
+
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 

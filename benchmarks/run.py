@@ -60,6 +60,12 @@ def summary_lines(res: dict) -> list[str]:
     t3 = get("scale_3d", "mtp", "total_s")
     add("3-D 51,200 cells (triple integrator) MTP", t3, "<= 300 s",
         f"peak {get('scale_3d', 'peak_mb')} MB")
+    t = get("spec_inf", "plain", "solve_s")
+    add("44x44 STP reach-avoid, horizon inf (tol 1e-6), solve", t, "<= 2 s",
+        f"{get('spec_inf', 'plain', 'iterations')} iterations" if t else "")
+    td = get("spec_inf", "dfa", "solve_s")
+    add("  ... 3-state DFA task 'F (a & F b)', solve", td, "<= 3x plain",
+        f"{get('spec_inf', 'dfa_over_plain')}x plain" if td else "")
     g = res.get("growth", {})
     if "rows" in g:
         lines.append("")

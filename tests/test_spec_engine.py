@@ -174,3 +174,61 @@ def test_resolve_gather_equals_dense_reduction():
             assert np.array_equal(prod.resolve(post, worst), prod.resolve_dense(post, worst))
             assert np.array_equal(prod.resolve(post > 0.5, worst),
                                   prod.resolve_dense(post > 0.5, worst))
+
+
+# -- Storm on the exported product ----------------------------------------------------------
+storm = pytest.importorskip("stormpy")
+
+
+def storm_check(m, prod, horizon, tol=1e-12):
+    from mtimdp_cli.spec.export import product_model, storm_values
+    game = Layered(m, prod)
+    pm = product_model(m, prod, game.active)
+    return storm_values(pm, horizon)[pm.initial], game
+
+
+def graph_preserving(m):
+    """The model with every zero lower bound raised to 1/16 (where the row allows): Storm's
+    unbounded properties on interval models require that nature never drops a successor."""
+    lo = m.lo.copy()
+    for r in range(m.n_rows):
+        e = slice(m.row_ptr[r], m.row_ptr[r + 1])
+        zero = (lo[e] == 0) & (m.hi[e] >= 1 / 16)
+        if lo[e].sum() + zero.sum() / 16 <= 1:
+            lo[e] = np.where(zero, 1 / 16, lo[e])
+    return from_entries(m.n_states, m.choice_state, m.choice_action,
+                        np.repeat(np.arange(m.n_choices), m.row_lengths[m.choice_row]),
+                        m.cols, lo, m.hi, m.goal, m.avoid)
+
+
+@pytest.mark.parametrize("K", [None, 1, 3, 7])
+def test_storm_agrees_on_reach_avoid(K):
+    m = graph_preserving(A) if K is None else A
+    vals, game = storm_check(m, plain_product(m, "reach_avoid"), K)
+    want = solve_task(m, _Grid(), Spec(infinite=K is None, tolerance=1e-12), K)
+    assert np.max(np.abs(vals - want.lower)) <= 1e-9, (vals, want.lower)
+
+
+@pytest.mark.parametrize("K", [None, 1, 2, 6])
+def test_storm_agrees_on_safety(K):
+    m = graph_preserving(B) if K is None else B
+    vals, game = storm_check(m, plain_product(m, "safety"), K)
+    want = solve_task(m, _Grid(), Spec(type="safety", infinite=K is None, tolerance=1e-12), K)
+    assert np.max(np.abs(vals - want.lower)) <= 1e-9, (vals, want.lower)
+
+
+def test_storm_agrees_on_the_dfa_task():
+    m = graph_preserving(C)
+    a, b = 1 << DFA.atoms.index("a"), 1 << DFA.atoms.index("b")
+    prod = letters_product(m, DFA, np.array([0, a, b, 0]), np.zeros(4, np.int64))
+    vals, game = storm_check(m, prod, None)
+    opt = game.infinite(1e-12, 100000)
+    ev = game.infinite(1e-12, 100000, policy_choice=opt.choice[0])
+    want = prod.resolve(ev.lower)[prod.initial]
+    assert np.max(np.abs(vals - want)) <= 1e-9, (vals, want)
+    prod0 = c_product()
+    game0 = Layered(C, prod0)
+    for K in (1, 2, 4):  # bounded: zero lower bounds are fine for Storm
+        vals, _ = storm_check(C, prod0, K)
+        assert np.max(np.abs(vals - prod0.resolve(game0.finite(K).lower)[prod0.initial])) \
+            <= 1e-12

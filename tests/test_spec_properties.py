@@ -7,7 +7,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mtimdp_cli.imdp import from_entries
@@ -185,3 +185,26 @@ def test_safety_infinite_below_every_finite_horizon(m):
         assert np.all(safe <= v + 1e-12)  # the infinite-horizon certificate is below all
         prev = v
     assert np.all(np.abs(prev - safe) <= 1e-5)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_imdp(), st.sampled_from(["reach_avoid", "safety"]))
+def test_storm_agrees_on_random_graph_preserving_models(m, kind):
+    import pytest
+    pytest.importorskip("stormpy")
+    from mtimdp_cli.spec.export import product_model, storm_values
+
+    from .test_spec_engine import graph_preserving
+
+    m = graph_preserving(m)
+    assume(np.all(m.lo > 0))  # Storm's unbounded properties need graph-preserving intervals
+    prod = plain_product(m, kind)
+    game = Layered(m, prod)
+    opt = game.infinite(1e-12, 1000000)
+    pm = product_model(m, prod, game.active)
+    storm = storm_values(pm, None)[pm.initial]
+    if kind == "reach_avoid":
+        lo, hi = prod.resolve(opt.lower)[0], prod.resolve(opt.upper)[0]
+    else:
+        lo, hi = 1 - opt.upper[0], 1 - opt.lower[0]
+    assert np.all(storm >= lo - 1e-9) and np.all(storm <= hi + 1e-9), (storm, lo, hi)

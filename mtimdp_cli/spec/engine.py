@@ -325,12 +325,17 @@ class Layered:
 
     # -- infinite horizon --------------------------------------------------------------------
     def infinite(self, tolerance: float, max_iterations: int,
-                 policy_choice: np.ndarray | None = None) -> LayerSolution:
+                 policy_choice: np.ndarray | None = None,
+                 upper_start: np.ndarray | None = None) -> LayerSolution:
         """Interval iteration to ``tolerance``; with ``policy_choice`` (Q, S) global choice ids
         (-1: none), the values of that stationary policy instead of the optimum.
 
         Returns values of the objective's *reach* game: for safety the caller takes
         ``1 - upper`` as the certified value.
+
+        ``upper_start`` (Q, S), reach only: a pre-fixed point of the optimal operator ``F``
+        (the optimum's upper sequence) to start the policy's upper sequence from: ``F_pi <= F``,
+        so it is a pre-fixed point of ``F_pi`` too, hence above the policy's value.
         """
         t0 = time.perf_counter()
         reach = self.prod.objective == "reach"
@@ -357,6 +362,8 @@ class Layered:
         lo[one] = 1.0
         hi = lo.copy()
         hi[free] = 1.0
+        if upper_start is not None and reach:
+            hi[free] = np.maximum(np.minimum(1.0, upper_start[free]), lo[free])
         # policy: the attractor choice on probability-1 states, the safe choice on sure-safe
         # states, otherwise (below) the last strictly improving choice
         choice = np.full((self.Q, self.S), -1, np.int64)
@@ -364,31 +371,25 @@ class Layered:
         if not reach:
             choice[zero] = pick0[zero]
         label_worst = "min" if reach else "max"
-        it, gap, verified, last_try = 0, float(np.max(hi - lo, initial=0.0)), False, -OVI_EVERY
-        converged = gap <= tolerance
-        started = np.zeros((self.Q, self.S), bool)
-        while not converged and it < max_iterations:
-            it += 1
-            new_lo, new_hi, best_choice = self._step(plans, lo, hi, reach, label_worst)
-            improve = free & ((new_lo > lo) if reach else (new_hi < hi))
-            pick = free & (improve | ~started)
-            choice[pick] = best_choice[pick]
-            started |= free
-            change = float(np.max(np.abs(new_lo - lo)[free], initial=0.0))
-            lo = np.where(free, np.maximum(lo, new_lo), lo)
-            hi = np.where(free, np.minimum(hi, new_hi), hi)
-            gap = float(np.max((hi - lo)[free], initial=0.0))
-            if gap <= tolerance:
-                converged = True
-                break
-            if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
-                last_try = it
-                guess = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
-                _, g_hi, _ = self._step(plans, lo, guess, reach, label_worst)
-                if np.all(g_hi[free] <= guess[free]):
-                    hi, verified = guess, True
-                    gap = float(np.max((hi - lo)[free], initial=0.0))
-                    converged = gap <= tolerance
+        it, gaps, verified, converged = 0, [], False, True
+        # automaton states in reverse topological order of their components: a layer only reads
+        # layers it can move to, so each component converges with the later ones already fixed
+        # (at sound lower / upper bounds; their gaps are tolerance/4 so that they never keep an
+        # earlier layer from converging)
+        groups = self.layer_groups([q for q in plans])
+        for g, group in enumerate(groups):
+            tol = tolerance if g == len(groups) - 1 else tolerance / 4
+            gp = {q: plans[q] for q in group}
+            mask = np.zeros(self.Q, bool)
+            mask[group] = True
+            gfree = free & mask[:, None]
+            n, gap, ok, ver = self._iterate(gp, gfree, lo, hi, choice, reach, label_worst, tol,
+                                            max_iterations)
+            it += n
+            gaps.append(gap)
+            converged &= ok
+            verified |= ver
+        gap = float(max(gaps, default=0.0))
         if policy_choice is not None:
             choice = np.where(und, policy_choice, -1)
         policy = np.full((1, self.Q, self.S), NO_ACTION, np.int64)
@@ -399,6 +400,58 @@ class Layered:
                              choice=choice[None], iterations=it, gap=gap, converged=converged,
                              verified=verified, prob0=int(zero.sum()), prob1=int(one.sum()),
                              seconds=time.perf_counter() - t0)
+
+    def layer_groups(self, layers: list[int]) -> list[list[int]]:
+        """Strongly connected components of the automaton-layer graph (q -> q' when entering
+        some cell from q may lead to q'), later components first."""
+        step = self.prod.succ.any(axis=1)  # (Q, Q)
+        reach = step | np.eye(self.Q, dtype=bool)
+        for k in range(self.Q):  # transitive closure (Q is small)
+            reach |= reach[:, [k]] & reach[[k], :]
+        left = list(layers)
+        out = []
+        while left:
+            # a component none of whose layers reaches a remaining layer outside it
+            for q in left:
+                comp = [r for r in left if reach[q, r] and reach[r, q]]
+                if not any(reach[c, r] for c in comp for r in left if r not in comp):
+                    out.append(comp)
+                    left = [r for r in left if r not in comp]
+                    break
+        return out
+
+    def _iterate(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 choice: np.ndarray, reach: bool, label_worst: str, tolerance: float,
+                 max_iterations: int) -> tuple[int, float, bool, bool]:
+        """Interval iteration of the layers in ``plans`` (``lo``, ``hi``, ``choice`` updated in
+        place). Returns (iterations, gap, converged, verified)."""
+        it, verified, last_try = 0, False, -OVI_EVERY
+        gap = float(np.max((hi - lo)[free], initial=0.0))
+        converged = gap <= tolerance
+        started = np.zeros((self.Q, self.S), bool)
+        while not converged and it < max_iterations:
+            it += 1
+            new_lo, new_hi, best_choice = self._step(plans, lo, hi, reach, label_worst)
+            improve = free & ((new_lo > lo) if reach else (new_hi < hi))
+            pick = free & (improve | ~started)
+            choice[pick] = best_choice[pick]
+            started |= free
+            change = float(np.max(np.abs(new_lo - lo)[free], initial=0.0))
+            lo[free] = np.maximum(lo, new_lo)[free]
+            hi[free] = np.minimum(hi, new_hi)[free]
+            gap = float(np.max((hi - lo)[free], initial=0.0))
+            if gap <= tolerance:
+                converged = True
+                break
+            if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
+                last_try = it
+                guess = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
+                _, g_hi, _ = self._step(plans, lo, guess, reach, label_worst)
+                if np.all(g_hi[free] <= guess[free]):
+                    hi[free], verified = guess[free], True
+                    gap = float(np.max((hi - lo)[free], initial=0.0))
+                    converged = gap <= tolerance
+        return it, gap, converged, verified
 
     def _step(self, plans: dict, lo: np.ndarray, hi: np.ndarray, reach: bool,
               label_worst: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

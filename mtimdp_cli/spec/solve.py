@@ -86,7 +86,8 @@ def solve_task(imdp: IMDP, grid: Grid, spec: Spec, horizon: int | None, *, model
         source = "optimal"
     else:
         opt = game.infinite(spec.tolerance, spec.max_iterations)
-        ev = game.infinite(spec.tolerance, spec.max_iterations, policy_choice=opt.choice[0])
+        ev = game.infinite(spec.tolerance, spec.max_iterations, policy_choice=opt.choice[0],
+                           upper_start=opt.upper)
         info = {"tolerance": spec.tolerance, "iterations": opt.iterations, "gap": opt.gap,
                 "converged": opt.converged, "verified_upper": opt.verified,
                 "prob0_states": opt.prob0, "prob1_states": opt.prob1,
