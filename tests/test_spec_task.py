@@ -235,3 +235,25 @@ def test_controller_tracks_the_automaton(tmp_path):
     assert res.status.tolist() == [3]  # GOAL: the task is done
     grid = grid_of(parse_config(cfg_with(), source="c.yaml"))
     assert ctl.lower_bound.shape == (grid.n_cells,)
+
+
+def test_solve_with_storm_checks_the_product(tmp_path):
+    pytest.importorskip("stormpy")
+    raw = yaml.safe_load((CONFIGS / "double_integrator_safety.yaml").read_text())
+    raw["partition"]["cells"] = [18, 18]  # STP has actions from 18 cells per axis on
+    raw["method"] = "stp"
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    run = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "r"), "-q"])
+    assert run.exit_code == 0, run.output
+    res = CliRunner().invoke(cli, ["solve", str(tmp_path / "r"), "--backend", "storm", "--json"])
+    assert res.exit_code == 0, res.output
+    check = json.loads(res.output)["storm_check"]
+    assert check["property"] == 'Pmin=? [ F<=10 "unsafe" ]'
+    assert check["max_abs_diff"] <= 1e-9 and check["model_states"] > 100
+    # unbounded on a model with zero lower bounds: Storm cannot, one line, exit 2
+    raw["horizon"] = "inf"
+    cfg.write_text(yaml.safe_dump(raw))
+    CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "i"), "-q"])
+    res = CliRunner().invoke(cli, ["solve", str(tmp_path / "i"), "--backend", "storm"])
+    assert res.exit_code == 2 and "graph-preserving" in res.output

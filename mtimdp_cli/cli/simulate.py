@@ -78,7 +78,8 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
         for s in data["per_start"]]
     verdict = (f"VIOLATIONS: {v} of {n_starts} starts have an empirical rate significantly "
                f"below the certified bound" if v else "no violation")
-    summary = (f"{n_starts} starts x {data['runs']} runs, K = {data['horizon']}, "
+    steps = f"{data['steps']} steps" if data.get("steps") else f"K = {data['horizon']}"
+    summary = (f"{n_starts} starts x {data['runs']} runs, {steps}, "
                f"seed {data['seed']}, noise {data['noise']}: {verdict} "
                f"(CI upper < bound at delta = {data['delta']:g}; "
                f"false-alarm bound {data['false_alarm_bound']:.2g}); "
