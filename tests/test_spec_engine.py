@@ -232,3 +232,46 @@ def test_storm_agrees_on_the_dfa_task():
         vals, _ = storm_check(C, prod0, K)
         assert np.max(np.abs(vals - prod0.resolve(game0.finite(K).lower)[prod0.initial])) \
             <= 1e-12
+
+
+def _prism():
+    import os
+    from pathlib import Path
+
+    from mtimdp_cli.errors import BackendError
+    from mtimdp_cli.solvers.prism import find_prism
+    try:
+        return find_prism()
+    except BackendError:
+        path = Path("/opt/prism/bin/prism")
+        if path.is_file() and os.access(path, os.X_OK):
+            return str(path)
+        pytest.skip("PRISM not found: set MTIMDP_PRISM or put prism on PATH")
+
+
+@pytest.mark.parametrize("case", ["reach_avoid", "safety", "dfa"])
+@pytest.mark.parametrize("K", [None, 3])
+def test_prism_agrees_on_the_exported_product(case, K):
+    from mtimdp_cli.spec.export import prism_values, product_model
+    exe = _prism()
+    m = {"reach_avoid": A, "safety": B, "dfa": C}[case]
+    m = graph_preserving(m) if K is None else m
+    if case == "dfa":
+        a, b = 1 << DFA.atoms.index("a"), 1 << DFA.atoms.index("b")
+        prod = letters_product(m, DFA, np.array([0, a, b, 0]), np.zeros(4, np.int64))
+    else:
+        prod = plain_product(m, case)
+    game = Layered(m, prod)
+    pm = product_model(m, prod, game.active)
+    vals = prism_values(pm, K, prism=exe)[pm.initial]
+    if K is None:
+        opt = game.infinite(1e-12, 100000)
+        if prod.objective == "reach":
+            want = prod.resolve(opt.lower)[prod.initial]
+        else:
+            want = 1 - opt.upper[0]
+        tol = 1e-9  # PRISM run with -epsilon 1e-12 -absolute
+    else:
+        want = prod.resolve(game.finite(K).lower)[prod.initial]
+        tol = 1e-9  # the eps raise of zero lower bounds moves K-step values by ~1e-11
+    assert np.max(np.abs(vals - want)) <= tol, (vals, want)

@@ -257,3 +257,21 @@ def test_solve_with_storm_checks_the_product(tmp_path):
     CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "i"), "-q"])
     res = CliRunner().invoke(cli, ["solve", str(tmp_path / "i"), "--backend", "storm"])
     assert res.exit_code == 2 and "graph-preserving" in res.output
+
+
+def test_solve_with_prism_checks_the_product(tmp_path):
+    from .test_spec_engine import _prism
+    exe = _prism()
+    raw = yaml.safe_load((CONFIGS / "double_integrator_safety.yaml").read_text())
+    raw["partition"]["cells"] = [18, 18]
+    raw["method"] = "stp"
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    run = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "r"), "-q"])
+    assert run.exit_code == 0, run.output
+    res = CliRunner().invoke(cli, ["solve", str(tmp_path / "r"), "--backend", "prism",
+                                   "--prism", exe, "--json"])
+    assert res.exit_code == 0, res.output
+    check = json.loads(res.output)["prism_check"]
+    assert check["property"] == 'Pminmax=? [ F<=10 "unsafe" ]'
+    assert check["max_abs_diff"] <= 1e-9 and check["model_states"] > 100

@@ -183,14 +183,13 @@ def storm_values(pm: ProductModel, horizon: int | None, precision: float = 1e-12
 
 def check_backend(imdp: IMDP, sol: SpecSolution, backend: str, prism: str | None = None
                   ) -> dict:
-    """Check the bundled values of a solved task against Storm on the exported product.
+    """Check the bundled values of a solved task against Storm or PRISM on the exported product.
 
     Returns a summary: the property, the model size and the largest difference from the
     bundled optimum (infinite horizon: from its interval ``[lower, upper]``).
     """
-    if backend != "storm":
-        raise BackendError("tasks other than finite-horizon reach-avoid are checked with Storm "
-                           "(--backend storm); PRISM: export the product with `mtimdp export`")
+    if backend not in ("storm", "prism"):
+        raise BackendError(f"unknown backend {backend!r} for checking a task")
     if sol.model == "rmdp" and imdp.has_subregions:
         raise BackendError("the Storm check of a task uses the interval hull: solve with "
                            "--model imdp")
@@ -198,7 +197,8 @@ def check_backend(imdp: IMDP, sol: SpecSolution, backend: str, prism: str | None
 
     game = Layered(imdp, sol.product, "imdp")
     pm = product_model(imdp, sol.product, game.active)
-    vals = storm_values(pm, sol.horizon)[pm.initial]
+    vals = (storm_values(pm, sol.horizon) if backend == "storm" else
+            prism_values(pm, sol.horizon, prism=prism))[pm.initial]
     N = len(sol.lower) - 1
     if sol.horizon is None:
         opt = game.infinite(sol.spec.tolerance, sol.spec.max_iterations)
@@ -212,6 +212,59 @@ def check_backend(imdp: IMDP, sol: SpecSolution, backend: str, prism: str | None
         diff = np.maximum(np.maximum(lo - vals, vals - hi), 0.0)[:N]
     else:
         diff = np.abs(vals - sol.lower)[:N]
-    return {"property": pm.property_text(sol.horizon), "model_states": pm.imdp.n_states,
+    prop = pm.property_text(sol.horizon) if backend == "storm" else \
+        prism_property(pm, sol.horizon)
+    return {"property": prop, "model_states": pm.imdp.n_states,
             "model_choices": pm.imdp.n_choices, "uncertain_label_states": pm.uncertain_states,
             "max_abs_diff": float(diff.max(initial=0.0)), "values": vals[:N]}
+
+
+def prism_property(pm: ProductModel, horizon: int | None) -> str:
+    """PRISM's IMDP property for the task: ``Pmaxmin=? [ F "goal" ]`` (reach-type) or
+    ``Pminmax=? [ F "unsafe" ]`` (safety, value ``1 -`` it); ``F<=K`` for a finite horizon."""
+    bound = "" if horizon is None else f"<={int(horizon)}"
+    if pm.objective == "safety":
+        return f'Pminmax=? [ F{bound} "unsafe" ]'
+    return f'Pmaxmin=? [ F{bound} "goal" ]'
+
+
+def prism_values(pm: ProductModel, horizon: int | None, prism: str | None = None,
+                 workdir: str | None = None) -> np.ndarray:
+    """Real PRISM's robust values of the model's states for :func:`prism_property`.
+
+    PRISM rejects zero lower bounds; the export raises them to ``eps = 1e-12``, which moves a
+    K-step value by at most ``K x`` the largest raise of a row (``solvers.explicit``) but can
+    change an unbounded value arbitrarily (it removes nature's end components), so unbounded
+    checks need a model without zero lower bounds (as Storm's).
+    """
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from ..solvers.prism import _check_prism_output, _read_vector, find_prism
+    from ..solvers.prism_export import export_prism
+
+    exe = find_prism(prism)
+    zero = int(np.sum(pm.imdp.lo == 0))
+    if horizon is None and zero:
+        raise BackendError(f"PRISM (which rejects zero lower bounds) can check an unbounded task "
+                           f"only without them; this product has {zero}: use the bundled "
+                           "solver")
+    if horizon is not None and pm.uncertain_states:
+        raise BackendError("a finite-horizon task with uncertain labels has no one-step-per-"
+                           "system-step product for PRISM: align the regions with the grid")
+    with tempfile.TemporaryDirectory(prefix="mtimdp-prism-", dir=workdir) as tmp:
+        wd = Path(tmp)
+        exp = export_prism(pm.imdp, wd, "model", horizon or 0, model="imdp")
+        (wd / "task.props").write_text(prism_property(pm, horizon) + "\n")
+        vec = wd / "values.txt"
+        cmd = [exe, "-importmodel", "model.tra,sta,lab", "-ex", "-epsilon", "1e-12", "-absolute",
+               "task.props", "-exportvector",
+               vec.name]
+        try:
+            proc = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, check=False)
+        except OSError as exc:
+            raise BackendError(f"could not run PRISM ({exe}): {exc}") from None
+        _check_prism_output(proc, exe, [vec], None)
+        vals = _read_vector(vec, exp.states)[: pm.imdp.n_states]
+    return 1.0 - vals if pm.objective == "safety" else vals
