@@ -22,6 +22,8 @@ import yaml
 
 from .errors import ConfigError, Text
 from .paper_mode import PaperMode
+from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
+from .spec.model import TYPES as SPEC_TYPES
 
 
 @dataclass(frozen=True)
@@ -47,8 +49,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "name": F("token", doc="run name (letters, digits, '._-', at most 100 characters, "
                   "not starting with a dot); default: the file name without extension"),
         "seed": F("int", default=0, low=0, doc="master seed for everything random"),
-        "horizon": F("int", required=True, low=0, high=100000,
-                     doc="K, time steps to reach the goal (a multiple of system.lump)"),
+        "horizon": F("horizon", required=True, low=0, high=100000,
+                     doc="K, time steps to reach the goal (a multiple of system.lump); inf: no "
+                         "bound (see spec.tolerance)"),
         "method": F("choice", default="mtp", choices=("stp", "mtp"),
                     doc="single-target (STP) or multiple-target (MTP) abstraction"),
     },
@@ -73,7 +76,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "lower": F("vector", required=True, shape=("m",)),
         "upper": F("vector", required=True, shape=("m",)),
     },
-    "goal": {"boxes": F("boxes", required=True, doc="list of {lower, upper} boxes")},
+    "goal": {"boxes": F("boxes", doc="list of {lower, upper} boxes")},
     "unsafe": {"boxes": F("boxes", default=(), doc="list of {lower, upper} boxes")},
     "noise": {
         "samples_file": F("str", doc=".npy or .csv file of recorded noise samples, Z x n"),
@@ -139,6 +142,19 @@ SCHEMA: dict[str, dict[str, Field]] = {
                    doc="level of each start's confidence interval (1 - delta)"),
         "starts": F("choice", default="centres", choices=("centres",)),
     },
+    "spec": {
+        "type": F("choice", default="reach_avoid", choices=SPEC_TYPES,
+                  doc="the task: reach_avoid, reach, safety or temporal (regions + ltlf/dfa)"),
+        "tolerance": F("float", default=DEFAULT_TOLERANCE, low=0.0, high=1.0, low_open=True,
+                       doc="horizon inf: stop when the lower and upper sequences are this close"),
+        "max_iterations": F("int", default=100000, low=1, high=10**8,
+                            doc="horizon inf: cap on interval-iteration steps"),
+        "steps": F("int", default=200, low=1, high=10**6,
+                   doc="horizon inf: steps per simulated trajectory"),
+        "regions": F("regions", doc="temporal: {name: [boxes]}"),
+        "ltlf": F("str", doc="temporal: co-safe LTLf formula over the region names"),
+        "dfa": F("dfa", doc="temporal: {states, initial, accepting, transitions}"),
+    },
 }
 #: Sections whose YAML value is a list rather than a mapping (stored under one pseudo-key).
 LIST_SECTIONS = {"goal": "boxes", "unsafe": "boxes"}
@@ -179,7 +195,7 @@ class Config:
     u_upper: np.ndarray
     goal: np.ndarray  # (k, 2, n): lower/upper corners
     unsafe: np.ndarray
-    horizon: int
+    horizon: int | None  # None: horizon inf (spec.infinite)
     method: str
     noise: NoiseSpec
     beta: float
@@ -196,15 +212,16 @@ class Config:
     simulate: dict
     paper: PaperMode = PaperMode()
     lump: int = 1  # T: time steps per step of the abstraction (module lumping)
+    spec: Spec = field(default_factory=Spec)  # the task (default: finite reach-avoid)
 
     @property
     def ndim(self) -> int:
         return len(self.cells)
 
     @property
-    def lumped_horizon(self) -> int:
-        """The horizon in steps of the abstraction: ``horizon / lump``."""
-        return self.horizon // self.lump
+    def lumped_horizon(self) -> int | None:
+        """The horizon in steps of the abstraction: ``horizon / lump`` (None: horizon inf)."""
+        return None if self.horizon is None else self.horizon // self.lump
 
     def replace(self, **changes: Any) -> Config:
         from dataclasses import replace
@@ -226,8 +243,10 @@ class Config:
         unseen: dict[str, Any] = {"rule": self.unseen, "pilot": self.pilot, "margin": self.margin}
         if self.window is not None:
             unseen["window"] = _plain(self.window)
+        extra = {} if self.spec.is_default else {"spec": self.spec.to_raw()}
         return {
-            "name": self.name, "seed": self.seed, "horizon": self.horizon, "method": self.method,
+            "name": self.name, "seed": self.seed,
+            "horizon": "inf" if self.horizon is None else self.horizon, "method": self.method,
             "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q),
                        **({"lump": self.lump} if self.lump != 1 else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
@@ -246,6 +265,7 @@ class Config:
             "expect": {k: _plain(v) for k, v in self.expect.items()},
             "simulate": dict(self.simulate),
             **({"paper": self.paper.to_dict()} if self.paper.active else {}),
+            **extra,
         }
 
 
@@ -389,7 +409,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
 
     A, B = sysv["A"], sysv["B"]
     lump = _lump(v, A, B, sysv["lump"], "lump" in sections["system"])
-    if top["horizon"] % lump:
+    if top["horizon"] != math.inf and top["horizon"] % lump:
         raise v.error("horizon", f"a multiple of system.lump = {lump} (the horizon counts time "
                       f"steps, {lump} per step of the abstraction)", top["horizon"])
     q = sysv["q"] if sysv["q"] is not None else np.zeros(n)
@@ -404,8 +424,19 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     if np.any(uhi - ulo <= 0):
         raise v.error("inputs", "a box with non-empty interior (Assumption 1: Pre sets must "
                       "have volume)", Text(f"lower {ulo.tolist()}, upper {uhi.tolist()}"))
-    goal = v.boxes_inside("goal", vals["goal"]["boxes"], lo, hi, allow_empty=False)
+    goal_boxes = vals["goal"]["boxes"]
+    goal = v.boxes_inside("goal", np.zeros((0, 2, n)) if goal_boxes is None else goal_boxes, lo,
+                          hi, allow_empty=True)
     unsafe = v.boxes_inside("unsafe", vals["unsafe"]["boxes"], lo, hi, allow_empty=True)
+    regions = vals["spec"]["regions"]
+    for name, boxes in (regions or {}).items():
+        v.boxes_inside(f"spec.regions.{name}", boxes, lo, hi, allow_empty=False)
+    spec = make_spec(v, vals["spec"], top["horizon"], goal_boxes is not None, goal, unsafe,
+                     regions)
+    if lump != 1 and not spec.is_default:
+        raise v.error("spec", "the default task (finite-horizon reach-avoid) with system.lump "
+                      f"= {lump}", Text(f"spec.type {spec.type}"
+                                        + (", horizon inf" if spec.infinite else "")))
     noise = _noise_spec(v, vals["noise"], top["seed"], base_dir, n)
     tg = vals["targets"]
     if top["method"] == "mtp" and not tg["shapes"] and not tg["singletons"]:
@@ -431,7 +462,8 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     return Config(
         name=top["name"] or default_name, source=source, seed=top["seed"], A=A, B=B, q=q,
         domain_lower=lo, domain_upper=hi, cells=tuple(int(c) for c in vals["partition"]["cells"]),
-        u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe, horizon=top["horizon"],
+        u_lower=ulo, u_upper=uhi, goal=goal, unsafe=unsafe,
+        horizon=None if spec.infinite else top["horizon"],
         method=top["method"], noise=noise, beta=vals["confidence"]["beta"],
         target_shapes=tuple(tuple(s) for s in tg["shapes"]), singletons=tg["singletons"],
         lattice=None if tg["lattice"] is None else tuple(int(v) for v in tg["lattice"]),
@@ -440,7 +472,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
         simulate=vals["simulate"],
-        paper=PaperMode(**vals["paper"]), lump=lump,
+        paper=PaperMode(**vals["paper"]), lump=lump, spec=spec,
     )
 
 
@@ -628,6 +660,21 @@ class _Validator:
             return arr
         if f.kind == "boxes":
             return self.boxes(name, x, dims)
+        if f.kind == "horizon":  # a step count K, or inf (YAML .inf or the word inf)
+            if x == math.inf or (isinstance(x, str) and x.strip().lower() in ("inf", ".inf")):
+                return math.inf
+            if isinstance(x, bool) or not isinstance(x, int) or not f.low <= x <= f.high:
+                raise self.error(name, "an integer" + _range_text(f) + ", or inf", x)
+            return int(x)
+        if f.kind == "regions":
+            if not isinstance(x, dict) or not x or not all(
+                    isinstance(k, str) and k.isidentifier() for k in x):
+                raise self.error(name, "a mapping {name: [boxes]} with identifier names", x)
+            return {k: self.boxes(f"{name}.{k}", b, dims) for k, b in sorted(x.items())}
+        if f.kind == "dfa":
+            if not isinstance(x, dict):
+                raise self.error(name, "a mapping {states, initial, accepting, transitions}", x)
+            return x
         if f.kind == "shapes":
             if not isinstance(x, list) or not all(
                     isinstance(s, list) and s and all(isinstance(i, int) and not isinstance(i, bool)
