@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import betaincinv
 
 from .partition import Grid
 
@@ -42,6 +41,8 @@ def pac_bounds(k_out: np.ndarray, Z: int, beta: float) -> tuple[np.ndarray, np.n
         ``beta/(2Z) = 1 - sum_{i<=k-1} C(Z,i)(1-p)^i p^(Z-i)``, computed as
         ``1 - Beta.ppf(beta/(2Z); k, Z-k+1)`` (the same quantity, without cancellation).
     """
+    from scipy.special import betaincinv  # ~0.25 s to import: only where a build needs it
+
     k = np.asarray(k_out, np.int64)
     if np.any((k < 0) | (k > Z)):
         raise ValueError("k_out must lie in 0..Z")

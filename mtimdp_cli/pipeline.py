@@ -18,13 +18,12 @@ from .imdp import IMDP
 from .output import atomic_files, write_json
 from .runs import CONFIG_FILE, load_run
 from .simulation import default_starts, fresh_seed, noise_source, simulate
-from .solvers import bundled
+from .solvers import BACKENDS, bundled
 from .solvers.solution import Solution
 
 SIMULATION_FILE = "simulation.json"
 SOLUTION_FILE = "solution.json"
 POLICY_FILE = "policy.npy"
-BACKENDS = ("bundled", "prism", "storm")
 
 
 def run_backend(imdp: IMDP, horizon: int, backend: str, model: str, *, prism: str | None = None,

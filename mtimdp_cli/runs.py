@@ -8,14 +8,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
-from .abstraction import Abstraction
 from .config import Config, load_config
 from .errors import InputError
 from .imdp import IMDP
 from .output import atomic_dir, read_json, write_json
+
+if TYPE_CHECKING:  # the abstraction pulls in scipy: not needed to read a run
+    from .abstraction import Abstraction
 
 MODEL_FILE = "abstraction.npz"
 BUILD_FILE = "build.json"

@@ -22,8 +22,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import beta as beta_dist
-from tqdm import tqdm
 
 from .config import Config
 from .controller import Controller, Status
@@ -136,8 +134,11 @@ def clopper_pearson(successes: np.ndarray, runs: np.ndarray | int,
     k = np.asarray(successes, np.float64)
     n = np.broadcast_to(np.asarray(runs, np.float64), k.shape)
     with np.errstate(invalid="ignore"):
-        lo = np.where(k > 0, beta_dist.ppf(delta / 2, np.maximum(k, 1), n - k + 1), 0.0)
-        hi = np.where(k < n, beta_dist.ppf(1 - delta / 2, k + 1, np.maximum(n - k, 1)), 1.0)
+        # Quantiles of Beta(a, b): betaincinv(a, b, q) (scipy.stats would add ~0.5 s of import).
+        from scipy.special import betaincinv
+
+        lo = np.where(k > 0, betaincinv(np.maximum(k, 1), n - k + 1, delta / 2), 0.0)
+        hi = np.where(k < n, betaincinv(k + 1, np.maximum(n - k, 1), 1 - delta / 2), 1.0)
     return lo, hi
 
 
@@ -230,6 +231,8 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     SimulationResult
     """
     import time
+
+    from tqdm import tqdm
 
     t0 = time.perf_counter()
     starts = np.asarray(starts, np.float64)

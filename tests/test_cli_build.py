@@ -113,9 +113,9 @@ def test_verify_geometry_agrees_and_a_disagreement_fails(tmp_path, monkeypatch):
     res = run("build", cfg, "--out", str(tmp_path / "ok"), "--no-prism", "--verify-geometry", "30")
     assert "geometry: 60 pairs re-decided by the reference, all agree" in res.output
 
-    import mtimdp_cli.cli.build as build_cmd
+    import mtimdp_cli.geometry_check as geometry_check  # build imports it when it runs
 
-    monkeypatch.setattr(build_cmd, "verify_sample", lambda ab, n, seed: ["cell 7, target 3: x"])
+    monkeypatch.setattr(geometry_check, "verify_sample", lambda ab, n, seed: ["cell 7, target 3: x"])
     bad = CliRunner().invoke(cli, ["build", cfg, "--out", str(tmp_path / "bad"), "--no-prism",
                                    "--verify-geometry", "5"])
     assert bad.exit_code == 2

@@ -233,12 +233,20 @@ def test_bad_options():
 
 
 def test_numba_missing(monkeypatch):
-    monkeypatch.setattr(kernels, "_numba", None)
+    monkeypatch.setattr(kernels, "_NUMBA", None)
     assert kernels.resolve_kernel("auto") == "numpy"
     with pytest.raises(BackendError, match="numba"):
         solve(build(2, [(0, 0, {1: (1.0, 1.0)})], goal=(1,)), 1, kernel="numba")
     sol = solve(build(2, [(0, 0, {1: (1.0, 1.0)})], goal=(1,)), 1, kernel="auto")
     assert sol.lower.tolist() == [1.0, 1.0]
+
+
+def test_auto_kernel_weighs_numba_start_up():
+    small = kernels._NUMBA_MIN_WORK - 1
+    assert kernels.resolve_kernel("auto", small) == "numpy"
+    want = "numba" if kernels.numba_available() else "numpy"
+    assert kernels.resolve_kernel("auto", kernels._NUMBA_MIN_WORK) == want
+    assert kernels.resolve_kernel("auto") == want
 
 
 def test_progress_bar_does_not_change_results(capsys):

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..batch import case_names, run_batch
 from .main import cli, common_options, emit, pipeline_options, show_progress, warn
 
 
@@ -32,6 +31,8 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
     JUnit report. Exit status 0 when every config ran and met its expect block, 1 when any
     missed it or could not run, 2 for bad usage.
     """
+    from ..batch import case_names, run_batch
+
     r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
                   simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)

@@ -6,12 +6,8 @@ from pathlib import Path
 
 import click
 
-from ..abstraction import build_abstraction
-from ..config import load_config
 from ..errors import ModelError
-from ..geometry_check import verify_sample
-from ..runs import save_build
-from ..solvers.prism_export import EXPORT_ROOT, export_build
+from ..solvers import EXPORT_ROOT
 from .main import cli, common_options, emit, show_progress, warn
 
 
@@ -38,10 +34,17 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool, prism
     the effective config, all at once: a failed build leaves no partial folder. Also exports
     the model for PRISM (skip with --no-prism on very large models).
     """
+    from ..abstraction import build_abstraction
+    from ..config import load_config
+    from ..runs import save_build
+    from ..solvers.prism_export import export_build
+
     cfg = load_config(config)
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
     out = out or Path("runs") / f"{cfg.name}-{ab.method}"
     if verify_geometry:
+        from ..geometry_check import verify_sample
+
         problems = verify_sample(ab, verify_geometry, cfg.seed)
         if problems:
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "

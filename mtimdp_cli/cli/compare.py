@@ -6,9 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..compare import compare as run_compare
-from ..compare import render
-from ..config import load_config
 from ..errors import ConfigError
 from .main import cli, common_options, show_progress
 
@@ -32,6 +29,10 @@ def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, n
     method enables no action. All builds share the same noise samples. MTP is solved both as
     the paper's interval hull (MTP) and as the exact multiple-target model (MTP-RMDP).
     """
+    from ..compare import compare as run_compare
+    from ..compare import render
+    from ..config import load_config
+
     cfg = load_config(config)
     try:
         sizes = tuple(int(p) for p in partitions.split(","))

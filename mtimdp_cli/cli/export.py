@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..runs import load_run
-from ..solvers.prism_export import EXPORT_ROOT, export_name, export_prism
+from ..solvers import EXPORT_ROOT
 from .main import cli, common_options, emit
 
 #: Default folder of DRN exports, relative to the current directory.
@@ -31,6 +30,9 @@ DRN_ROOT = "storm_models"
 def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon: int | None,
            quiet: bool, as_json: bool) -> None:
     """Export the interval MDP of the run folder DIR for PRISM or Storm."""
+    from ..runs import load_run
+    from ..solvers.prism_export import export_name, export_prism
+
     run = load_run(run_dir)
     base = export_name(str(run.build.get("name", run_dir.name)),
                        str(run.build.get("method", "model")))

@@ -10,7 +10,6 @@ from collections.abc import Callable
 import click
 
 from ..errors import MtimdpError
-from ..output import to_jsonable
 
 
 class UserError(click.ClickException):
@@ -40,7 +39,7 @@ def common_options(f: Callable) -> Callable:
 
 def pipeline_options(f: Callable) -> Callable:
     """--method, --backend, --runs, --no-simulate: shared by `run` and `batch`."""
-    from ..pipeline import BACKENDS
+    from ..solvers import BACKENDS
 
     for option in reversed([
         click.option("--method", type=click.Choice(["stp", "mtp"]), default=None,
@@ -59,6 +58,8 @@ def pipeline_options(f: Callable) -> Callable:
 def emit(result: dict, as_json: bool, text: str) -> None:
     """Print the command's result: JSON for machines, ``text`` for people."""
     if as_json:
+        from ..output import to_jsonable
+
         click.echo(json.dumps(to_jsonable(result)))
     else:
         click.echo(text)

@@ -7,10 +7,6 @@ from pathlib import Path
 import click
 
 from ..errors import MtimdpError
-from ..output import atomic_files
-from ..pipeline import load_controller, load_run_config
-from ..plot import plot_heatmap, plot_partition, plot_trajectories, trajectory_starts
-from ..simulation import fresh_seed, noise_source
 from .main import cli, common_options, emit, warn
 from .simulate import parse_x0
 
@@ -32,6 +28,11 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     (goal, unsafe, cells without action) and, for 2-D states, trajectories.png (closed-loop
     samples over the heatmap). Needs matplotlib: pip install 'mtimdp-cli[plot]'.
     """
+    from ..output import atomic_files
+    from ..pipeline import load_controller, load_run_config
+    from ..plot import plot_heatmap, plot_partition, plot_trajectories, trajectory_starts
+    from ..simulation import fresh_seed, noise_source
+
     ctl = load_controller(folder)
     out = out or folder
     starts = parse_x0(x0, ctl.ndim) if x0 else None

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..pipeline import run_config
 from .main import cli, common_options, emit, pipeline_options, show_progress, warn
 
 
@@ -23,6 +22,8 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
     Leaves a run folder with abstraction.npz, build.json, solution.json, policy.npy,
     controller.json and simulation.json, and prints a short summary.
     """
+    from ..pipeline import run_config
+
     r = run_config(config, out, method=method, backend=backend, runs=runs,
                    simulate_starts=not no_simulate, progress=show_progress(quiet, as_json))
     warn(r["warnings"], quiet or as_json)

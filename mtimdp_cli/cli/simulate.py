@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
 from ..errors import MtimdpError
-from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
 from .main import cli, common_options, emit, show_progress, warn
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def parse_x0(texts: tuple[str, ...], n: int) -> np.ndarray:
     """``("x1,x2", ...)`` -> (P, n) float64; one-line MtimdpError for a malformed state."""
+    import numpy as np
+
     out = []
     for text in texts:
         parts = [p.strip() for p in text.split(",")]
@@ -64,6 +68,8 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
     FOLDER/simulation.json. A start VIOLATES its bound when the upper end of its confidence
     interval lies below the certified lower bound; the exit status is 0 either way.
     """
+    from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
+
     starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
     data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
                                   noise=noise, delta=delta,

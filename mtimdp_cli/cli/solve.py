@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..pipeline import BACKENDS, solve_run, solve_tra
+from ..solvers import BACKENDS
 from .main import cli, common_options, emit, show_progress, warn
 
 
@@ -36,6 +36,8 @@ def solve(target: Path, backend: str, horizon: int | None, model: str | None, pr
     TARGET is a run folder from `mtimdp build` (writes solution.json, policy.npy and
     controller.json into it) or a PRISM explicit model NAME.tra with NAME.lab beside it.
     """
+    from ..pipeline import solve_run, solve_tra
+
     progress = show_progress(quiet, as_json)
     if target.is_dir():  # a run folder (load_run says so if it is not one)
         if goal or avoid or out:

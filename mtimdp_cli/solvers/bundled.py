@@ -52,7 +52,8 @@ def solve(imdp: IMDP, horizon: int, *, model: str = "imdp", kernel: str = "auto"
         ``"imdp"`` (each choice's own row) or ``"rmdp"`` (min over its sub-region rows; the same
         as ``"imdp"`` when the model has no sub-regions).
     kernel : str
-        ``"auto"`` (numba when installed, else numpy), ``"numpy"`` or ``"numba"``.
+        ``"auto"`` (numba when installed and the solve is large, else numpy; see
+        :func:`.kernels.resolve_kernel`), ``"numpy"`` or ``"numba"``.
     progress : bool
         Show a progress bar over the steps on stderr.
 
@@ -158,7 +159,8 @@ def _iterate(imdp: IMDP, horizon: int, model: str, kernel: str, progress: bool,
     K = check_horizon(horizon)
 
     plan = _plan(imdp, model)
-    kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, plan.rows, kernel)
+    kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, plan.rows, kernel,
+                       steps=K)
     S = imdp.n_states
     n_active_choices = len(plan.labels)
     choice_pos = np.arange(n_active_choices, dtype=np.int64)

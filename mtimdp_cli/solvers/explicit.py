@@ -231,7 +231,7 @@ def _fmt(x: np.ndarray) -> list[str]:
 
 
 def choice_blocks(m: IMDP, labels: list[str], line: str, entry: str = "{c} [{lo},{hi}]",
-                  choice_head: str = "", chunk: int = 65536
+                  choice_head: str = "", chunk: int = 65536, chunk_entries: int = 1 << 17
                   ) -> Iterator[list[tuple[int, str]]]:
     """Text of every choice, one string per choice, in chunks of choices.
 
@@ -250,6 +250,9 @@ def choice_blocks(m: IMDP, labels: list[str], line: str, entry: str = "{c} [{lo}
     choice_head : str
         Format written once before the lines of each choice (fields ``{s}``, ``{k}``,
         ``{label}``).
+    chunk, chunk_entries : int
+        A chunk ends after ``chunk`` choices or once it holds ``chunk_entries`` transitions:
+        writing a file in pieces of a few MB is several times faster than in one huge string.
 
     Yields
     ------
@@ -267,12 +270,19 @@ def choice_blocks(m: IMDP, labels: list[str], line: str, entry: str = "{c} [{lo}
     entries = entries.tolist()
     cs = m.choice_state
     local = (np.arange(m.n_choices) - m.state_ptr[cs]).tolist()
-    starts = m.row_ptr[m.choice_row].tolist()
-    ends = m.row_ptr[m.choice_row + 1].tolist()
-    states = cs.tolist()
-    for lo_c in range(0, m.n_choices, chunk):
+    starts = m.row_ptr[m.choice_row]
+    ends = m.row_ptr[m.choice_row + 1]
+    # Chunk boundaries: every ``chunk`` choices and every ``chunk_entries`` transitions.
+    done = np.cumsum(ends - starts) // max(chunk_entries, 1)
+    cuts = np.flatnonzero(np.diff(done)) + 1
+    bounds = np.union1d(np.concatenate([cuts, np.arange(0, m.n_choices, chunk)]),
+                        [m.n_choices]).tolist()
+    starts, ends, states = starts.tolist(), ends.tolist(), cs.tolist()
+    for lo_c, hi_c in zip([0] + bounds[:-1], bounds, strict=True):
+        if hi_c == lo_c:
+            continue
         out = []
-        for c in range(lo_c, min(lo_c + chunk, m.n_choices)):
+        for c in range(lo_c, hi_c):
             s, k, lab = states[c], local[c], labels[c]
             pre = head.format(s=s, k=k, label=lab)
             post = tail.format(s=s, k=k, label=lab)

@@ -25,16 +25,17 @@ Both agree to ~1e-15 (they round differently, not differently in substance).
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 from typing import Protocol
 
 import numpy as np
 
 from ..errors import BackendError, ModelError
 
-try:  # numba is optional (the ``fast`` extra); the numpy kernel is always available
-    import numba as _numba
-except ImportError:  # pragma: no cover - depends on the environment
-    _numba = None
+# numba is optional (the ``fast`` extra); the numpy kernel is always available. It is only looked
+# up here: importing it costs ~0.3 s, so it is imported when a numba kernel is first made.
+_NUMBA = importlib.util.find_spec("numba")
 
 #: Kernel names accepted by :func:`make_kernel`.
 KERNELS = ("auto", "numpy", "numba")
@@ -54,19 +55,29 @@ _NUMBA_CHUNK_ROWS = 512
 # from microseconds to milliseconds (on a busy machine), more than a small model's whole step.
 _NUMBA_PARALLEL_MIN_ENTRIES = 1 << 17
 
+# "auto" picks numba only for solves of at least this many entry-steps (entries of the evaluated
+# rows times the steps K). Below, numba's one-off cost in a fresh process (import ~0.3 s plus
+# loading the cached machine code ~0.15 s, measured on the 2-core benchmark machine) exceeds what
+# it saves over the numpy kernel (~16M entry-steps/s against ~80M): see benchmarks/README.md.
+_NUMBA_MIN_WORK = 8_000_000
+
 
 def numba_available() -> bool:
     """Whether the numba kernel can be used in this environment."""
-    return _numba is not None
+    return _NUMBA is not None
 
 
-def resolve_kernel(kernel: str) -> str:
+def resolve_kernel(kernel: str, work: int | None = None) -> str:
     """Map a kernel option to the kernel that will run.
 
     Parameters
     ----------
     kernel : str
-        ``"auto"`` (numba when importable, else numpy), ``"numpy"`` or ``"numba"``.
+        ``"auto"`` (numba when importable and the solve is large enough to repay numba's
+        start-up, else numpy), ``"numpy"`` or ``"numba"``.
+    work : int, optional
+        Entry-steps of the solve (entries of the evaluated rows times the steps); ``None``
+        counts as large.
 
     Returns
     -------
@@ -83,7 +94,8 @@ def resolve_kernel(kernel: str) -> str:
     if kernel not in KERNELS:
         raise ModelError(f"unknown kernel {kernel!r}: expected one of {', '.join(KERNELS)}")
     if kernel == "auto":
-        return "numba" if numba_available() else "numpy"
+        large = work is None or work >= _NUMBA_MIN_WORK
+        return "numba" if numba_available() and large else "numpy"
     if kernel == "numba" and not numba_available():
         raise BackendError("kernel 'numba' requested but numba is not installed "
                            "(pip install numba, or use kernel 'numpy')")
@@ -112,7 +124,7 @@ class Kernel(Protocol):
 
 
 def make_kernel(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                rows: np.ndarray, kernel: str = "auto") -> Kernel:
+                rows: np.ndarray, kernel: str = "auto", steps: int | None = None) -> Kernel:
     """Prepare a kernel that evaluates the rows ``rows`` of a CSR row pool.
 
     Parameters
@@ -127,13 +139,17 @@ def make_kernel(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.nd
         Rows to evaluate (each must be feasible: ``sum lo <= 1 <= sum hi`` up to rounding).
     kernel : str
         ``"auto"``, ``"numpy"`` or ``"numba"`` (see :func:`resolve_kernel`).
+    steps : int, optional
+        How many times the kernel will be evaluated (lets ``"auto"`` weigh numba's start-up).
 
     Returns
     -------
     Kernel
         A :class:`NumbaKernel` or a :class:`NumpyKernel`.
     """
-    name = resolve_kernel(kernel)
+    rows = np.asarray(rows, np.int64)
+    work = None if steps is None else int((row_ptr[rows + 1] - row_ptr[rows]).sum()) * steps
+    name = resolve_kernel(kernel, work)
     cls = NumbaKernel if name == "numba" else NumpyKernel
     return cls(row_ptr, cols, lo, hi, rows)
 
@@ -254,8 +270,9 @@ class NumbaKernel:
 
     def __init__(self, row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  rows: np.ndarray, parallel: bool | None = None) -> None:
-        if _numba is None:  # pragma: no cover - guarded by resolve_kernel
+        if not numba_available():  # pragma: no cover - guarded by resolve_kernel
             raise BackendError("numba is not installed")
+        serial, parallel_run = _numba_drivers()
         self._row_ptr = np.ascontiguousarray(row_ptr, np.int64)
         self._cols = np.ascontiguousarray(cols, np.int64)
         self._lo = np.ascontiguousarray(lo, np.float64)
@@ -266,7 +283,7 @@ class NumbaKernel:
         self._maxlen = int(lengths.max()) if self.n_rows else 0
         if parallel is None:
             parallel = int(lengths.sum()) >= _NUMBA_PARALLEL_MIN_ENTRIES
-        self._run = _numba_rows if parallel else _numba_rows_serial
+        self._run = parallel_run if parallel else serial
 
     def evaluate(self, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """See :meth:`Kernel.evaluate`."""
@@ -421,11 +438,27 @@ def _rows_serial_py(row_ptr, cols, lo, hi, rows, v, u, lower, upper,
         _rows_chunk(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper, maxlen)
 
 
-if _numba is not None:
-    _prange = _numba.prange
-    _sort_pairs = _numba.njit(cache=True, nogil=True, inline="always")(_sort_pairs_py)
-    _select_fill = _numba.njit(cache=True, nogil=True)(_select_fill_py)
-    _fill = _numba.njit(cache=True, nogil=True, inline="always")(_fill_py)
-    _rows_chunk = _numba.njit(cache=True, nogil=True, inline="always")(_rows_chunk_py)
-    _numba_rows = _numba.njit(parallel=True, cache=True, nogil=True)(_rows_parallel_py)
-    _numba_rows_serial = _numba.njit(cache=True, nogil=True)(_rows_serial_py)
+# The helpers as the drivers call them: the Python functions until _numba_drivers replaces them
+# with their compiled versions (numba resolves a compiled function's globals when compiling).
+_prange = range
+_sort_pairs = _sort_pairs_py
+_select_fill = _select_fill_py
+_fill = _fill_py
+_rows_chunk = _rows_chunk_py
+
+
+@functools.cache
+def _numba_drivers():  # pragma: no cover - depends on the environment
+    """Import numba and compile the kernels (or load them from numba's on-disk cache,
+    ``cache=True``: a second process does not recompile). The helpers become module globals
+    because the compiled drivers look them up there. Returns ``(serial, parallel)``."""
+    import numba
+
+    g = globals()
+    g["_prange"] = numba.prange
+    g["_sort_pairs"] = numba.njit(cache=True, nogil=True, inline="always")(_sort_pairs_py)
+    g["_select_fill"] = numba.njit(cache=True, nogil=True)(_select_fill_py)
+    g["_fill"] = numba.njit(cache=True, nogil=True, inline="always")(_fill_py)
+    g["_rows_chunk"] = numba.njit(cache=True, nogil=True, inline="always")(_rows_chunk_py)
+    return (numba.njit(cache=True, nogil=True)(_rows_serial_py),
+            numba.njit(parallel=True, cache=True, nogil=True)(_rows_parallel_py))

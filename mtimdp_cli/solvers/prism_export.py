@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import ModelError
 from ..imdp import IMDP
 from ..output import atomic_files
+from . import EXPORT_ROOT
 from .explicit import (
     DEFAULT_EPS,
     Explicit,
@@ -121,10 +122,6 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
                        choices=m.n_choices, transitions=m.n_transitions,
                        original_states=ex.n_states, eps=float(eps),
                        value_bound=ex.value_bound(K), property=prop)
-
-
-#: Default folder of exported models, relative to the current directory.
-EXPORT_ROOT = "prism_models"
 
 
 def export_name(name: str, method: str) -> str:
