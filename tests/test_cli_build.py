@@ -26,7 +26,7 @@ def run(*args):
 def test_build_writes_the_model_and_summary(tmp_path):
     out = tmp_path / "di"
     res = run("build", str(CONFIGS / "double_integrator.yaml"), "--method", "stp", "--out",
-              str(out), "--quiet", "--prism-dir", str(tmp_path / "pm"))
+              str(out), "--prism-dir", str(tmp_path / "pm"))
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "build.json").read_text())
     assert all(k in summary for k in REQUIRED)
@@ -115,7 +115,8 @@ def test_verify_geometry_agrees_and_a_disagreement_fails(tmp_path, monkeypatch):
 
     import mtimdp_cli.geometry_check as geometry_check  # build imports it when it runs
 
-    monkeypatch.setattr(geometry_check, "verify_sample", lambda ab, n, seed: ["cell 7, target 3: x"])
+    monkeypatch.setattr(geometry_check, "verify_sample",
+                        lambda ab, n, seed: ["cell 7, target 3: x"])
     bad = CliRunner().invoke(cli, ["build", cfg, "--out", str(tmp_path / "bad"), "--no-prism",
                                    "--verify-geometry", "5"])
     assert bad.exit_code == 2
