@@ -267,16 +267,22 @@ _ARRAYS = ("state_ptr", "choice_action", "choice_row", "row_ptr", "cols", "lo", 
 
 
 def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
-    """``np.savez_compressed`` with fixed zip timestamps, so equal inputs give equal bytes."""
+    """``np.savez`` (uncompressed) with fixed zip timestamps, so equal inputs give equal bytes.
+
+    Uncompressed by measurement (benchmarks/README.md): at 200x200 zlib took about a third of
+    the build, storing is several times faster to write and to read; ``np.load`` reads both.
+    """
     import zipfile
 
     path = Path(path)
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
         for name in sorted(arrays):
+            arr = np.asanyarray(arrays[name])
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            with zf.open(info, "w") as fh:
-                np.lib.format.write_array(fh, np.asanyarray(arrays[name]), allow_pickle=False)
+            info.compress_type = zipfile.ZIP_STORED
+            # Members over 2 GiB need zip64 headers, which zipfile must know of beforehand.
+            with zf.open(info, "w", force_zip64=arr.nbytes > (1 << 30)) as fh:
+                np.lib.format.write_array(fh, arr, allow_pickle=False)
 
 
 def _monotone(name: str, ptr: np.ndarray, total: int) -> None:

@@ -55,6 +55,13 @@ def test_npz_round_trip_is_exact_and_bytes_are_deterministic(tmp_path):
     # a second build from the same config and seed gives the same bytes
     build_abstraction(cfg, "mtp").imdp.save(tmp_path / "c.npz")
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "c.npz").read_bytes()
+    # stored, not compressed (speed); files of earlier versions (zlib members) still load
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "a.npz") as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_STORED}
+    np.savez_compressed(tmp_path / "z.npz", **dict(np.load(tmp_path / "a.npz")))
+    assert IMDP.load(tmp_path / "z.npz").same_as(m)
 
 
 def test_wrong_format_version_is_refused(tmp_path):

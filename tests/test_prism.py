@@ -613,3 +613,55 @@ def test_prism_on_hand_made_models(tmp_path):
     assert exact.lower[0] == pytest.approx(0.7, abs=1e-9)
     assert hull_sol.lower[0] == pytest.approx(0.4, abs=1e-9)
     assert exact.upper[0] == pytest.approx(0.8, abs=1e-9)
+
+
+# --------------------------------------------------------------------------------------------
+# PRISM 4.10's comment lines; a hand-worked 6-state robot
+# --------------------------------------------------------------------------------------------
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def test_prism_410_comment_lines_and_hand_worked_values():
+    """tests/data/robot6.tra starts with '# Transitions (IMDP)', robot6.lab with '# Labels'.
+
+    Worked by hand (goal 5, unsafe 4; 2, 4, 5 are absorbing self-loops). One step left:
+    state 1 (east: 4 in [0.3,0.5], 5 in [0.5,0.7]) gets 0.5 (the free 0.2 to the unsafe 4),
+    optimistically 0.7; state 3 (east: 2 in [0.1,0.2], 5 in [0.8,0.9]) gets 0.8 / 0.9; state
+    0 gets 0 (no goal in one step). Two steps left, state 0: east (0 and 1 in [0.4,0.6])
+    gives 0.4 * 0.5 + 0.4 * 0 + the free 0.2 to state 0 (value 0) = 0.2, optimistically
+    0.6 * 0.7 = 0.42; south (3 in [0.7,0.9], 4 in [0.1,0.3]) gives 0.7 * 0.8 = 0.56 (the free
+    0.2 to 4), optimistically 0.9 * 0.9 = 0.81. So V(0) = 0.56 by south, U(0) = 0.81.
+    """
+    pm = read_prism(DATA / "robot6.tra")
+    assert pm.absorbing == 3 and pm.action_names == {0: "east", 1: "south"}
+    sol = solve(pm.imdp, 2)
+    assert sol.lower.tolist() == pytest.approx([0.56, 0.5, 0.0, 0.8, 0.0, 1.0], abs=1e-12)
+    assert sol.upper.tolist() == pytest.approx([0.81, 0.7, 0.0, 0.9, 0.0, 1.0], abs=1e-12)
+    assert sol.policy[0, 0] == 1  # south
+
+
+
+def test_comment_lines_anywhere_are_ignored_and_lines_still_count(tmp_path):
+    strip = [line for line in (DATA / "robot6.tra").read_text().splitlines(keepends=True)
+             if not line.startswith("#")]
+    plain = read_prism(write_model(tmp_path / "plain", "".join(strip), "".join(
+        line for line in (DATA / "robot6.lab").read_text().splitlines(keepends=True)
+        if not line.startswith("#"))))
+    pm = read_prism(DATA / "robot6.tra")
+    for key in ("state_ptr", "choice_action", "choice_row", "row_ptr", "cols", "lo", "hi",
+                "goal", "avoid"):
+        assert np.array_equal(getattr(plain.imdp, key), getattr(pm.imdp, key)), key
+    # Comments between body lines and in the .lab; errors still name the file's own line.
+    tra = write_model(tmp_path / "c", "# head\n3 1 2\n# a comment\n  # indented\n"
+                      "0 0 1 [0.3,0.6] a\n0 0 2 [0.4,1.5] a\n",
+                      '# Labels\n0="init" 1="goal"\n# x\n0: 0\n')
+    with pytest.raises(InputError) as err:
+        read_prism(tra, avoid_label=None)
+    assert str(err.value) == f"{tra}:6: bounds [0.4,1.5] are not an interval inside [0, 1] " \
+        "(bound > 1)"
+    tra = write_model(tmp_path / "d", GOOD, '# Labels\n0="init" 1="reached"\n0: 0\n')
+    with pytest.raises(InputError) as err:
+        read_prism(tra, avoid_label=None)
+    assert str(err.value) == (f"{tra.with_suffix('.lab')}:2: no label 'goal' (--goal); labels "
+                              "in this file: init, reached")

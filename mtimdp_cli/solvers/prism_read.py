@@ -98,11 +98,11 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
                          ".tra file)")
     data = _parse_tra(tra, tra.read_bytes())
     t1 = time.perf_counter()
-    labels = _parse_lab(lab, data.n_states)
+    labels, head_line = _parse_lab(lab, data.n_states)
     for role, want in (("--goal", goal_label), ("--avoid", avoid_label)):
         if want is not None and want not in labels:
             raise InputError(lab, f"no label {want!r} ({role}); labels in this file: "
-                             + ", ".join(labels), line=1)
+                             + ", ".join(labels), line=head_line)
     goal = labels[goal_label]
     avoid = labels[avoid_label] if avoid_label is not None else np.zeros(data.n_states, bool)
     imdp, names, n_absorbing = _build(tra, data, goal, avoid)
@@ -143,7 +143,7 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     for a in range(0, n_lines, _LINES_PER_CHUNK):
         b = min(a + _LINES_PER_CHUNK, n_lines)
         chunk = _Chunk(path, raw, buf, line_start, line_end, a, b)
-        if chunk.blank:
+        if len(chunk.lines) == 0:  # blank or comment lines only
             continue
         if header is None:
             header = chunk.header()
@@ -186,12 +186,17 @@ class _Chunk:
             edges = np.concatenate([[0], edges])
         if len(edges) % 2:
             edges = np.append(edges, n_bytes)
-        self.blank = len(edges) == 0
         self.seg = seg
         self.t_start, self.t_end = edges[0::2] + bs, edges[1::2] + bs  # tokens, file offsets
         first = np.searchsorted(self.t_start, line_start[a:b])  # first token of each line
         self.first = first
         self.count = np.diff(np.append(first, len(self.t_start)))
+        # Comment lines (first token starts with '#', as PRISM writes '# Transitions (IMDP)'
+        # before the header) count as blank.
+        has = self.count > 0
+        comment = np.zeros(len(first), bool)
+        comment[has] = buf[self.t_start[first[has]]] == ord("#")
+        self.count[comment] = 0
         self.lines = np.flatnonzero(self.count)  # non-blank lines, chunk-relative
 
     def fail(self, i: int, message: str) -> None:
@@ -376,25 +381,29 @@ def _gather(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int
 _LAB_HEAD = re.compile(r'\s*(\d+)="([^"]*)"')
 
 
-def _parse_lab(path: Path, n_states: int) -> dict[str, np.ndarray]:
+def _parse_lab(path: Path, n_states: int) -> tuple[dict[str, np.ndarray], int]:
     """``0="init" 1="goal" ...`` then ``state: idx idx ...`` lines (one Python step per state
-    line: a .lab has at most one line per state)."""
-    lines = path.read_text(errors="replace").splitlines()
-    if not lines or not lines[0].strip():
+    line: a .lab has at most one line per state). Lines starting with ``#`` are comments (PRISM
+    writes ``# Labels`` first). Returns the label masks and the line of the declarations."""
+    lines = [(no, text) for no, text in enumerate(
+        path.read_text(errors="replace").splitlines(), start=1)
+        if not text.lstrip().startswith("#")]
+    head_no = lines[0][0] if lines else 1
+    if not lines or not lines[0][1].strip():
         raise InputError(path, "empty labels file: expected a first line like "
-                         '0="init" 1="goal"', line=1)
-    head = lines[0]
+                         '0="init" 1="goal"', line=head_no)
+    head = lines[0][1]
     items = _LAB_HEAD.findall(head)
     if not items or _LAB_HEAD.sub("", head).strip():
         raise InputError(path, f'bad label declarations {head.strip()!r}: expected 0="init" '
-                         '1="goal" ...', line=1)
+                         '1="goal" ...', line=head_no)
     by_index: dict[int, str] = {}
     for idx, name in items:
         if int(idx) in by_index or name in by_index.values():
-            raise InputError(path, f"label {name!r} / index {idx} declared twice", line=1)
+            raise InputError(path, f"label {name!r} / index {idx} declared twice", line=head_no)
         by_index[int(idx)] = name
     masks = {name: np.zeros(n_states, bool) for name in by_index.values()}
-    for no, text in enumerate(lines[1:], start=2):
+    for no, text in lines[1:]:
         if not text.strip():
             continue
         state, sep, rest = text.partition(":")
@@ -413,7 +422,7 @@ def _parse_lab(path: Path, n_states: int) -> dict[str, np.ndarray]:
             if v not in by_index:
                 raise InputError(path, f"label index {v} is not declared on line 1", line=no)
             masks[by_index[v]][s] = True
-    return masks
+    return masks, head_no
 
 
 _OWN_LABEL = re.compile(r"a(0|[1-9][0-9]{0,17})")
