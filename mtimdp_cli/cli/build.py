@@ -66,6 +66,9 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
     where = f"\nPRISM model: {prism_folder / SCRIPT_NAME}" if prism_folder else ""
+    paper = (f"\npaper mode: {s['paper']['transitions']} transitions ({s['paper']['count']} "
+             f"count), alpha {s['paper']['alpha']:.3g}") \
+        if "paper" in s else ""
     checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
         if verify_geometry else ""
     emit({**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
@@ -76,4 +79,4 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"
-         f"time: {s['timings']['total']:.3f} s -> {out}{where}{checked}", quiet)
+         f"time: {s['timings']['total']:.3f} s -> {out}{where}{paper}{checked}", quiet)
