@@ -185,14 +185,185 @@ def case_solver_prism() -> dict:
     return out
 
 
+# ---------------------------------------------------------------------------------------------
+# Whole-process cases: the commands as a user runs them (benchmarks/whole.py)
+# ---------------------------------------------------------------------------------------------
+
+def _out_dir(name: str) -> Path:
+    d = Path(os.environ.get("MTIMDP_BENCH_OUT", "/tmp")) / name
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def case_startup() -> dict:
+    from benchmarks.whole import MTIMDP, best_of, child_env, load_note
+
+    env = child_env()
+    out = {"load": load_note(), "target_s": 0.3}
+    for what in ("--version", "--help"):
+        r = best_of(5, MTIMDP + [what], env=env)
+        out[what.strip("-")] = {"wall_s": r["wall_s"], "runs": r["runs"], "peak_mb": r["peak_mb"]}
+    r = best_of(5, [sys.executable, "-c", "pass"], env=env)
+    out["python_itself_s"] = r["wall_s"]
+    return out
+
+
+def _cli_build_solve(config: Path, out: Path, runs: int, prism: bool = True) -> dict:
+    """Best of ``runs`` whole-process ``mtimdp build`` + ``mtimdp solve`` (JSON output)."""
+    from benchmarks.whole import MTIMDP, child_env, timed
+
+    env = child_env()
+    best = None
+    for _ in range(runs):
+        b = timed(MTIMDP + ["build", str(config), "--out", str(out), "--force", "--json"]
+                  + ([] if prism else ["--no-prism"]), env=env)
+        s = timed(MTIMDP + ["solve", str(out), "--json"], env=env)
+        for r in (b, s):
+            if r["rc"] != 0:
+                raise RuntimeError(r["stderr"].strip()[-500:])
+        bj, sj = json.loads(b["stdout"]), json.loads(s["stdout"])
+        row = {"build_wall_s": b["wall_s"], "solve_wall_s": s["wall_s"],
+               "whole_s": round(b["wall_s"] + s["wall_s"], 3),
+               "in_process_build_s": round(bj["timings"]["total"], 4),
+               "in_process_solve_s": round(sj["timings"]["total"], 4),
+               "peak_mb": max(b["peak_mb"], s["peak_mb"]), "prism_export": prism}
+        row["in_process_s"] = round(row["in_process_build_s"] + row["in_process_solve_s"], 4)
+        if best is None or row["whole_s"] < best["whole_s"]:
+            best = row
+    return best
+
+
+def case_cli() -> dict:
+    """Whole-process build + solve of the in-process cases (the same configs)."""
+    import yaml
+
+    from benchmarks.whole import MTIMDP, best_of, child_env, load_note
+
+    out_root = _out_dir("cli")
+    di44 = yaml.safe_load((CONFIGS / "double_integrator_paper.yaml").read_text())
+    di44["partition"]["cells"] = [44, 44]
+    di44["method"] = "stp"
+    di44_path = out_root / "double_integrator_paper_44_stp.yaml"
+    di44_path.write_text(yaml.safe_dump(di44, sort_keys=False))
+    res = {"load_before": load_note(),
+           "di22_mtp": {**_cli_build_solve(CONFIGS / "double_integrator.yaml",
+                                           out_root / "di22", 3), "target_s": 1.0},
+           "di44_stp": {**_cli_build_solve(di44_path, out_root / "di44", 3), "target_s": 1.5},
+           "example1": _cli_build_solve(CONFIGS / "example1.yaml", out_root / "ex1", 3),
+           "scale_2d": _cli_build_solve(CONFIGS / "example1_fine.yaml", out_root / "fine", 1,
+                                        prism=False),
+           "scale_3d": _cli_build_solve(CONFIGS / "triple_integrator.yaml", out_root / "tri", 1,
+                                        prism=False)}
+    r = best_of(3, MTIMDP + ["compare", "mtp", str(CONFIGS / "double_integrator.yaml"),
+                             "--no-rmdp", "--format", "json"], env=child_env())
+    res["di_table"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"]}
+    res["load_after"] = load_note()
+    return res
+
+
+def case_numba_cache() -> dict:
+    """The numba kernel in a first process (empty cache: compiles) and a second (loads)."""
+    import tempfile
+
+    from benchmarks.whole import child_env, timed
+
+    cache = tempfile.mkdtemp(prefix="numba-cache-")
+    code = ("import json, time\nfrom benchmarks.bench_solver import random_model\n"
+            "from mtimdp_cli.solvers.bundled import solve\n"
+            "m = random_model(states=20_000, choices=10, successors=10, seed=1)\n"
+            "t = time.perf_counter(); solve(m, 1, kernel='numba')\n"
+            "print(json.dumps({'first_solve_s': time.perf_counter() - t}))")
+    env = child_env(NUMBA_CACHE_DIR=cache)
+    out = {}
+    for run in ("first_process", "second_process"):
+        r = timed([sys.executable, "-c", code], env=env)
+        if r["rc"] != 0:
+            raise RuntimeError(r["stderr"].strip()[-500:])
+        out[run] = {"wall_s": r["wall_s"], **json.loads(r["stdout"].strip().splitlines()[-1])}
+    out["cache_files"] = sum(1 for _ in Path(cache).rglob("*.nbc"))
+    return out
+
+
+def _prism_exe() -> str | None:
+    exe = os.environ.get("MTIMDP_PRISM")
+    if exe:
+        return exe
+    return "/opt/prism/bin/prism" if Path("/opt/prism/bin/prism").exists() else None
+
+
+def case_like_for_like() -> dict:
+    """One exported model (50k states, 5M transitions, K = 50) solved by mtimdp, Storm and
+    PRISM, each as one whole process, with the solver-only time each tool reports."""
+    from benchmarks.whole import (
+        MTIMDP,
+        best_of,
+        child_env,
+        load_note,
+        prism_check_seconds,
+        prism_import_seconds,
+        timed,
+    )
+    from mtimdp_cli.solvers.prism_export import export_prism
+    from mtimdp_cli.solvers.storm import export_drn
+
+    K = 50
+    d = _out_dir("like_for_like")
+    m = _solver_model()
+    exp = export_prism(m, d, "big", K)
+    drn = export_drn(m, d / "big.drn", K)
+    del m
+    res: dict = {"load_before": load_note(), "states": exp.states,
+                 "transitions": exp.transitions, "tra_mb": round(exp.tra.stat().st_size / 1e6)}
+    # Best of two: the first may load numba's cache cold from disk.
+    r = best_of(2, MTIMDP + ["solve", str(exp.tra), "-K", str(K), "--out", str(d / "sol"),
+                             "--json"], env=child_env())
+    t = json.loads(r["stdout"])["timings"]
+    lower = np.array(json.loads((d / "sol" / "solution.json").read_text())["lower"])
+    res["mtimdp"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"], "parse_s": t["parse"],
+                     "model_s": t["model"], "solver_s": t["solve"],
+                     "parse_transitions_per_s": round(exp.transitions / t["parse"]),
+                     "what": "lower and upper bounds and policy, one pass"}
+    r = timed([sys.executable, "-m", "benchmarks.storm_drn", str(drn), str(K)], env=child_env())
+    if r["rc"] == 0:
+        j = json.loads(r["stdout"].strip().splitlines()[-1])
+        res["storm"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"],
+                        "parse_s": round(j["parse_s"], 3), "solver_s": round(j["check_s"], 3),
+                        "mean_lower_diff": abs(j["mean_lower"] - float(lower.mean())),
+                        "what": "robust + cooperative check of the DRN of the same model"}
+    else:
+        res["storm"] = {"skipped": r["stderr"].strip().splitlines()[-1:]}
+    exe = _prism_exe()
+    if exe:
+        vec = d / "prism_lower.txt"
+        r = timed([exe, "-importmodel", "big.tra,sta,lab", "-ex", "-pf", exp.property,
+                   "-exportvector", str(vec), "-javamaxmem", "8g"], cwd=d)
+        log = r["stdout"] + r["stderr"]
+        ok = r["rc"] == 0 and "Error" not in log
+        res["prism"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"],
+                        "parse_s": prism_import_seconds(log),
+                        "solver_s": prism_check_seconds(log),
+                        "what": "Pmaxmin (lower bound only) on the same .tra"} if ok else \
+            {"error": log.strip().splitlines()[-3:]}
+        if ok and vec.exists():
+            res["prism"]["max_abs_diff_vs_mtimdp"] = float(np.abs(
+                np.loadtxt(vec)[: len(lower)] - lower).max())
+    else:
+        res["prism"] = {"skipped": "PRISM not found: set MTIMDP_PRISM"}
+    res["dynabs"] = {"skipped": "measured by the `peers` helper: see its section"}
+    res["load_after"] = load_note()
+    return res
+
+
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
+#: Cases that time child processes (no in-process warm-up of their own).
+WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like"}
 
 
 def main(argv: list[str]) -> None:
     name = argv[0]
     if name not in CASES:
         raise SystemExit(f"unknown case {name!r}; cases: {', '.join(CASES)}")
-    if not name.startswith("solver"):
+    if not name.startswith("solver") and name not in WHOLE_PROCESS:
         warm()
     print(json.dumps(CASES[name]()))
 

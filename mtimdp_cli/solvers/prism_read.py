@@ -19,6 +19,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from ..arrays import ranges
 from ..errors import InputError, ModelError
 from ..imdp import FEASIBILITY_TOL, IMDP
+from . import prism_fast
 
 # ---------------------------------------------------------------------------------------------
 # Reading any PRISM explicit (interval) MDP
@@ -131,8 +132,17 @@ _LINES_PER_CHUNK = 1 << 19
 
 
 def _parse_tra(path: Path, raw: bytes) -> _Tra:
-    """Tokenize and parse a ``.tra`` file with numpy, in chunks of lines (bounded memory)."""
+    """Tokenize and parse a ``.tra`` file: large well-formed files with the compiled fast path
+    (:mod:`.prism_fast`), everything else with numpy, in chunks of lines (bounded memory)."""
     buf = np.frombuffer(raw, np.uint8)
+    if len(raw) >= prism_fast.MIN_BYTES and prism_fast.usable():
+        fast = prism_fast.parse(buf)
+        if fast is not None:
+            names: dict[bytes, int] = {}
+            labels = _label_codes(buf, fast["label_start"], fast["label_len"], names)
+            S, C, T, hline = fast["header"]
+            return _Tra(S, C, T, hline, fast["src"], fast["choice"], fast["dst"], fast["lo"],
+                        fast["hi"], labels, _label_names(names), fast["line"])
     nl = np.flatnonzero(buf == 10)
     line_start = np.concatenate([[0], nl + 1])
     line_end = np.concatenate([nl, [len(buf)]])
@@ -159,10 +169,29 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     else:
         src = ch = dst = lab = line = np.zeros(0, np.int64)
         lo = hi = np.zeros(0)
+    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, _label_names(names), line)
+
+
+def _label_names(names: dict[bytes, int]) -> list[str]:
     label_names = [""] * len(names)
     for text, code in names.items():
         label_names[code] = text.decode("utf-8", "replace")
-    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, label_names, line)
+    return label_names
+
+
+def _label_codes(buf: np.ndarray, l_start: np.ndarray, l_len: np.ndarray,
+                 names: dict[bytes, int]) -> np.ndarray:
+    """Label code of each line (length 0: no label, code of ``b""``). A choice's lines share
+    one label, so only the lines where the label text changes need a dictionary look-up."""
+    width = max(int(l_len.max(initial=0)), 1)
+    texts = _gather(buf, l_start, l_len, width).view(f"S{width}").ravel()
+    run = np.ones(len(texts), bool)
+    run[1:] = texts[1:] != texts[:-1]
+    run_idx = np.flatnonzero(run)
+    codes = np.empty(len(run_idx), np.int64)
+    for j, label_text in enumerate(texts[run_idx].tolist()):
+        codes[j] = names.setdefault(label_text, len(names))
+    return codes[np.cumsum(run) - 1]
 
 
 class _Chunk:
@@ -293,20 +322,11 @@ class _Chunk:
         return values[at][inverse], values[at + per - 1][inverse]
 
     def _labels(self, f0: np.ndarray, has: np.ndarray, names: dict[bytes, int]) -> np.ndarray:
-        """Label code of each line. A choice's lines share one label, so only the lines where
-        the label text changes need a dictionary look-up."""
+        """Label code of each line (see :func:`_label_codes`)."""
         l_tok = np.where(has, f0 + 4, 0)
         l_start = self.t_start[l_tok]
         l_len = np.where(has, self.t_end[l_tok] - l_start, 0)
-        width = max(int(l_len.max(initial=0)), 1)
-        texts = _gather(self.buf, l_start, l_len, width).view(f"S{width}").ravel()
-        run = np.ones(len(texts), bool)
-        run[1:] = texts[1:] != texts[:-1]
-        run_idx = np.flatnonzero(run)
-        codes = np.empty(len(run_idx), np.int64)
-        for j, label_text in enumerate(texts[run_idx].tolist()):
-            codes[j] = names.setdefault(label_text, len(names))
-        return codes[np.cumsum(run) - 1]
+        return _label_codes(self.buf, l_start, l_len, names)
 
 
 # "[" followed by whitespace before any "]": a space inside brackets (or an unclosed bracket).
