@@ -73,6 +73,65 @@ def summary_lines(res: dict) -> list[str]:
         lines.append(f"log-log slope of build time: vs transitions "
                      f"{g['build_time_vs_transitions_loglog_slope']}, vs cells "
                      f"{g['build_time_vs_cells_loglog_slope']}")
+    return lines + whole_process_lines(res)
+
+
+def whole_process_lines(res: dict) -> list[str]:
+    """Whole-process figures (the commands as a user times them) beside the in-process ones."""
+    lines: list[str] = []
+    st, cli = res.get("startup", {}), res.get("cli", {})
+    if st or cli:
+        lines += ["", f"whole process (best of runs) vs in process; {st.get('load') or ''}"
+                  f"{'; cli ' + cli['load_before'] if cli.get('load_before') else ''}",
+                  f"{'command':<52} {'whole s':>8} {'inside s':>9}  {'target':<8} {'peak MB':>8}"]
+
+    def row(what, whole, inside, target="", peak=None):
+        w = "n/a" if whole is None else f"{whole:.3f}"
+        i = "-" if inside is None else f"{inside:.3f}"
+        p = "" if peak is None else f"{peak:.0f}"
+        lines.append(f"{what:<52} {w:>8} {i:>9}  {target:<8} {p:>8}")
+
+    for key, what in (("version", "mtimdp --version"), ("help", "mtimdp --help")):
+        if key in st:
+            row(what, st[key]["wall_s"], None, "<= 0.3", st[key]["peak_mb"])
+    if "python_itself_s" in st:
+        row("  (python -c pass, for scale)", st["python_itself_s"], None)
+    names = {"di22_mtp": ("double integrator 22x22 MTP build+solve", "<= 1.0"),
+             "di44_stp": ("double integrator 44x44 STP build+solve", "<= 1.5"),
+             "example1": ("Example 1 (50x50) MTP build+solve", ""),
+             "scale_2d": ("200x200 MTP build+solve (--no-prism)", ""),
+             "scale_3d": ("3-D 51,200 cells MTP build+solve (--no-prism)", "")}
+    for key, (what, target) in names.items():
+        c = cli.get(key)
+        if c:
+            row(what, c["whole_s"], c["in_process_s"], target, c["peak_mb"])
+    if "di_table" in cli:
+        row("all five partitions: compare mtp --no-rmdp", cli["di_table"]["whole_s"],
+            _dig(res, ("di_table", "total_s")), "", cli["di_table"]["peak_mb"])
+    nc = res.get("numba_cache", {})
+    if "first_process" in nc:
+        row("numba kernel, 1st process (compiles, cache=True)", nc["first_process"]["wall_s"],
+            nc["first_process"]["first_solve_s"])
+        row("numba kernel, 2nd process (loads the cache)", nc["second_process"]["wall_s"],
+            nc["second_process"]["first_solve_s"])
+    lf = res.get("like_for_like", {})
+    if "mtimdp" in lf:
+        lines += ["", f"like for like: one exported model ({lf['states']} states, "
+                  f"{lf['transitions']} transitions, .tra {lf['tra_mb']} MB, K = 50), each tool "
+                  f"one process; {lf.get('load_before', '')}",
+                  f"{'tool':<28} {'whole s':>8} {'read s':>8} {'solver s':>9} {'peak MB':>8}  what"]
+        for key, name in (("mtimdp", "mtimdp solve big.tra"), ("storm", "Storm (stormpy), DRN"),
+                          ("prism", "PRISM 4.10.1 -importmodel"), ("dynabs", "DynAbs")):
+            t = lf.get(key, {})
+            if "whole_s" not in t:
+                lines.append(f"{name:<28} {'n/a':>8}  {t.get('skipped') or t.get('error')}")
+                continue
+            read = t.get("parse_s")
+            read = (read + t.get("model_s", 0.0)) if read is not None else None
+            r = "n/a" if read is None else f"{read:.2f}"
+            sv = "n/a" if t.get("solver_s") is None else f"{t['solver_s']:.2f}"
+            lines.append(f"{name:<28} {t['whole_s']:>8.2f} {r:>8} {sv:>9} {t['peak_mb']:>8.0f}  "
+                         f"{t.get('what', '')}")
     return lines
 
 
