@@ -8,30 +8,46 @@ one least disturbed by other jobs).
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MTIMDP = [sys.executable, "-m", "mtimdp_cli"]
 
 
+# Runs the command as its own child and reports that child's wall time and peak RSS. The
+# extra level matters: a child forked from a large process inherits its peak-RSS mark (Linux
+# records the pre-exec memory in ru_maxrss), so the benchmark process, which holds models,
+# must not be the direct parent of the timed command.
+_LAUNCH = """import json, os, subprocess, sys, time
+t0 = time.perf_counter()
+p = subprocess.Popen(sys.argv[2:])
+_, status, usage = os.wait4(p.pid, 0)
+wall = time.perf_counter() - t0
+with open(sys.argv[1], "w") as fh:
+    json.dump({"wall_s": wall, "peak_kb": usage.ru_maxrss,
+               "rc": os.waitstatus_to_exitcode(status)}, fh)
+"""
+
+
 def timed(argv: list[str], cwd: str | Path | None = None, env: dict | None = None) -> dict:
-    """Run ``argv``; ``{"wall_s", "peak_mb", "rc", "stdout", "stderr"}``."""
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=out, stderr=err)
-        _, status, usage = os.wait4(proc.pid, 0)  # reaps the child and reads its rusage
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        return {"wall_s": round(wall, 3), "peak_mb": round(usage.ru_maxrss / 1024, 1),
-                "rc": proc.returncode, "stdout": out.read(), "stderr": err.read()}
+    """Run ``argv``; ``{"wall_s", "peak_mb", "rc", "stdout", "stderr"}`` of that command alone
+    (the launcher's own start-up is not counted)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / "usage.json"
+        proc = subprocess.run([sys.executable, "-c", _LAUNCH, str(report), *map(str, argv)],
+                              cwd=cwd, env=env, capture_output=True, text=True)
+        if not report.exists():
+            return {"wall_s": None, "peak_mb": None, "rc": proc.returncode or 1,
+                    "stdout": proc.stdout, "stderr": proc.stderr}
+        u = json.loads(report.read_text())
+    return {"wall_s": round(u["wall_s"], 3), "peak_mb": round(u["peak_kb"] / 1024, 1),
+            "rc": u["rc"], "stdout": proc.stdout, "stderr": proc.stderr}
 
 
 def best_of(n: int, argv: list[str], **kw) -> dict:
