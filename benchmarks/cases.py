@@ -243,6 +243,7 @@ def case_cli() -> dict:
     di44 = yaml.safe_load((CONFIGS / "double_integrator_paper.yaml").read_text())
     di44["partition"]["cells"] = [44, 44]
     di44["method"] = "stp"
+    di44.pop("paper", None)  # the paper mode's MTP reading does not apply to STP
     di44_path = out_root / "double_integrator_paper_44_stp.yaml"
     di44_path.write_text(yaml.safe_dump(di44, sort_keys=False))
     res = {"load_before": load_note(),

@@ -48,13 +48,15 @@ def summary_lines(res: dict) -> list[str]:
     add("double integrator 44x44 STP build+solve", t, "<= 1 s",
         f"seed code 41.8 s ({41.8 / t:.0f}x)" if t else "")
     tb, ts = get("solver_bundled", "solve_s"), get("solver_storm", "solve_s")
+    # Not like for like (solver only vs Storm's build + check, PRISM's whole process): the
+    # like-for-like table is the `like_for_like` case below.
     add("robust VI 50k states / 5M transitions, K=50", tb, "<= Storm",
-        f"Storm {ts:.2f} s ({ts / tb:.1f}x)" if tb and ts else "Storm n/a")
+        f"Storm build+check {ts:.2f} s" if tb and ts else "Storm n/a")
     bpt = get("solver_bundled", "bytes_per_transition")
     lines.append(f"{'  ... memory (model + solve)':<52} {bpt:>9} B/tr  <= 48 B/tr")
     tp = get("solver_prism", "solve_s")
     add("  ... versus PRISM", tb, "<= 0.25 PRISM",
-        f"PRISM {tp:.2f} s ({tb / tp:.2f} of it)" if tb and tp else "PRISM n/a")
+        f"PRISM whole {tp:.2f} s" if tb and tp else "PRISM n/a")
     add("2-D 200x200 (Example-1 dynamics) MTP build+solve", get("scale_2d", "total_s"),
         "<= 60 s", f"peak {get('scale_2d', 'peak_mb')} MB")
     t3 = get("scale_3d", "mtp", "total_s")
@@ -106,8 +108,8 @@ def whole_process_lines(res: dict) -> list[str]:
         if c:
             row(what, c["whole_s"], c["in_process_s"], target, c["peak_mb"])
     if "di_table" in cli:
-        row("all five partitions: compare mtp --no-rmdp", cli["di_table"]["whole_s"],
-            _dig(res, ("di_table", "total_s")), "", cli["di_table"]["peak_mb"])
+        row("all five partitions: compare mtp --no-rmdp", cli["di_table"]["whole_s"], None, "",
+            cli["di_table"]["peak_mb"])
     nc = res.get("numba_cache", {})
     if "first_process" in nc:
         row("numba kernel, 1st process (compiles, cache=True)", nc["first_process"]["wall_s"],
