@@ -354,6 +354,7 @@ def case_like_for_like() -> dict:
     res["load_after"] = load_note()
     return res
 
+from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered below)
 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 #: Cases that time child processes (no in-process warm-up of their own).

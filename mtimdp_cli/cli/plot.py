@@ -30,7 +30,13 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     """
     from ..output import atomic_files
     from ..pipeline import load_controller, load_run_config
-    from ..plot import plot_heatmap, plot_partition, plot_trajectories, trajectory_starts
+    from ..plot import (
+        plot_heatmap,
+        plot_layer_heatmaps,
+        plot_partition,
+        plot_trajectories,
+        trajectory_starts,
+    )
     from ..simulation import fresh_seed, noise_source
 
     ctl = load_controller(folder)
@@ -53,7 +59,7 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     out.mkdir(parents=True, exist_ok=True)
     with atomic_files(out) as tmp:
         written = [plot_heatmap(ctl, tmp / "heatmap.png"),
-                   plot_partition(ctl, tmp / "partition.png")]
+                   plot_partition(ctl, tmp / "partition.png"), *plot_layer_heatmaps(ctl, tmp)]
         if source is not None:
             starts = trajectory_starts(ctl) if starts is None else starts
             written.append(plot_trajectories(ctl, source, starts, tmp / "trajectories.png",
