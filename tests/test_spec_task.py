@@ -275,3 +275,16 @@ def test_solve_with_prism_checks_the_product(tmp_path):
     check = json.loads(res.output)["prism_check"]
     assert check["property"] == 'Pminmax=? [ F<=10 "unsafe" ]'
     assert check["max_abs_diff"] <= 1e-9 and check["model_states"] > 100
+
+
+def test_plot_draws_one_heatmap_per_automaton_state(tmp_path):
+    pytest.importorskip("matplotlib")
+    run_config(CONFIGS / "double_integrator_sequence.yaml", tmp_path / "s",
+               simulate_starts=False)
+    res = CliRunner().invoke(cli, ["plot", str(tmp_path / "s"), "--json"])
+    assert res.exit_code == 0, res.output
+    names = sorted(p.rsplit("/", 1)[-1] for p in json.loads(res.output)["files"])
+    ctl = Controller.load(tmp_path / "s" / "controller.json")
+    assert [n for n in names if n.startswith("heatmap_q")] == \
+        [f"heatmap_q{i}.png" for i in range(ctl.n_layers)]
+    assert ctl.n_layers == 4 and (tmp_path / "s" / "trajectories.png").is_file()
