@@ -254,3 +254,13 @@ def test_lumped_gaussian_and_a_sound_lumped_build():
     assert ab.actions.n_choices > 0
     rep = check_against_gaussian(ab)
     assert rep.ok and rep.entries > 0, rep
+
+
+def test_cli_build_prints_the_paper_mode_line(tmp_path):
+    res = CliRunner().invoke(cli, ["build", str(PAPER), "--out", str(tmp_path / "b"),
+                                   "--no-prism"])
+    assert res.exit_code == 0, res.output
+    build = json.loads((tmp_path / "b" / "build.json").read_text())
+    want = (f"paper mode: {build['paper']['transitions']} transitions (dynabs count), "
+            f"alpha {build['paper']['alpha']:.3g}")
+    assert want in res.output

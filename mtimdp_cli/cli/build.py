@@ -68,9 +68,9 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
     where = f"\nPRISM model: {prism_folder / SCRIPT_NAME}" if prism_folder else ""
-    paper = (f"\npaper mode: {s['paper']['transitions']} transitions ({s['paper']['count']} "
-             f"count), alpha {s['paper']['alpha']:.3g}") \
-        if "paper" in s else ""
+    p = s.get("paper")
+    paper = (f"\npaper mode: {p['transitions']} transitions ({p['settings']['count']} count), "
+             f"alpha {p['alpha']:.3g}") if p else ""
     checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
         if verify_geometry else ""
     emit({**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
