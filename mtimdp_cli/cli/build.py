@@ -6,13 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..abstraction import build_abstraction
-from ..config import load_config
 from ..errors import ModelError
-from ..geometry_check import verify_sample
-from ..output import check_replaceable
-from ..runs import save_build
-from ..solvers.prism_export import SCRIPT_NAME, export_build
 from .main import cli, common_options, emit, force_option, show_progress, warn
 
 #: The PRISM files' folder inside a run folder (unless --prism-dir says otherwise).
@@ -46,12 +40,20 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     effective config and the PRISM files (OUT/prism/), all at once: a failed build leaves no
     partial folder and nothing outside OUT.
     """
+    from ..abstraction import build_abstraction
+    from ..config import load_config
+    from ..output import check_replaceable
+    from ..runs import save_build
+    from ..solvers.prism_export import SCRIPT_NAME, export_build
+
     cfg = load_config(config)
     prism = prism and cfg.spec.is_default  # other tasks: `solve --backend` exports the product
     out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # before the work, not after it
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
     if verify_geometry:
+        from ..geometry_check import verify_sample
+
         problems = verify_sample(ab, verify_geometry, cfg.seed)
         if problems:
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
@@ -66,9 +68,9 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()
     where = f"\nPRISM model: {prism_folder / SCRIPT_NAME}" if prism_folder else ""
-    paper = (f"\npaper mode: {s['paper']['transitions']} transitions ({s['paper']['count']} "
-             f"count), alpha {s['paper']['alpha']:.3g}") \
-        if "paper" in s else ""
+    p = s.get("paper")
+    paper = (f"\npaper mode: {p['transitions']} transitions ({p['settings']['count']} count), "
+             f"alpha {p['alpha']:.3g}") if p else ""
     checked = f"\ngeometry: {2 * verify_geometry} pairs re-decided by the reference, all agree" \
         if verify_geometry else ""
     emit({**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
