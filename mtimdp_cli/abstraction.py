@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arrays import distance_to_boxes, ranges
+from .budget import Budget, check_build, check_rows
 from .config import Config
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .imdp import IMDP
@@ -118,7 +119,8 @@ def grid_of(config: Config) -> Grid:
 
 
 def build_abstraction(config: Config, method: str | None = None,
-                      samples: np.ndarray | None = None, progress: bool = False) -> Abstraction:
+                      samples: np.ndarray | None = None, progress: bool = False,
+                      budget: Budget | None = None) -> Abstraction:
     """Build the STP or MTP interval MDP of a config.
 
     Parameters
@@ -127,8 +129,17 @@ def build_abstraction(config: Config, method: str | None = None,
     method : "stp" or "mtp"; default ``config.method``.
     samples : (Z, n) noise samples; default: the config's noise source.
     progress : show a progress bar.
+    budget : memory limit, checked from the sizes before each big stage (default: a share of
+        the available RAM, :meth:`Budget.default`); raises :class:`~mtimdp_cli.budget.BudgetError`.
     """
     method = method or config.method
+    budget = Budget.default() if budget is None else budget
+    file_size = None
+    if samples is None and config.noise.samples_file is not None:
+        from .files import regular_file
+
+        file_size = regular_file(config.noise.samples_file, "noise samples file")
+    check_build(config, method, budget, file_size)
     st = Stages(STAGES, progress=progress, desc=f"build {method}")
     with st.stage("noise"):
         if samples is None:
@@ -149,6 +160,7 @@ def build_abstraction(config: Config, method: str | None = None,
         oc = offset_counts(samples, grid, config.unseen, config.window, config.pilot,
                            config.margin)
         refs = np.unique(actions.sub_refs)
+        check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
         rows = reference_rows(grid, oc, refs, config.beta)
     with st.stage("imdp"):
         imdp = assemble_imdp(grid, labels, actions, rows, keep_subregions=(method == "mtp"))

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from . import pipeline
+from .budget import Budget
 from .config import load_config
 from .errors import MtimdpError
 from .output import atomic_files, to_jsonable
@@ -109,12 +110,14 @@ class Task:
     runs: int | None = None
     simulate: bool = True
     force: bool = False
+    budget: Budget | None = None
 
 
 def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str | None = None,
               backend: str = "bundled", runs: int | None = None, simulate: bool = True,
               progress: bool = False, junit: Path | None = None,
-              executor: cf.Executor | None = None, force: bool = False) -> BatchResult:
+              executor: cf.Executor | None = None, force: bool = False,
+              budget: Budget | None = None) -> BatchResult:
     """Build, solve and simulate every config; write the summary and the JUnit report.
 
     Parameters
@@ -132,6 +135,9 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
         As for :func:`mtimdp_cli.pipeline.run_config` (``simulate`` is its
         ``simulate_starts``; without ``force`` a folder in ``out`` that is not a run folder of
         mtimdp is not replaced: that config's record is an error).
+    budget : Budget, optional
+        Memory limit of each run; default: a share of the available RAM divided among the
+        ``jobs`` workers.
     progress : bool
         A progress bar over the configs (the runs themselves show none).
     junit : Path, optional
@@ -154,8 +160,11 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
     t0 = time.perf_counter()
     out = Path(out)
     junit = Path(junit) if junit is not None else out / JUNIT_FILE
+    if budget is None:
+        whole = Budget.default()
+        budget = Budget(whole.memory // max(1, jobs)) if whole.memory else whole
     slots = plan(configs, out, method=method, backend=backend, runs=runs, simulate=simulate,
-                 force=force)
+                 force=force, budget=budget)
     todo = [(i, s) for i, s in enumerate(slots) if isinstance(s, Task)]
     bar = _progress_bar(len(slots), progress)
     bar.update(len(slots) - len(todo))
@@ -193,7 +202,8 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
 
 def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
          backend: str = "bundled", runs: int | None = None,
-         simulate: bool = True, force: bool = False) -> list[Task | dict]:
+         simulate: bool = True, force: bool = False,
+         budget: Budget | None = None) -> list[Task | dict]:
     """A :class:`Task` per config, or its error record when the config does not load.
 
     Loading here (cheap) fixes each run folder's name before anything runs, so that repeated
@@ -215,7 +225,8 @@ def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
         label = _unique(f"{_safe(cfg.name)}-{m}", used)
         slots.append(Task(config=str(path), name=cfg.name, method=m, out=str(out / label),
                           path=str(path.resolve()), folder=str((out / label).resolve()),
-                          backend=backend, runs=runs, simulate=simulate, force=force))
+                          backend=backend, runs=runs, simulate=simulate, force=force,
+                          budget=budget))
     return slots
 
 
@@ -231,7 +242,7 @@ def run_task(task: Task) -> dict:
         result = pipeline.run_config(Path(task.path), Path(task.folder), method=task.method,
                             backend=task.backend, runs=task.runs,
                                      simulate_starts=task.simulate, progress=False,
-                                     force=task.force)
+                                     force=task.force, budget=task.budget)
     except Exception as exc:
         return error_record(task, exc, time.perf_counter() - t0)
     return run_record(task, result, time.perf_counter() - t0)

@@ -247,8 +247,8 @@ def load_config(path: str | Path) -> Config:
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f"line {line + 1}" if line is not None else "the file"
-        raise ConfigError("yaml", f"valid YAML ({where})", getattr(exc, "problem", str(exc)),
-                          source=src) from None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError("yaml", f"valid YAML ({where})", Text(problem), source=src) from None
     return parse_config(raw, source=src, base_dir=path.parent, default_name=default_name(path))
 
 

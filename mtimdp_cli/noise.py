@@ -8,6 +8,7 @@ import numpy as np
 
 from .config import NoiseSpec
 from .errors import InputError
+from .files import regular_file
 
 
 def noise_samples(spec: NoiseSpec, n: int) -> np.ndarray:
@@ -56,19 +57,28 @@ def generate(kind: str, params: dict, count: int, rng: np.random.Generator,
 
 
 def load_samples(path: str | Path, n: int) -> np.ndarray:
-    """Read recorded samples from ``.npy`` or ``.csv`` (one sample a row, n columns)."""
+    """Read recorded samples from ``.npy`` or ``.csv`` (one sample a row, n columns).
+
+    Only regular files are read (a FIFO would block forever); every problem is one
+    :class:`InputError` naming the file.
+    """
     path = Path(path)
-    if not path.exists():
-        raise InputError(path, "noise samples file not found")
+    if path.suffix not in (".npy", ".csv", ".txt"):
+        raise InputError(path, "noise samples must be a .npy or .csv file")
+    regular_file(path, "noise samples file")
     try:
         if path.suffix == ".npy":
             data = np.load(path, allow_pickle=False)
-        elif path.suffix in (".csv", ".txt"):
-            data = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
         else:
-            raise InputError(path, "noise samples must be a .npy or .csv file")
-    except ValueError as exc:
-        raise InputError(path, f"cannot read noise samples: {exc}") from None
+            data = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
+    except (ValueError, EOFError, UnicodeDecodeError) as exc:
+        text = str(exc).splitlines()[0] if str(exc) else "the file is empty or truncated"
+        raise InputError(path, f"cannot read noise samples: {text}") from None
+    except OSError as exc:
+        raise InputError(path, f"cannot read noise samples: {exc.strerror or exc}") from None
+    if not isinstance(data, np.ndarray) or data.dtype.kind not in "biuf":
+        kind = getattr(data, "dtype", type(data).__name__)
+        raise InputError(path, f"noise samples must be real numbers, got dtype {kind}")
     data = np.asarray(data, dtype=np.float64)
     if data.ndim == 1 and n == 1:
         data = data[:, None]

@@ -128,11 +128,27 @@ def check_replaceable(path: str | Path, force: bool = False) -> Path:
     return path
 
 
+def short_path(path: object, limit: int = 160) -> str:
+    """A path for a one-line message: a very long one is shortened in the middle."""
+    text = str(path)
+    if len(text) <= limit:
+        return text
+    return f"{text[:60]}...{text[-60:]} ({len(text)} characters)"
+
+
 def os_error(exc: OSError, path: object = None) -> OutputError:
     """An OS error as one line naming the path: ``PATH: Permission denied``."""
     where = path if path is not None else (exc.filename or "?")
     text = exc.strerror or errno.errorcode.get(exc.errno or 0, "") or type(exc).__name__
-    return OutputError(where, text)
+    return OutputError(short_path(where), text)
+
+
+def _parent_is_folder(given: Path, parent: Path) -> None:
+    for p in (parent, *parent.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise OutputError(short_path(given), f"{short_path(p)} is not a folder")
+            return
 
 
 @contextmanager
@@ -146,6 +162,7 @@ def atomic_dir(path: str | Path, force: bool = False) -> Iterator[Path]:
     """
     given = Path(path)
     path = check_replaceable(given, force)
+    _parent_is_folder(given, path.parent)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         clean_stale(path.parent, path.name)
@@ -179,6 +196,7 @@ def atomic_files(folder: str | Path) -> Iterator[Path]:
     ``folder``; nothing is left behind.
     """
     folder = Path(folder)
+    _parent_is_folder(folder, folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         clean_stale(folder, "partial")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .budget import Budget, check_solve
 from .config import Config, load_config
 from .controller import CONTROLLER_FILE, Controller, build_controller
 from .errors import InputError, ModelError
@@ -80,7 +81,8 @@ def _eps_note(imdp: IMDP, sol: Solution) -> dict:
 
 def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = None,
               model: str | None = None, prism: str | None = None,
-              javamaxmem: str | None = None, progress: bool = False) -> dict:
+              javamaxmem: str | None = None, progress: bool = False,
+              budget: Budget | None = None) -> dict:
     """Solve a run folder; writes ``solution.json``, ``policy.npy`` and (when the controller
     module is available) ``controller.json`` into it, all at once. Returns the summary."""
     t0 = time.perf_counter()
@@ -88,6 +90,8 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     imdp = run.imdp
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if imdp.has_subregions else "imdp")
+    check_solve(imdp.n_states, imdp.n_transitions, K, budget or Budget.default(),
+                f"{folder}: ")
     sol = run_backend(imdp, K, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(imdp, sol, progress)
@@ -111,13 +115,15 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
 def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str = "imdp",
               goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
               prism: str | None = None, javamaxmem: str | None = None,
-              progress: bool = False) -> dict:
+              progress: bool = False, budget: Budget | None = None) -> dict:
     """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
     ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file)."""
     from .solvers.prism_read import read_prism
 
     t0 = time.perf_counter()
     pm = read_prism(path, goal_label=goal, avoid_label=avoid)
+    check_solve(pm.imdp.n_states, pm.imdp.n_transitions, horizon, budget or Budget.default(),
+                f"{path}: ")
     sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(pm.imdp, sol, progress)
@@ -188,7 +194,7 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
 def run_config(config_path: Path, out: Path | None = None, *, method: str | None = None,
                backend: str = "bundled", model: str | None = None, runs: int | None = None,
                simulate_starts: bool = True, progress: bool = False,
-               force: bool = False) -> dict:
+               force: bool = False, budget: Budget | None = None) -> dict:
     """Build, solve and (optionally) simulate one config into a run folder.
 
     Returns a summary: the build figures, the solution figures, the simulation verdict, the
@@ -202,9 +208,9 @@ def run_config(config_path: Path, out: Path | None = None, *, method: str | None
     cfg = load_config(config_path)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # refuse before the work
-    ab = build_abstraction(cfg, method, progress=progress)
+    ab = build_abstraction(cfg, method, progress=progress, budget=budget)
     save_build(ab, out, force=force)
-    solved = solve_run(out, backend=backend, model=model, progress=progress)
+    solved = solve_run(out, backend=backend, model=model, progress=progress, budget=budget)
     result = {"config": str(config_path), "name": cfg.name, "out": str(out),
               "build": {k: v for k, v in ab.summary().items() if k != "warnings"},
               "warnings": ab.warnings(), "solve": solved}

@@ -45,7 +45,7 @@ def run_dir(built, tmp_path) -> Path:
 
 
 def test_solve_a_run_folder(run_dir):
-    res = run("solve", run_dir, "--quiet")
+    res = run("solve", run_dir)
     assert res.exit_code == 0, res.output
     data = json.loads((run_dir / "solution.json").read_text())
     assert KEYS <= set(data)

@@ -207,3 +207,242 @@ def test_make_run_and_readme_say_how_to_get_mtimdp_on_path():
     readme = (ROOT / "README.md").read_text()
     first_use = readme.index("mtimdp build ")
     assert readme.index("source .venv/bin/activate") < first_use
+
+
+# --- 5. estimates before allocating ----------------------------------------------------------
+
+def _cfg(tmp_path: Path, edit) -> Path:
+    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    edit(raw)
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def _identity(n):
+    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+
+
+def _ten_d(raw):
+    n = 10
+    raw["system"] = {"A": _identity(n), "B": _identity(n)}
+    raw["domain"] = {"lower": [-1] * n, "upper": [1] * n}
+    raw["partition"] = {"cells": [10] * n}
+    raw["inputs"] = {"lower": [-1] * n, "upper": [1] * n}
+    raw["goal"] = [{"lower": [-0.2] * n, "upper": [0.2] * n}]
+    raw["noise"] = {"generator": "gaussian", "mean": [0] * n,
+                    "cov": [[0.01 * v for v in row] for row in _identity(n)], "count": 2000}
+    raw["targets"] = {"shapes": [[2] + [1] * (n - 1)]}
+
+
+LIMIT = "needs about {} of memory ({}), more than the limit of 4 GB (--max-memory): make the " \
+        "model smaller, or raise --max-memory"
+HUGE = [
+    (lambda r: r["partition"].update(cells=[100000, 100000]),
+     "partition: " + LIMIT.format("1.46 TB", "1e+10 cells = 100000 x 100000, 160 bytes each")),
+    (lambda r: r["partition"].update(cells=[3000, 3000]),
+     "target sets: " + LIMIT.format("310 TB", "6.092e+12 candidate (cell, target set) pairs")),
+    (_ten_d, "partition: " + LIMIT.format(
+        "4.95 TB", "1e+10 cells = " + " x ".join(["10"] * 10) + ", 544 bytes each")),
+    (lambda r: r["unseen"].update(window=[[-1000, 1000], [-1000, 1000]]),
+     "intervals: " + LIMIT.format("121 GB", "484 reference cells x 4.004e+06 window offsets")),
+    (lambda r: r["targets"].update(shapes=[[22, 22]]),
+     "target sets: about 4.4e+11 elementary operations (484 candidate (cell, target set) "
+     "pairs), more than the limit of 1e+11 (many minutes of work): make the model smaller, or "
+     "--max-memory none to run it anyway"),
+    (lambda r: r["noise"].update(count=10**8),
+     "noise: " + LIMIT.format("8.94 GB", "1e+08 samples x 2 dimensions, with the offsets and "
+                                         "temporaries")),
+]
+
+
+@pytest.mark.parametrize("edit,message", HUGE, ids=["1e5^2", "3000^2", "10-D", "window",
+                                                    "shape22", "count1e8"])
+def test_huge_builds_are_refused_from_the_sizes(tmp_path, edit, message):
+    cfg = _cfg(tmp_path, edit)
+    t0 = time.perf_counter()
+    res = invoke("build", cfg, "--out", tmp_path / "o", "--max-memory", "4g")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {cfg}: {message}\n"
+    assert time.perf_counter() - t0 < 30  # refused from the sizes, not after the work
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+def test_default_limit_is_a_share_of_the_available_ram(tmp_path):
+    cfg = _cfg(tmp_path, lambda r: r["partition"].update(cells=[100000, 100000]))
+    for cmd in ("build", "run"):
+        res = invoke(cmd, cfg, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert "(--max-memory; default 75% of the available RAM)" in res.output
+        assert res.output.count("\n") == 1
+    res = invoke("batch", cfg, "--out", tmp_path / "b", "--max-memory", "1g")
+    assert res.exit_code == 1 and "needs about 1.46 TB of memory" in res.output
+    assert not (tmp_path / "o").exists() and not (tmp_path / "b" / "double_integrator-mtp").exists()
+    res = invoke("build", cfg, "--max-memory", "lots")
+    assert res.exit_code == 2
+    assert res.output == "Error: --max-memory: expected a size like 512m, 4g or none, got 'lots'\n"
+
+
+def test_solve_with_a_huge_horizon_is_refused(tmp_path):
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
+    res = invoke("solve", out, "-K", 100000, "--max-memory", "50m")
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {out}: solve: needs about 93.4 MB of memory (policy of "
+                          "100000 steps x 122 states, 6406 transitions), more than the limit of "
+                          "50 MB (--max-memory): make the model smaller, or raise --max-memory\n")
+    assert sorted(p.name for p in out.iterdir()) == ["abstraction.npz", "build.json",
+                                                     "config.yaml"]
+
+
+# --- 6. a .tra header is not trusted before the content --------------------------------------
+
+def _model(folder: Path, tra: str, lab: str = '0="init" 1="goal"\n0: 0\n2: 1\n') -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "m.tra").write_text(tra)
+    (folder / "m.lab").write_text(lab)
+    return folder / "m.tra"
+
+
+def test_tra_header_with_10_to_the_12_states_is_refused(tmp_path):
+    tra = _model(tmp_path / "m", "1000000000000 1 2\n0 0 1 [0.3,0.6] a\n0 0 2 [0.4,0.7] a\n")
+    res = invoke("solve", tra, "-K", 2, "--avoid", "none")
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {tra}:1: header says 1000000000000 states, more than the .tra "
+                          "and .lab files can describe (82 bytes)\n")
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["m.lab", "m.tra"]
+
+
+# --- 7. only regular files are read ----------------------------------------------------------
+
+def test_samples_file_that_is_a_fifo_is_refused_without_blocking(tmp_path):
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": "w.npy"}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    (tmp_path / "di.yaml").write_text(yaml.safe_dump(raw))
+    os.mkfifo(tmp_path / "w.npy")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-m", "mtimdp_cli", "build", str(tmp_path / "di.yaml"),
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr == (f"Error: {tmp_path / 'w.npy'}: noise samples file is not a regular file "
+                        "(a FIFO): only regular files are read\n")
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["di.yaml", "w.npy"]
+
+
+# --- 8. every OS and decoding error: one line, exit 2, nothing left ---------------------------
+
+def _samples_config(tmp_path: Path, name: str) -> Path:
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": name}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    path = tmp_path / "di.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+BAD_SAMPLES = [
+    ("s.npy", lambda p: __import__("numpy").save(p, __import__("numpy").array([["a", "b"]] * 9)),
+     "noise samples must be real numbers, got dtype <U1"),
+    ("c.npy", lambda p: __import__("numpy").save(p, __import__("numpy").ones((9, 2)) * (1 + 1j)),
+     "noise samples must be real numbers, got dtype complex128"),
+    ("x.npy", lambda p: p.mkdir(), "noise samples file is a directory, not a file"),
+    ("e.npy", lambda p: p.write_bytes(b""), "cannot read noise samples: No data left in file"),
+]
+
+
+@pytest.mark.parametrize("name,make,message", BAD_SAMPLES, ids=[b[0] for b in BAD_SAMPLES])
+def test_bad_samples_files_are_one_line(tmp_path, name, make, message):
+    cfg = _samples_config(tmp_path, name)
+    make(tmp_path / name)
+    res = invoke("build", cfg, "--out", tmp_path / "o")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {tmp_path / name}: {message}\n"
+    assert sorted(q.name for q in tmp_path.iterdir()) == sorted(["di.yaml", name])
+
+
+BAD_CONFIGS = [
+    (b"\x00\x01\xff", "file: expected a UTF-8 text file, got byte 0xff at offset 2"),
+    (b"name: caf\xe9\n", "file: expected a UTF-8 text file, got byte 0xe9 at offset 9"),
+    (b"name: a\x00b\n", "yaml: expected valid YAML (the file), got unacceptable character "
+                        "#x0000: special characters are not allowed"),
+]
+
+
+@pytest.mark.parametrize("data,message", BAD_CONFIGS, ids=["binary", "latin-1", "NUL"])
+def test_undecodable_configs_are_one_line(tmp_path, data, message):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_bytes(data)
+    for cmd in ("build", "run"):
+        res = invoke(cmd, cfg, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert res.output == f"Error: {cfg}: {message}\n"
+    assert list(tmp_path.iterdir()) == [cfg]
+
+
+def test_a_directory_as_the_config_is_one_line(tmp_path):
+    d = tmp_path / "configs"
+    d.mkdir()
+    for cmd in ("build", "run"):
+        res = invoke(cmd, d, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert res.output == (f"Error: {d}: file: expected a readable YAML file, got config "
+                              "file is a directory, not a file\n")
+    assert list(tmp_path.iterdir()) == [d]
+
+
+def test_unwritable_out_and_prism_dir_are_one_line_and_leave_nothing(tmp_path):
+    cfg = small(tmp_path)
+    block = tmp_path / "afile"
+    block.write_text("x")
+    res = invoke("build", cfg, "--out", block / "run")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'run'}: {block} is not a folder\n"
+    res = invoke("build", cfg, "--out", tmp_path / "run", "--prism-dir", block / "pm")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'pm' / 'di-mtp'}: Not a directory\n"
+    long = tmp_path / ("y" * 5000)
+    res = invoke("build", cfg, "--out", long)
+    assert res.exit_code == 2 and res.output.count("\n") == 1
+    assert res.output.endswith(f" ({len(str(long))} characters): File name too long\n")
+    assert len(res.output) < 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "di.yaml"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores file permissions")
+def test_read_only_out_is_one_line(tmp_path):
+    cfg = small(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        res = invoke("build", cfg, "--out", ro / "run")
+        assert res.exit_code == 2 and res.output == f"Error: {ro / 'run'}: Permission denied\n"
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)
+
+
+def test_tra_with_a_negative_successor_names_the_line(tmp_path):
+    tra = _model(tmp_path / "m", "3 1 2\n0 0 -1 [0.3,0.6] a\n0 0 2 [0.4,0.7] a\n")
+    res = invoke("solve", tra, "-K", 2, "--avoid", "none")
+    assert res.exit_code == 2
+    assert res.output == \
+        f"Error: {tra}:2: successor state -1 out of range 0..2 (header: 3 states)\n"
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["m.lab", "m.tra"]
+
+
+def test_plot_into_an_unwritable_folder_is_one_line(tmp_path):
+    pytest.importorskip("matplotlib")
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
+    assert invoke("solve", out, "-q").exit_code == 0
+    block = tmp_path / "afile"
+    block.write_text("x")
+    res = invoke("plot", out, "--out", block / "p")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'p'}: Not a directory\n"
+    assert not any(p.suffix == ".png" for p in out.iterdir())

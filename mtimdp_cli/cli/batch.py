@@ -9,10 +9,12 @@ import click
 from ..batch import case_names, run_batch
 from ..errors import MtimdpError as UsageFailure
 from .main import (
+    budget_of,
     cli,
     common_options,
     emit,
     force_option,
+    memory_option,
     pipeline_options,
     show_progress,
     warn,
@@ -32,10 +34,11 @@ from .main import (
               help="JUnit XML report (default: OUT/junit.xml).")
 @pipeline_options
 @force_option
+@memory_option
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
           method: str | None, backend: str, runs: int | None, no_simulate: bool, force: bool,
-          quiet: bool, as_json: bool) -> None:
+          max_memory: str | None, quiet: bool, as_json: bool) -> None:
     """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
 
     Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
@@ -47,7 +50,7 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
             raise UsageFailure(f"{path}: config file not found")
     r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
                   simulate=not no_simulate, progress=show_progress(quiet, as_json), junit=junit,
-                  force=force)
+                  force=force, budget=budget_of(max_memory) if max_memory else None)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
     names = case_names(r.records)
     width = max(map(len, names))

@@ -13,7 +13,16 @@ from ..geometry_check import verify_sample
 from ..output import check_replaceable
 from ..runs import save_build
 from ..solvers.prism_export import SCRIPT_NAME, export_build
-from .main import cli, common_options, emit, force_option, show_progress, warn
+from .main import (
+    budget_of,
+    cli,
+    common_options,
+    emit,
+    force_option,
+    memory_option,
+    show_progress,
+    warn,
+)
 
 #: The PRISM files' folder inside a run folder (unless --prism-dir says otherwise).
 PRISM_SUBDIR = "prism"
@@ -36,30 +45,33 @@ PRISM_SUBDIR = "prism"
               help="Re-decide N enabled and N random (cell, target) pairs with the slow "
                    "reference geometry (shapely / LP) and fail on any disagreement.")
 @force_option
+@memory_option
 @common_options
 def build(config: Path, method: str | None, out: Path | None, prism: bool,
-          prism_dir: Path | None, verify_geometry: int, force: bool, quiet: bool,
-          as_json: bool) -> None:
+          prism_dir: Path | None, verify_geometry: int, force: bool, max_memory: str | None,
+          quiet: bool, as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
 
     Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings), the
     effective config and the PRISM files (OUT/prism/), all at once: a failed build leaves no
     partial folder and nothing outside OUT.
     """
+    budget = budget_of(max_memory)
     cfg = load_config(config)
     out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # before the work, not after it
-    ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
+    ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json), budget=budget)
     if verify_geometry:
         problems = verify_sample(ab, verify_geometry, cfg.seed)
         if problems:
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
                              f"first: {problems[0]}")
     inside = prism and prism_dir is None
-    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
-        ab.imdp, cfg.name, ab.method, cfg.horizon, folder=tmp / PRISM_SUBDIR)) if inside else None)
+    # --prism-dir first: a folder that cannot be written then leaves no run folder behind.
     exported = export_build(ab.imdp, cfg.name, ab.method, cfg.horizon, root=prism_dir) \
         if prism and prism_dir is not None else None
+    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
+        ab.imdp, cfg.name, ab.method, cfg.horizon, folder=tmp / PRISM_SUBDIR)) if inside else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()

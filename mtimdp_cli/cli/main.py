@@ -37,7 +37,9 @@ def common_options(f: Callable) -> Callable:
         except MtimdpError as exc:
             raise UserError(str(exc)) from None
         except OSError as exc:  # one line naming the path, whatever the library missed
-            where = exc.filename if exc.filename is not None else "?"
+            from ..output import short_path
+
+            where = short_path(exc.filename if exc.filename is not None else "?")
             raise UserError(f"{where}: {exc.strerror or exc}") from None
 
     return wrapper
@@ -66,6 +68,24 @@ def force_option(f: Callable) -> Callable:
     return click.option("--force", is_flag=True,
                         help="Replace --out even if it is a folder mtimdp did not write "
                              "(its files are lost).")(f)
+
+
+def memory_option(f: Callable) -> Callable:
+    """--max-memory: refuse, from the sizes and before allocating, work that would not fit."""
+    return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+                        help="Refuse (before allocating) a stage whose estimated memory "
+                             "exceeds SIZE, e.g. 4g; default 75% of the available RAM; "
+                             "'none': no check.")(f)
+
+
+def budget_of(max_memory: str | None):
+    """The Budget of a --max-memory value; a malformed one is a one-line error."""
+    from ..budget import Budget
+
+    try:
+        return Budget.of(max_memory)
+    except ValueError as exc:
+        raise MtimdpError(f"--max-memory: {exc}") from None
 
 
 def emit(result: dict, as_json: bool, text: str, quiet: bool = False) -> None:

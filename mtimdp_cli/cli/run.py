@@ -8,10 +8,12 @@ import click
 
 from ..pipeline import run_config
 from .main import (
+    budget_of,
     cli,
     common_options,
     emit,
     force_option,
+    memory_option,
     pipeline_options,
     show_progress,
     warn,
@@ -25,9 +27,11 @@ from .main import (
                    "only if it is a run folder of mtimdp (or empty, or --force).")
 @pipeline_options
 @force_option
+@memory_option
 @common_options
 def run(config: Path, method: str | None, out: Path | None, backend: str, runs: int | None,
-        no_simulate: bool, force: bool, quiet: bool, as_json: bool) -> None:
+        no_simulate: bool, force: bool, max_memory: str | None, quiet: bool,
+        as_json: bool) -> None:
     """Build, solve and simulate CONFIG: the whole job in one command.
 
     Leaves a run folder with abstraction.npz, build.json, solution.json, policy.npy,
@@ -35,7 +39,7 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
     """
     r = run_config(config, out, method=method, backend=backend, runs=runs,
                    simulate_starts=not no_simulate, progress=show_progress(quiet, as_json),
-                   force=force)
+                   force=force, budget=budget_of(max_memory))
     warn(r["warnings"], quiet or as_json)
     b, s = r["build"], r["solve"]
     lines = [f"{r['name']}: {b['method'].upper()} abstraction, {b['cells']} cells, "

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..pipeline import BACKENDS, solve_run, solve_tra
-from .main import cli, common_options, emit, show_progress, warn
+from .main import budget_of, cli, common_options, emit, memory_option, show_progress, warn
 
 
 @cli.command()
@@ -27,32 +27,35 @@ from .main import cli, common_options, emit, show_progress, warn
               help="Label to avoid in a .tra file's .lab (default unsafe; 'none': nothing).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Result folder for a .tra file (default: <stem>-solution/ beside it).")
+@memory_option
 @common_options
 def solve(target: Path, backend: str, horizon: int | None, model: str | None, prism: str | None,
           javamaxmem: str | None, goal: str | None, avoid: str | None, out: Path | None,
-          quiet: bool, as_json: bool) -> None:
+          max_memory: str | None, quiet: bool, as_json: bool) -> None:
     """Certified lower bounds (and optimistic upper values) and a policy for TARGET.
 
     TARGET is a run folder from `mtimdp build` (writes solution.json, policy.npy and
     controller.json into it) or a PRISM explicit model NAME.tra with NAME.lab beside it.
     """
     progress = show_progress(quiet, as_json)
+    budget = budget_of(max_memory)
     if target.is_dir():  # a run folder (load_run says so if it is not one)
         if goal or avoid or out:
             warn(["--goal, --avoid and --out apply to .tra files only: ignored"], quiet)
         r = solve_run(target, backend=backend, horizon=horizon, model=model, prism=prism,
-                      javamaxmem=javamaxmem, progress=progress)
+                      javamaxmem=javamaxmem, progress=progress, budget=budget)
         where, what = target, f"{r.get('name', target)} ({r.get('method', '?')})"
     else:
         if horizon is None:
             raise click.UsageError("--horizon is required when TARGET is a .tra file")
         r = solve_tra(target, horizon, backend=backend, model=model or "imdp",
                       goal=goal or "goal", avoid=None if avoid == "none" else (avoid or "unsafe"),
-                      out=out, prism=prism, javamaxmem=javamaxmem, progress=progress)
+                      out=out, prism=prism, javamaxmem=javamaxmem, progress=progress,
+                      budget=budget)
         where, what = Path(r["out"]), target.name
     emit(r, as_json,
          f"solved {what}: {r['model']} model, K = {r['horizon']}, backend {r['backend']}\n"
          f"reach fraction {r['reach_fraction']:.3f} of {r['cells']} cells; lower bound mean "
          f"{r['mean_lower']:.4f}, min {r['min_lower']:.4f}, max {r['max_lower']:.4f}\n"
          f"policy: {r['policy_source']}\n"
-         f"time: {r['timings']['total']:.3f} s -> {where}/{', '.join(r['files'])}")
+         f"time: {r['timings']['total']:.3f} s -> {where}/{', '.join(r['files'])}", quiet)

@@ -18,6 +18,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from ..arrays import ranges
 from ..errors import InputError, ModelError
+from ..files import read_bytes, regular_file
 from ..imdp import FEASIBILITY_TOL, IMDP
 
 # ---------------------------------------------------------------------------------------------
@@ -90,13 +91,14 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
     """
     t0 = time.perf_counter()
     tra = Path(tra_path)
-    if not tra.is_file():
-        raise InputError(tra, "no such file")
+    tra_size = regular_file(tra, "PRISM model file")
     lab = tra.with_suffix(".lab")
-    if not lab.is_file():
+    if not lab.exists():
         raise InputError(tra, f"the labels file {lab.name} is missing (it must lie beside the "
                          ".tra file)")
-    data = _parse_tra(tra, tra.read_bytes())
+    lab_size = regular_file(lab, "labels file")
+    data = _parse_tra(tra, read_bytes(tra, "PRISM model file"))
+    _check_header_size(tra, data, tra_size + lab_size)
     t1 = time.perf_counter()
     labels = _parse_lab(lab, data.n_states)
     for role, want in (("--goal", goal_label), ("--avoid", avoid_label)):
@@ -109,6 +111,15 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
     t2 = time.perf_counter()
     return PrismModel(imdp=imdp, action_names=names, labels=labels, path=tra,
                       absorbing=n_absorbing, timings={"parse": t1 - t0, "model": t2 - t1})
+
+
+def _check_header_size(path: Path, d: _Tra, file_bytes: int) -> None:
+    """Never trust a header before the content: a state the files neither mention nor label
+    costs them no byte, so more states than bytes is a corrupt (or hostile) header, refused
+    before anything is sized by it."""
+    if d.n_states > file_bytes + 1:
+        raise InputError(path, f"header says {d.n_states} states, more than the .tra and .lab "
+                         f"files can describe ({file_bytes} bytes)", line=d.header_line)
 
 
 @dataclass
@@ -434,10 +445,10 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
     if T != d.n_transitions:
         errors.append((d.header_line, f"header says {d.n_transitions} transitions, the file "
                        f"has {T} transition lines"))
-    first(src >= S, lambda i: f"source state {src[i]} out of range 0..{S - 1} (header: {S} "
-          "states)")
-    first(dst >= S, lambda i: f"successor state {dst[i]} out of range 0..{S - 1} (header: {S} "
-          "states)")
+    first((src >= S) | (src < 0), lambda i: f"source state {src[i]} out of range 0..{S - 1} "
+          f"(header: {S} states)")
+    first((dst >= S) | (dst < 0), lambda i: f"successor state {dst[i]} out of range 0..{S - 1} "
+          f"(header: {S} states)")
     new_src = np.ones(T, bool)
     new_src[1:] = src[1:] != src[:-1]
     same_src = ~new_src
