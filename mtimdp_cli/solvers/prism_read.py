@@ -91,6 +91,8 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
     """
     t0 = time.perf_counter()
     tra = Path(tra_path)
+    if not tra.exists():
+        raise InputError(tra, "no such file")
     tra_size = regular_file(tra, "PRISM model file")
     lab = tra.with_suffix(".lab")
     if not lab.exists():
