@@ -35,3 +35,12 @@ unseen:
   margin: 1
 labelling:
   goal: inner
+simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
+  runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.6116 and 0.9578, minus 0.005
+  min_reach_fraction: 0.606
+  min_lower_bound: 0.952
+  at: [-2.5, -2.5]
+  max_violations: 0

@@ -40,3 +40,12 @@ paper:                   # the paper's Table I reading of MTP (mtimdp_cli/paper_
   lower_floor: 1.0e-4    # every listed successor's lower bound >= 1e-4 (DynAbs's Pmin)
   count: dynabs          # transitions as DynAbs writes them (self-loops of cells without action, +3)
   alpha: enabled_pairs   # alpha = beta x N x (enabled pairs) x 2, as in Table I
+simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
+  runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.6694 and 0.9473, minus 0.005
+  min_reach_fraction: 0.664
+  min_lower_bound: 0.942
+  at: [8.5, -3.5]
+  max_violations: 0

@@ -36,4 +36,11 @@ unseen:
 labelling:
   goal: inner
 simulate:
-  runs: 300              # trajectories per start for `mtimdp simulate` / `mtimdp run`
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
+  runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.9804 and 0.8445, minus 0.005
+  min_reach_fraction: 0.975
+  min_lower_bound: 0.839
+  at: [20.5, -11.5]
+  max_violations: 0

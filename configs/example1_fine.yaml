@@ -35,3 +35,12 @@ unseen:
   margin: 1
 labelling:
   goal: inner
+simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
+  runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.9951 and 0.8559, minus 0.005
+  min_reach_fraction: 0.99
+  min_lower_bound: 0.85
+  at: [0.375, -9.625]
+  max_violations: 0

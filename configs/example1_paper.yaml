@@ -34,3 +34,12 @@ unseen:
   rule: drop             # the paper's code: cells without a sample are dropped (NOT sound)
 labelling:
   goal: overlap
+simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
+  runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.9804 and 0.8502, minus 0.005
+  min_reach_fraction: 0.975
+  min_lower_bound: 0.845
+  at: [14.5, -2.5]
+  max_violations: 0

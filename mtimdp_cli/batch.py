@@ -111,13 +111,14 @@ class Task:
     simulate: bool = True
     force: bool = False
     budget: Budget | None = None
+    noise: str | None = None
 
 
 def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str | None = None,
               backend: str = "bundled", runs: int | None = None, simulate: bool = True,
               progress: bool = False, junit: Path | None = None,
               executor: cf.Executor | None = None, force: bool = False,
-              budget: Budget | None = None) -> BatchResult:
+              budget: Budget | None = None, noise: str | None = None) -> BatchResult:
     """Build, solve and simulate every config; write the summary and the JUnit report.
 
     Parameters
@@ -135,6 +136,9 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
         As for :func:`mtimdp_cli.pipeline.run_config` (``simulate`` is its
         ``simulate_starts``; without ``force`` a folder in ``out`` that is not a run folder of
         mtimdp is not replaced: that config's record is an error).
+    noise : str, optional
+        The simulations' noise for every config (``config`` or ``file:PATH``); default each
+        config's ``simulate.noise``, else its generator (see ``run_config``).
     budget : Budget, optional
         Memory limit of each run; default: a share of the available RAM divided among the
         ``jobs`` workers.
@@ -164,7 +168,7 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
         whole = Budget.default()
         budget = Budget(whole.memory // max(1, jobs)) if whole.memory else whole
     slots = plan(configs, out, method=method, backend=backend, runs=runs, simulate=simulate,
-                 force=force, budget=budget)
+                 force=force, budget=budget, noise=noise)
     todo = [(i, s) for i, s in enumerate(slots) if isinstance(s, Task)]
     bar = _progress_bar(len(slots), progress)
     bar.update(len(slots) - len(todo))
@@ -203,7 +207,7 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
 def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
          backend: str = "bundled", runs: int | None = None,
          simulate: bool = True, force: bool = False,
-         budget: Budget | None = None) -> list[Task | dict]:
+         budget: Budget | None = None, noise: str | None = None) -> list[Task | dict]:
     """A :class:`Task` per config, or its error record when the config does not load.
 
     Loading here (cheap) fixes each run folder's name before anything runs, so that repeated
@@ -226,7 +230,7 @@ def plan(configs: Sequence[Path], out: Path, *, method: str | None = None,
         slots.append(Task(config=str(path), name=cfg.name, method=m, out=str(out / label),
                           path=str(path.resolve()), folder=str((out / label).resolve()),
                           backend=backend, runs=runs, simulate=simulate, force=force,
-                          budget=budget))
+                          budget=budget, noise=noise))
     return slots
 
 
@@ -242,7 +246,7 @@ def run_task(task: Task) -> dict:
         result = pipeline.run_config(Path(task.path), Path(task.folder), method=task.method,
                             backend=task.backend, runs=task.runs,
                                      simulate_starts=task.simulate, progress=False,
-                                     force=task.force, budget=task.budget)
+                                     force=task.force, budget=task.budget, noise=task.noise)
     except Exception as exc:
         return error_record(task, exc, time.perf_counter() - t0)
     return run_record(task, result, time.perf_counter() - t0)
@@ -268,7 +272,9 @@ def run_record(task: Task, result: dict, seconds: float) -> dict:
                alpha_union=b["alpha_union"], state_actions=b["state_actions"],
                transitions=b["transitions"],
                violations=result["simulation"]["violations"] if "simulation" in result else None,
-               expect=result["expect"], warnings=result["warnings"])
+               expect=result["expect"],
+               warnings=result["warnings"] + ([result["simulation_skipped"]]
+                                              if "simulation_skipped" in result else []))
     return to_jsonable(rec)
 
 

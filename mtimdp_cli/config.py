@@ -28,7 +28,7 @@ from .paper_mode import PaperMode
 class Field:
     """One config key: its kind, shape (symbolic dims) and allowed values."""
 
-    kind: str  # float, int, bool, str, token, choice, vector, matrix, boxes, shapes, window
+    kind: str  # float, int, bool, str, token, choice, starts, noise_source, vector, matrix, ...
     required: bool = False
     default: Any = None
     shape: tuple = ()  # symbols "n" (state dim), "m" (input dim), "k" (mixture size)
@@ -137,7 +137,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "runs": F("int", default=1000, low=1, high=10**7),
         "delta": F("float", default=1e-3, low=0.0, high=1.0, low_open=True,
                    doc="level of each start's confidence interval (1 - delta)"),
-        "starts": F("choice", default="centres", choices=("centres",)),
+        "starts": F("starts", default="centres",
+                    doc="'centres': the centre of every cell with an action; an integer k: k of "
+                        "them, drawn without replacement with the simulation seed"),
+        "noise": F("noise_source",
+                   doc="held-out noise of the simulation: a samples file (.npy/.csv, relative "
+                       "to the config) or 'config' (the noise generator, fresh seed)"),
     },
 }
 #: Sections whose YAML value is a list rather than a mapping (stored under one pseudo-key).
@@ -439,7 +444,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
-        simulate=vals["simulate"],
+        simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump,
     )
 
@@ -485,6 +490,17 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
                       "image is flat and the exact cover test does not apply",
                       Text(f"rank {row_rank(A_T)}"))
     return T
+
+
+def _simulate(sim: dict, base_dir: Path | None) -> dict:
+    """The simulate section, with a held-out samples file as ``file:ABSOLUTE_PATH``."""
+    noise = sim.get("noise")
+    if noise is None or noise == "config":
+        return sim
+    p = Path(noise[len("file:"):] if noise.startswith("file:") else noise)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    return {**sim, "noise": f"file:{p.resolve()}"}
 
 
 def _split_sections(raw: dict, v: _Validator) -> dict[str, dict]:
@@ -592,6 +608,17 @@ class _Validator:
             if not isinstance(x, str) or not NAME_RE.fullmatch(x):
                 raise self.error(name, f"a name of letters, digits, '.', '_', '-' (at most "
                                  f"{NAME_MAX} characters, not starting with a dot)", x)
+            return x
+        if f.kind == "starts":
+            if x == "centres" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1):
+                return x
+            raise self.error(name, "'centres' or a number of starts >= 1", x)
+        if f.kind == "noise_source":
+            if not isinstance(x, str) or not x.strip():
+                raise self.error(name, "a samples file (.npy or .csv) or 'config'", x)
+            path = x[len("file:"):] if x.startswith("file:") else x
+            if x != "config" and Path(path).suffix not in (".npy", ".csv", ".txt"):
+                raise self.error(name, "a samples file (.npy or .csv) or 'config'", x)
             return x
         if f.kind == "bool":
             if not isinstance(x, bool):

@@ -101,6 +101,19 @@ class ControlResult:
         """(P,) bool, points with a valid input."""
         return self.status == Status.OK
 
+    @property
+    def statuses(self) -> Status | list[Status]:
+        """The statuses as :class:`Status` members (one member for a single-state query)."""
+        if np.ndim(self.status) == 0:
+            return Status(int(self.status))
+        return [Status(int(c)) for c in self.status]
+
+    @property
+    def status_names(self) -> str | list[str]:
+        """The statuses by name, e.g. ``"OK"``, ``"NO_ACTION"`` (one name for a single state)."""
+        st = self.statuses
+        return st.name if isinstance(st, Status) else [c.name for c in st]
+
     def inputs(self, T: int) -> np.ndarray:
         """(P, T, m) the per-step inputs of a lump-T controller (``u`` split)."""
         return split_inputs(self.u, T)
@@ -279,8 +292,9 @@ class Controller:
 
         Parameters
         ----------
-        x : (P, n) float
-            States.
+        x : (P, n) or (n,) float
+            States; a single state of shape (n,) gives a result for that state alone (``u``
+            of shape (T m,), ``status`` a 0-d array, ``statuses`` one :class:`Status`).
         k : int or (P,) int
             Steps of the abstraction, ``k >= 0`` (lumped steps: time ``k * lump``);
             ``k >= K`` gives status DONE.
@@ -303,8 +317,13 @@ class Controller:
         """
         n, K = self.ndim, self.horizon
         x = np.asarray(x, np.float64)
+        if x.ndim == 1 and x.shape == (n,) and np.ndim(k) == 0:
+            r = self.input(x[None], k, None if cell is None else np.reshape(cell, (1,)))
+            return ControlResult(u=r.u[0], action=r.action[0], cell=r.cell[0],
+                                 reference=r.reference[0], target_cell=r.target_cell[0],
+                                 status=r.status[0])
         if x.ndim != 2 or x.shape[1] != n:
-            raise ValueError(f"x must have shape (P, {n}), got {x.shape}")
+            raise ValueError(f"x must have shape (P, {n}) or ({n},), got {x.shape}")
         P = len(x)
         k_arr = np.asarray(k)
         if not np.issubdtype(k_arr.dtype, np.integer) or k_arr.ndim > 1 or \

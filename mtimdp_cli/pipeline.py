@@ -164,17 +164,23 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
 
 
 def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
-                 runs: int | None = None, seed: int | None = None, noise: str = "config",
+                 runs: int | None = None, seed: int | None = None, noise: str | None = None,
                  delta: float | None = None, progress: bool = False) -> tuple[dict, list[str]]:
     """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
 
-    Returns the result (as written) and warnings for the user.
+    ``noise``: ``config`` or ``file:PATH``; default the config's ``simulate.noise``, else
+    ``config``. Without ``starts``, the config's ``simulate.starts`` says which cell centres
+    (all, or a seeded sample of them). Returns the result (as written) and warnings.
     """
     ctl = load_controller(folder)
     cfg = load_run_config(folder, ctl)
-    starts = default_starts(ctl, all_cells=all_cells) if starts is None else starts
-    source = noise_source(cfg, noise)
+    noise = simulation_noise(cfg, noise) or "config"
     seed = fresh_seed(cfg) if seed is None else seed
+    if starts is None:
+        starts = default_starts(ctl, all_cells=all_cells)
+        if not all_cells:
+            starts = sample_starts(starts, cfg.simulate.get("starts", "centres"), seed)
+    source = noise_source(cfg, noise)
     runs = runs or int(cfg.simulate["runs"])
     delta = float(cfg.simulate["delta"]) if delta is None else delta
     warnings = list(source.warnings)
@@ -196,8 +202,13 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
 def run_config(config_path: Path | Config, out: Path | None = None, *,
                method: str | None = None, backend: str = "bundled", model: str | None = None,
                runs: int | None = None, simulate_starts: bool = True, progress: bool = False,
-               force: bool = False, budget: Budget | None = None) -> dict:
+               force: bool = False, budget: Budget | None = None,
+               noise: str | None = None) -> dict:
     """Build, solve and (optionally) simulate one config into a run folder.
+
+    ``noise``: the simulation's noise (``config`` or ``file:PATH``); default the config's
+    ``simulate.noise``, else its generator. A config with recorded samples and no held-out
+    noise is built and solved, not simulated (``simulation_skipped`` says why).
 
     ``config_path`` is a YAML file or an already validated :class:`Config` (e.g. one with
     sweep overrides applied). Returns a summary: the build figures, the solution figures,
@@ -221,14 +232,39 @@ def run_config(config_path: Path | Config, out: Path | None = None, *,
     result = {"config": str(config_path), "name": cfg.name, "out": str(out),
               "build": {k: v for k, v in ab.summary().items() if k != "warnings"},
               "warnings": ab.warnings(), "solve": solved}
-    if simulate_starts:
-        sim, warnings = simulate_run(out, runs=runs, progress=progress)
+    spec = simulation_noise(cfg, noise)
+    if simulate_starts and spec is None:
+        result["simulation_skipped"] = (
+            "not simulated: the config records its noise as samples (noise.samples_file) and "
+            "names no held-out samples to simulate with; set simulate.noise in the config or "
+            "give --noise file:PATH")
+    elif simulate_starts:
+        sim, warnings = simulate_run(out, runs=runs, noise=spec, progress=progress)
         result["simulation"] = {k: v for k, v in sim.items() if k != "per_start"}
         result["warnings"] += warnings
     result["expect"] = check_expectations(cfg, out, solved, result.get("simulation"))
     result["ok"] = all(e["ok"] for e in result["expect"])
     result["seconds"] = round(time.perf_counter() - t0, 4)
     return result
+
+
+def simulation_noise(cfg: Config, noise: str | None = None) -> str | None:
+    """The noise spec a simulation of ``cfg`` uses, or None when there is none: given
+    (``--noise``), else ``simulate.noise``, else the config's generator."""
+    if noise is not None:
+        return noise
+    if cfg.simulate.get("noise") is not None:
+        return str(cfg.simulate["noise"])
+    return "config" if cfg.noise.generator is not None else None
+
+
+def sample_starts(starts: np.ndarray, k: int | str, seed: int) -> np.ndarray:
+    """``k`` of the (P, n) starts, drawn without replacement with ``seed`` (order kept), or all
+    of them (``k = "centres"`` or ``k >= P``). Deterministic: same seed, same starts."""
+    if isinstance(k, str) or k >= len(starts):
+        return starts
+    pick = np.random.default_rng([seed, 0x5EED]).choice(len(starts), size=k, replace=False)
+    return starts[np.sort(pick)]
 
 
 def check_expectations(cfg: Config, folder: Path, solved: dict,

@@ -32,6 +32,7 @@ def run(*args):
 def write_config(folder: Path, name: str, cells: int = 11, **changes) -> Path:
     """The double integrator on a small grid (fast), with top-level sections replaced."""
     raw = yaml.safe_load(BASE.read_text())
+    raw.pop("expect", None)  # the shipped gate is for the shipped grid
     raw.update(name=name, partition={"cells": [cells, cells]}, simulate={"runs": 50})
     raw.update(changes)
     folder.mkdir(parents=True, exist_ok=True)

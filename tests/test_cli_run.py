@@ -20,6 +20,7 @@ def small_config(tmp_path, **expect):
     raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
     raw["partition"]["cells"] = [15, 15]
     raw["simulate"] = {"runs": 100}
+    raw.pop("expect", None)  # the shipped gate is for the shipped grid
     if expect:
         raw["expect"] = expect
     path = tmp_path / "di15.yaml"

@@ -38,6 +38,10 @@ def bad_values(f):
         yield "yes"
     elif f.kind == "str":
         yield from [5, ""]
+    elif f.kind == "starts":
+        yield from ["all", 0, 1.5, True]
+    elif f.kind == "noise_source":
+        yield from [5, "", "held_out.txtx", "generator"]
     elif f.kind == "token":
         yield from [5, "", "../../escape", "/abs/path", ".hidden", "a b", "x" * 101, "a/b"]
     elif f.kind in ("vector", "intvector"):

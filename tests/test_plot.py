@@ -111,7 +111,7 @@ def invoke(*args: str):
 
 @needs_matplotlib
 def test_cli_plot(folder, tmp_path):
-    r = invoke("plot", str(folder), "-q")
+    r = invoke("plot", str(folder))
     assert r.exit_code == 0, r.output
     names = ("heatmap.png", "partition.png", "trajectories.png")
     assert r.stdout.strip() == "wrote " + ", ".join(str(folder / n) for n in names)

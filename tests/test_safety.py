@@ -29,6 +29,7 @@ def invoke(*args):
 def small(tmp_path: Path, name: str = "di", **changes) -> Path:
     raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
     raw["name"] = name
+    raw.pop("expect", None)  # the shipped gate is for the shipped grid
     raw["partition"]["cells"] = [11, 11]
     raw["simulate"] = {"runs": 20}
     for key, value in changes.items():
@@ -213,6 +214,7 @@ def test_make_run_and_readme_say_how_to_get_mtimdp_on_path():
 
 def _cfg(tmp_path: Path, edit) -> Path:
     raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    raw.pop("expect", None)
     edit(raw)
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(raw))
@@ -446,3 +448,162 @@ def test_plot_into_an_unwritable_folder_is_one_line(tmp_path):
     assert res.exit_code == 2
     assert res.output == f"Error: {block / 'p'}: Not a directory\n"
     assert not any(p.suffix == ".png" for p in out.iterdir())
+
+
+# --- 9. recorded samples: simulate with held-out noise, or say why not -----------------------
+
+def _recorded(tmp_path: Path, **simulate) -> Path:
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    np.save(tmp_path / "train.npy", rng.normal(0, 0.387, size=(4000, 2)))
+    np.save(tmp_path / "held.npy", rng.normal(0, 0.387, size=(4000, 2)))
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": "train.npy"}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    raw["simulate"] = {"runs": 20, **simulate}
+    path = tmp_path / "di.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def test_run_with_recorded_samples_and_no_held_out_noise_builds_solves_and_says_why(tmp_path):
+    cfg = _recorded(tmp_path)
+    out = tmp_path / "run"
+    res = invoke("run", cfg, "--out", out)
+    assert res.exit_code == 0, res.output
+    assert ("simulation: not simulated: the config records its noise as samples "
+            "(noise.samples_file) and names no held-out samples to simulate with; set "
+            "simulate.noise in the config or give --noise file:PATH\n") in res.output
+    assert (out / "solution.json").is_file() and not (out / "simulation.json").exists()
+    res = invoke("batch", cfg, "--out", tmp_path / "b")
+    assert res.exit_code == 0, res.output
+    assert "warning: di: not simulated: the config records its noise as samples" in res.output
+
+
+def test_held_out_noise_from_the_command_line_or_the_config(tmp_path):
+    import json
+
+    cfg = _recorded(tmp_path)
+    out = tmp_path / "run"
+    res = invoke("run", cfg, "--out", out, "--noise", f"file:{tmp_path / 'held.npy'}", "--json")
+    assert res.exit_code == 0, res.output
+    sim = json.loads((out / "simulation.json").read_text())
+    assert sim["noise"] == f"samples {tmp_path / 'held.npy'} (4000, with replacement)"
+    assert json.loads(res.output)["simulation"]["starts"] == sim["starts"] > 0
+    cfg = _recorded(tmp_path, noise="held.npy")  # relative to the config file
+    res = invoke("batch", cfg, "--out", tmp_path / "b", "--json")
+    assert res.exit_code == 0, res.output
+    rec = json.loads(res.output)["runs"][0]
+    assert rec["violations"] == 0 and not any("not simulated" in w for w in rec["warnings"])
+    sim = json.loads((tmp_path / "b" / "di-mtp" / "simulation.json").read_text())
+    assert sim["noise"] == f"samples {tmp_path / 'held.npy'} (4000, with replacement)"
+    res = invoke("run", _recorded(tmp_path, noise="held.bin"), "--out", out)
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {tmp_path / 'di.yaml'}: simulate.noise: expected a samples "
+                          "file (.npy or .csv) or 'config', got 'held.bin'\n")
+
+
+# --- 11. quiet is quiet; the default is short ------------------------------------------------
+
+def test_quiet_prints_nothing_and_the_default_is_a_short_summary(tmp_path):
+    import json
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    for args in (("build", cfg, "--out", out), ("solve", out), ("simulate", out),
+                 ("export", out, "--out", tmp_path / "x"), ("run", cfg, "--out", out)):
+        res = invoke(*args, "-q")
+        assert res.exit_code == 0 and res.output == "", (args, res.output)
+        res = invoke(*args, "-q", "--json")
+        assert isinstance(json.loads(res.output), dict)
+    res = invoke("simulate", out)
+    assert res.exit_code == 0 and res.output.count("\n") == 1  # one summary line
+    assert "starts x 20 runs" in res.output and "no violation" in res.output
+    sim = json.loads((out / "simulation.json").read_text())
+    res = invoke("simulate", out, "--verbose")
+    assert res.output.count("\n") == 1 + sim["starts"] + 1  # header, one row a start, summary
+    assert len(sim["per_start"]) == sim["starts"]
+
+
+# --- 12. shipped configs: CI-sized simulation and expect blocks that catch a regression -------
+
+TOP_CONFIGS = sorted(CONFIGS.glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", TOP_CONFIGS, ids=[p.stem for p in TOP_CONFIGS])
+def test_shipped_configs_have_a_ci_sized_simulation_and_a_full_expect_block(path):
+    from mtimdp_cli.config import load_config
+
+    cfg = load_config(path)
+    assert set(cfg.expect) == {"min_reach_fraction", "min_lower_bound", "at", "max_violations"}
+    assert cfg.expect["max_violations"] == 0
+    assert isinstance(cfg.simulate["starts"], int) and cfg.simulate["starts"] <= 50
+    assert cfg.simulate["starts"] * cfg.simulate["runs"] * cfg.horizon <= 10**6
+    assert cfg.simulate["starts"] * cfg.simulate["delta"] <= 1e-4  # false alarms negligible
+
+
+def test_the_expect_block_fails_when_the_guarantee_regresses(tmp_path, monkeypatch):
+    """example1's gate passes as shipped and fails when the PAC lower bounds get looser."""
+    import numpy as np
+
+    import mtimdp_cli.intervals as intervals
+
+    cfg = CONFIGS / "example1.yaml"
+    res = invoke("batch", cfg, "--out", tmp_path / "ok", "-q")
+    assert res.exit_code == 0 and res.output == ""
+    exact = intervals.pac_bounds
+
+    def looser(k_out, Z, beta):  # a "regression": every upper bound 10 % higher
+        lo, hi = exact(k_out, Z, beta)
+        return lo, np.minimum(hi * 1.1, 1.0)
+
+    monkeypatch.setattr(intervals, "pac_bounds", looser)
+    res = invoke("batch", cfg, "--out", tmp_path / "bad", "-q")
+    assert res.exit_code == 1, res.output
+    assert "example1  FAILED" in res.output and "expect min_lower_bound at [20.5, -11.5]: " \
+        "want 0.839, got 0.826759" in res.output
+
+
+# --- 13. the Python API ----------------------------------------------------------------------
+
+def test_readme_python_build_and_solve_runs_and_agrees_with_the_cli(tmp_path):
+    import json
+    import re
+
+    import numpy as np
+
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"```python\n(from mtimdp_cli.abstraction import.*?)```", readme, re.S)
+    code = block.group(1).replace("configs/", str(CONFIGS) + "/")
+    scope: dict = {}
+    exec(code, scope)  # the README's own lines
+    ab, sol = scope["ab"], scope["sol"]
+    out = tmp_path / "di"
+    assert invoke("run", CONFIGS / "double_integrator.yaml", "--out", out, "-q",
+                  "--no-simulate").exit_code == 0
+    data = json.loads((out / "solution.json").read_text())
+    np.testing.assert_array_equal(sol.lower, data["lower"])
+    assert sol.policy.shape == (ab.config.horizon, ab.imdp.n_states)
+
+
+def test_controller_input_takes_one_state_and_names_statuses(tmp_path):
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller, Status
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q", "--no-simulate").exit_code == 0
+    ctl = Controller.load(out / "controller.json")
+    xs = np.array([[-8.0, 4.0], [0.0, 0.0], [50.0, 0.0]])
+    many = ctl.input(xs, 0)
+    assert many.status_names == ["OK", "GOAL", "OUTSIDE"]
+    assert many.statuses == [Status.OK, Status.GOAL, Status.OUTSIDE]
+    for i, x in enumerate(xs):
+        one = ctl.input(x, 0)  # shape (n,)
+        assert one.u.shape == (2,) and one.statuses is many.statuses[i]
+        assert one.status_names == many.status_names[i] and int(one.status) == many.status[i]
+        np.testing.assert_array_equal(one.u, many.u[i])
+    with pytest.raises(ValueError, match=r"x must have shape \(P, 2\) or \(2,\), got \(3,\)"):
+        ctl.input(np.zeros(3), 0)

@@ -168,15 +168,22 @@ def invoke(*args: str):
 
 def test_cli_simulate_table_and_file(folders):
     folder = folders["double_integrator"]
-    r = invoke("simulate", str(folder), "--runs", "100", "-q")
+    r = invoke("simulate", str(folder), "--runs", "100", "--verbose")
     assert r.exit_code == 0, r.output
     lines = r.stdout.strip().splitlines()
     assert lines[0].split() == ["start", "cell", "bound", "rate", "CI"]
-    assert len(lines) == 1 + 347 + 1
-    assert "347 starts x 100 runs, K = 5, seed 1000004" in lines[-1]
+    # The shipped config simulates a seeded sample of 40 of the 347 cells with an action.
+    assert len(lines) == 1 + 40 + 1
+    assert "40 starts x 100 runs, K = 5, seed 1000004" in lines[-1]
     assert "no violation" in lines[-1]
     data = json.loads((folder / "simulation.json").read_text())
-    assert data["starts"] == 347 and data["runs"] == 100 and data["status"] == "ok"
+    assert data["starts"] == 40 and data["runs"] == 100 and data["status"] == "ok"
+    ctl = Controller.load(folder / CONTROLLER_FILE)
+    centres = ctl.grid.centres(ctl.enabled_cells(0)).tolist()
+    assert len(centres) == 347 and all(s["start"] in centres for s in data["per_start"])
+    again = invoke("simulate", str(folder), "--runs", "100", "--json")
+    assert [s["start"] for s in json.loads(again.stdout)["per_start"]] == \
+        [s["start"] for s in data["per_start"]]  # deterministic
     assert set(data["per_start"][0]) == {"start", "cell", "bound", "successes", "runs", "rate",
                                          "ci", "outcomes", "violation"}
     assert set(data["per_start"][0]["outcomes"]) == set(OUTCOMES)

@@ -28,6 +28,7 @@ SAME = ("task", "params", "cells", "samples", "name", "method", "status", "messa
 def small_config(folder: Path, name: str = "di", **changes) -> Path:
     """The double integrator on an 11x11 grid with 40 simulated runs per start (fast)."""
     raw = yaml.safe_load(BASE.read_text())
+    raw.pop("expect", None)  # the shipped gate is for the shipped grid
     raw.update(name=name, partition={"cells": [11, 11]}, simulate={"runs": 40})
     raw.update(changes)
     folder.mkdir(parents=True, exist_ok=True)

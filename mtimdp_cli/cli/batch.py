@@ -16,6 +16,7 @@ from .main import (
     emit,
     force_option,
     memory_option,
+    noise_option,
     pipeline_options,
     show_progress,
     warn,
@@ -35,13 +36,14 @@ from .main import (
               help="JUnit XML report (default: OUT/junit.xml).")
 @cluster_options
 @pipeline_options
+@noise_option
 @force_option
 @memory_option
 @common_options
 def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
           scheduler: str | None, local_dask: bool, method: str | None, backend: str,
-          runs: int | None, no_simulate: bool, force: bool, max_memory: str | None,
-          quiet: bool, as_json: bool) -> None:
+          runs: int | None, no_simulate: bool, noise: str | None, force: bool,
+          max_memory: str | None, quiet: bool, as_json: bool) -> None:
     """Run every CONFIG (build, solve, simulate) and check its expect block: for CI.
 
     Each config runs into OUT/<name>-<method>/. Writes OUT/summary.json, OUT/summary.csv and a
@@ -56,7 +58,7 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
     with executor_for(scheduler, local_dask, jobs) as cluster:
         r = run_batch(list(configs), out, jobs, method=method, backend=backend, runs=runs,
                       simulate=not no_simulate, progress=show_progress(quiet, as_json),
-                      junit=junit, force=force, budget=budget,
+                      junit=junit, force=force, budget=budget, noise=noise,
                       executor=cluster.executor if cluster else None)
     warn([f"{x['name']}: {w}" for x in r.records for w in x["warnings"]], quiet or as_json)
     names = case_names(r.records)

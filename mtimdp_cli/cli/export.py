@@ -53,4 +53,4 @@ def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon
                   "files": [path.name, path.with_suffix(".props").name]}
         note = "check with uncertainty resolution robust (lower) / cooperative (upper)"
     emit(result, as_json, f"{fmt} export of {base} ({result['model']} model, K = {K}) -> "
-         f"{result['folder']}: {', '.join(result['files'])}\n{note}")
+         f"{result['folder']}: {', '.join(result['files'])}\n{note}", quiet)

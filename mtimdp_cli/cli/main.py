@@ -70,6 +70,26 @@ def force_option(f: Callable) -> Callable:
                              "(its files are lost).")(f)
 
 
+def noise_option(f: Callable) -> Callable:
+    """--noise of run and batch: the simulation's noise (held-out samples or the generator)."""
+    return click.option("--noise", "noise", default=None, metavar="config|file:PATH",
+                        callback=_absolute_noise,
+                        help="Noise of the simulation: held-out samples (.npy/.csv) or the "
+                             "config's generator; default: the config's simulate.noise, else "
+                             "its generator (a config with recorded samples and neither is "
+                             "built and solved, not simulated).")(f)
+
+
+def _absolute_noise(ctx, param, value: str | None) -> str | None:
+    # Workers may run elsewhere (batch --jobs, a cluster): send them an absolute path.
+    if value is None or value == "config":
+        return value
+    from pathlib import Path
+
+    path = value[len("file:"):] if value.startswith("file:") else value
+    return f"file:{Path(path).resolve()}"
+
+
 def memory_option(f: Callable) -> Callable:
     """--max-memory: refuse, from the sizes and before allocating, work that would not fit."""
     return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",

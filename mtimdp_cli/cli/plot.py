@@ -60,4 +60,4 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     paths = [str(out / p.name) for p in written]
     warn(warnings, quiet or as_json)
     emit({"folder": str(folder), "out": str(out), "files": paths}, as_json,
-         "wrote " + ", ".join(paths))
+         "wrote " + ", ".join(paths), quiet)

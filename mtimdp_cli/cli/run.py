@@ -14,6 +14,7 @@ from .main import (
     emit,
     force_option,
     memory_option,
+    noise_option,
     pipeline_options,
     show_progress,
     warn,
@@ -26,11 +27,12 @@ from .main import (
               help="Run folder (default: runs/<name>-<method>); an existing folder is replaced "
                    "only if it is a run folder of mtimdp (or empty, or --force).")
 @pipeline_options
+@noise_option
 @force_option
 @memory_option
 @common_options
 def run(config: Path, method: str | None, out: Path | None, backend: str, runs: int | None,
-        no_simulate: bool, force: bool, max_memory: str | None, quiet: bool,
+        no_simulate: bool, noise: str | None, force: bool, max_memory: str | None, quiet: bool,
         as_json: bool) -> None:
     """Build, solve and simulate CONFIG: the whole job in one command.
 
@@ -39,7 +41,7 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
     """
     r = run_config(config, out, method=method, backend=backend, runs=runs,
                    simulate_starts=not no_simulate, progress=show_progress(quiet, as_json),
-                   force=force, budget=budget_of(max_memory))
+                   force=force, budget=budget_of(max_memory), noise=noise)
     warn(r["warnings"], quiet or as_json)
     b, s = r["build"], r["solve"]
     lines = [f"{r['name']}: {b['method'].upper()} abstraction, {b['cells']} cells, "
@@ -47,6 +49,8 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
              f"certified ({s['model']}, K = {s['horizon']}, alpha_union {b['alpha_union']:.2g}): "
              f"reach fraction {s['reach_fraction']:.3f}, mean lower bound "
              f"{s['mean_lower']:.4f}, max {s['max_lower']:.4f}; guarantee: {b['guarantee']}"]
+    if "simulation_skipped" in r:
+        lines.append(f"simulation: {r['simulation_skipped']}")
     if "simulation" in r:
         sim = r["simulation"]
         lines.append(f"simulation: {sim['starts']} starts x {sim['runs']} runs, "

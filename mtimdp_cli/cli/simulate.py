@@ -47,22 +47,25 @@ def _fmt_state(x: list[float]) -> str:
 @click.option("--seed", type=int, default=None,
               help="Simulation seed (default: the config's noise seed + 1000003, a stream the "
                    "build did not use).")
-@click.option("--noise", "noise", default="config", show_default=True, metavar="config|file:PATH",
+@click.option("--noise", "noise", default=None, metavar="config|file:PATH",
               help="Noise: the config's generator, or held-out samples (.npy/.csv) drawn with "
-                   "replacement.")
+                   "replacement; default: the config's simulate.noise, else its generator.")
+@click.option("--verbose", "-v", is_flag=True,
+              help="Also print the per-start table (always in simulation.json).")
 @click.option("--delta", type=click.FloatRange(0, 1, min_open=True, max_open=True),
               default=None,
               help="Level of the Clopper-Pearson intervals (1 - delta); default: the config's "
                    "simulate.delta (1e-3).")
 @common_options
 def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int | None,
-                 seed: int | None, noise: str, delta: float | None, quiet: bool,
-                 as_json: bool) -> None:
+                 seed: int | None, noise: str | None, verbose: bool, delta: float | None,
+                 quiet: bool, as_json: bool) -> None:
     """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
 
     Reads FOLDER/controller.json (from `mtimdp solve`) and FOLDER/config.yaml, writes
-    FOLDER/simulation.json. A start VIOLATES its bound when the upper end of its confidence
-    interval lies below the certified lower bound; the exit status is 0 either way.
+    FOLDER/simulation.json (with the per-start table; --verbose prints it, otherwise only the
+    violating starts are listed). A start VIOLATES its bound when the upper end of its
+    confidence interval lies below the certified lower bound; the exit status is 0 either way.
     """
     starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
     data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
@@ -75,7 +78,7 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
     rows = [head.rstrip()] + [
         f"{_fmt_state(s['start']):<24} {s['cell']:>7} {s['bound']:>8.4f} {s['rate']:>8.4f}  "
         f"[{s['ci'][0]:.4f}, {s['ci'][1]:.4f}] " + ("VIOLATION" if s["violation"] else "")
-        for s in data["per_start"]]
+        for s in data["per_start"] if verbose or s["violation"]]
     verdict = (f"VIOLATIONS: {v} of {n_starts} starts have an empirical rate significantly "
                f"below the certified bound" if v else "no violation")
     summary = (f"{n_starts} starts x {data['runs']} runs, K = {data['horizon']}, "
@@ -85,7 +88,8 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
                f"{data['seconds']:.2f} s -> {folder / SIMULATION_FILE}")
     if limit is not None and v > limit:
         summary += f"\nexpect.max_violations = {limit} EXCEEDED"
-    emit(data, as_json, "\n".join(r.rstrip() for r in rows) + "\n" + summary)
+    table = "\n".join(r.rstrip() for r in rows) + "\n" if len(rows) > 1 else ""
+    emit(data, as_json, table + summary, quiet)
     if v:
         # Loud on stderr too, whatever --quiet/--json say: this is the result, not chatter.
         click.echo(f"warning: {v} simulation VIOLATIONS of the certified bound in {folder}",
