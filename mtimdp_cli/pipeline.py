@@ -57,9 +57,12 @@ def with_policy(imdp: IMDP, sol: Solution, progress: bool = False) -> tuple[Solu
             {"policy_check_max_abs_diff": diff})
 
 
-def summary(sol: Solution, cells: int) -> dict:
-    """Figures over the first ``cells`` states (the partition cells; the sink is excluded)."""
-    lower = sol.lower[:cells]
+def summary(sol: Solution, cells: int, is_cell: np.ndarray | None = None) -> dict:
+    """Figures over the first ``cells`` states (the partition cells; the sink is excluded), or
+    over the states ``is_cell`` marks (a ``.sta`` of mtimdp: intermediate states are not
+    cells)."""
+    lower = sol.lower[:cells] if is_cell is None else sol.lower[is_cell]
+    cells = len(lower)
     return {
         "backend": sol.backend, "model": sol.model, "horizon": sol.horizon,
         "states": int(len(sol.lower)), "cells": int(cells),
@@ -114,7 +117,7 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     return result
 
 
-def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str = "imdp",
+def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", model: str = "imdp",
               goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
               prism: str | None = None, javamaxmem: str | None = None,
               progress: bool = False, budget: Budget | None = None) -> dict:
@@ -123,6 +126,10 @@ def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str 
     from .solvers.prism_read import read_prism
 
     t0 = time.perf_counter()
+    from .solvers.prism_meta import pctl_horizon, sta_cells
+
+    from_pctl = horizon is None
+    horizon = pctl_horizon(path) if from_pctl else horizon
     pm = read_prism(path, goal_label=goal, avoid_label=avoid)
     check_solve(pm.imdp.n_states, pm.imdp.n_transitions, horizon, budget or Budget.default(),
                 f"{path}: ")
@@ -131,7 +138,9 @@ def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str 
     sol, extra = with_policy(pm.imdp, sol, progress)
     out = out or path.with_name(f"{path.stem}-solution")
     out.mkdir(parents=True, exist_ok=True)
-    result = {**summary(sol, pm.imdp.n_states), **extra, **_eps_note(pm.imdp, sol),
+    is_cell = sta_cells(path, pm.imdp.n_states)
+    result = {**summary(sol, pm.imdp.n_states, is_cell), **extra, **_eps_note(pm.imdp, sol),
+              "horizon_from": f"{path.with_suffix('.pctl').name}" if from_pctl else "--horizon",
               "source": str(path), "goal_label": goal, "avoid_label": avoid,
               "absorbing_self_loops": pm.absorbing, "action_names": pm.action_names,
               "files": [SOLUTION_FILE, POLICY_FILE]}

@@ -152,8 +152,8 @@ def test_solve_a_dynabs_style_file(tmp_path):
 def test_tra_errors_are_one_line_exit_2(tmp_path):
     tra = write_model(tmp_path, DYNABS_TRA, DYNABS_LAB)
     res = CliRunner().invoke(cli, ["solve", str(tra)])
-    assert res.exit_code == 2 and "--horizon is required when TARGET is a .tra file" in \
-        res.output
+    assert res.exit_code == 2 and res.output == (
+        f"Error: {tra}: --horizon is required: no m.pctl beside the file to take it from\n")
     res = CliRunner().invoke(cli, ["solve", str(tra), "-K", "2"])
     assert res.exit_code == 2
     assert res.output == (f"Error: {tra.with_suffix('.lab')}:1: no label 'goal' (--goal); "

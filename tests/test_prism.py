@@ -161,7 +161,7 @@ def test_tra_format_on_the_built_double_integrator(di, tmp_path):
         assert f"{s} 0 {s} [1.0,1.0] absorb" in lines
     lab = exp.lab.read_text().splitlines()
     assert lab[0] == '0="init" 1="goal" 2="unsafe"' and len(lab) == S + 1
-    assert lab[1 + 121] == "121: 0 2", "the sink (last state) is unsafe"
+    assert lab[1 + 121] == "121: 2", "the sink (last state) is unsafe, not initial"
     assert exp.sta.read_text().splitlines()[:2] == ["(s)", "0:(0)"]
     assert exp.pctl.read_text() == 'Pmaxmin=? [ !"unsafe" U<=5 "goal" ]\n'
     script = exp.script.read_text()

@@ -607,3 +607,34 @@ def test_controller_input_takes_one_state_and_names_statuses(tmp_path):
         np.testing.assert_array_equal(one.u, many.u[i])
     with pytest.raises(ValueError, match=r"x must have shape \(P, 2\) or \(2,\), got \(3,\)"):
         ctl.input(np.zeros(3), 0)
+
+
+# --- 14. re-solving an exported .tra --------------------------------------------------------
+
+def test_resolving_an_exported_tra_takes_k_from_the_pctl_and_counts_only_cells(tmp_path):
+    import json
+
+    import numpy as np
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q").exit_code == 0
+    assert invoke("solve", out, "-q").exit_code == 0
+    pm = out / "prism"
+    sta = (pm / "di-mtp.sta").read_text().splitlines()
+    assert sta[:3] == ["(cell1,cell2)", "0:(0,0)", "1:(0,1)"] and sta[121] == "120:(10,10)"
+    assert sta[122] == "121:(-1,-1)" and sta[-1].endswith(":(-1,-1)")  # sink, intermediates
+    lab = (pm / "di-mtp.lab").read_text().splitlines()
+    ctl = json.loads((out / "controller.json").read_text())
+    goal = np.array(ctl["goal"], bool)
+    init = [int(line.split(":")[0]) for line in lab[1:] if line.split(":")[1].split()[:1] == ["0"]]
+    assert init == [c for c in range(121) if not goal[c]]  # no goal, no sink, no intermediates
+    res = invoke("solve", pm / "di-mtp.tra", "--json")  # no --horizon: U<=10 from the .pctl
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)
+    assert data["horizon"] == 10 and data["horizon_from"] == "di-mtp.pctl"
+    assert data["cells"] == 121 and data["states"] > 122
+    ref = json.loads((out / "solution.json").read_text())
+    np.testing.assert_allclose(json.loads((pm / "di-mtp-solution" / "solution.json")
+                                          .read_text())["lower"][:122], ref["lower"], atol=1e-10)
+    assert abs(data["mean_lower"] - ref["mean_lower"]) < 1e-10

@@ -69,10 +69,12 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     inside = prism and prism_dir is None
     K = cfg.lumped_horizon  # the abstraction's steps (lumped steps when system.lump > 1)
     # --prism-dir first: a folder that cannot be written then leaves no run folder behind.
-    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir) \
+    cells = tuple(int(c) for c in ab.grid.cells)
+    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells) \
         if prism and prism_dir is not None else None
     save_build(ab, out, force=force, extra=(lambda tmp: export_build(
-        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR)) if inside else None)
+        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
+        if inside else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()

@@ -38,7 +38,9 @@ def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if run.imdp.has_subregions else "imdp")
     if fmt == "prism":
-        exp = export_prism(run.imdp, out or Path(EXPORT_ROOT) / base, base, K, model=model)
+        cells = run.build.get("cells_per_axis")
+        exp = export_prism(run.imdp, out or Path(EXPORT_ROOT) / base, base, K, model=model,
+                           cells=tuple(cells) if cells else None)
         result = {"format": fmt, "model": exp.model, "horizon": K, "folder": exp.folder,
                   "files": [p.name for p in exp.paths], "states": exp.states,
                   "choices": exp.choices, "transitions": exp.transitions, "eps": exp.eps,

@@ -16,7 +16,7 @@ from .main import budget_of, cli, common_options, emit, memory_option, show_prog
               help="bundled value iteration, real PRISM, or Storm (stormpy).")
 @click.option("--horizon", "-K", type=click.IntRange(min=0), default=None,
               help="Steps K of the abstraction (lumped steps when system.lump > 1; default: the "
-                   "build's horizon; required for a .tra file).")
+                   "build's horizon; for a .tra file the U<=K of the .pctl beside it).")
 @click.option("--model", type=click.Choice(["rmdp", "imdp"]), default=None,
               help="rmdp: exact multiple-target model (default when the model has "
                    "sub-regions); imdp: the interval hull (the paper's model).")
@@ -47,8 +47,6 @@ def solve(target: Path, backend: str, horizon: int | None, model: str | None, pr
                       javamaxmem=javamaxmem, progress=progress, budget=budget)
         where, what = target, f"{r.get('name', target)} ({r.get('method', '?')})"
     else:
-        if horizon is None:
-            raise click.UsageError("--horizon is required when TARGET is a .tra file")
         r = solve_tra(target, horizon, backend=backend, model=model or "imdp",
                       goal=goal or "goal", avoid=None if avoid == "none" else (avoid or "unsafe"),
                       out=out, prism=prism, javamaxmem=javamaxmem, progress=progress,

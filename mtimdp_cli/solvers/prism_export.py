@@ -65,7 +65,8 @@ _NAME_RE = re.compile(r"[A-Za-z0-9_.+-]+")
 
 
 def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
-                 model: str = "imdp", eps: float = DEFAULT_EPS) -> PrismExport:
+                 model: str = "imdp", eps: float = DEFAULT_EPS,
+                 cells: tuple[int, ...] | None = None) -> PrismExport:
     """Write the PRISM explicit files of a model (all at once: a failure leaves none).
 
     Parameters
@@ -83,6 +84,10 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
         ``"imdp"`` or ``"rmdp"``.
     eps : float
         Written instead of a zero lower bound, ``0 < eps <= 1e-3`` (default ``1e-12``).
+    cells : tuple of int, optional
+        Cells per axis of the grid (states ``0 .. prod(cells)-1`` are its cells, C order):
+        the ``.sta`` then gives every state its cell coordinates ``(cell1,...,celln)``, -1 for
+        the sink and the intermediate states (see :func:`write_sta`).
 
     Returns
     -------
@@ -107,7 +112,7 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
     prop = ex.property_text(K, "Pmaxmin")
     with atomic_files(folder) as tmp:
         write_tra(ex.model, tmp / f"{name}.tra")
-        write_sta(ex.model.n_states, tmp / f"{name}.sta")
+        write_sta(ex.model.n_states, tmp / f"{name}.sta", cells)
         write_lab(ex, tmp / f"{name}.lab")
         (tmp / f"{name}.pctl").write_text(prop + "\n")
         script = tmp / SCRIPT_NAME
@@ -135,7 +140,8 @@ def export_name(name: str, method: str) -> str:
 
 def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
                  root: str | Path = EXPORT_ROOT, model: str | None = None,
-                 eps: float = DEFAULT_EPS, folder: str | Path | None = None) -> PrismExport:
+                 eps: float = DEFAULT_EPS, folder: str | Path | None = None,
+                 cells: tuple[int, ...] | None = None) -> PrismExport:
     """The PRISM files of a build: ``<root>/<name>-<method>/<name>-<method>.tra`` etc.
     (or ``<folder>/<name>-<method>.tra`` when ``folder`` is given).
 
@@ -146,7 +152,7 @@ def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
     if model is None:
         model = "rmdp" if imdp.has_subregions else "imdp"
     where = Path(folder) if folder is not None else Path(root) / base
-    return export_prism(imdp, where, base, horizon, model=model, eps=eps)
+    return export_prism(imdp, where, base, horizon, model=model, eps=eps, cells=cells)
 
 
 def write_tra(m: IMDP, path: Path) -> None:
@@ -158,21 +164,45 @@ def write_tra(m: IMDP, path: Path) -> None:
             fh.write("".join(text for _, text in chunk))
 
 
-def write_sta(n_states: int, path: Path) -> None:
+#: The .sta variables of a grid's cell coordinates: ``cell1, ..., celln``.
+STA_CELL = "cell"
+
+
+def write_sta(n_states: int, path: Path, cells: tuple[int, ...] | None = None) -> None:
+    """``(s)`` and ``i:(i)`` per state; with ``cells``, PRISM's variable header
+    ``(cell1,...,celln)`` and each cell's integer coordinates (C order), -1 on every axis for
+    the states that are not cells (the sink, intermediate sub-region states)."""
     with open(path, "w", newline="\n") as fh:
-        fh.write("(s)\n")
-        fh.write("".join(f"{i}:({i})\n" for i in range(n_states)))
+        if cells is None:
+            fh.write("(s)\n")
+            fh.write("".join(f"{i}:({i})\n" for i in range(n_states)))
+            return
+        N = int(np.prod(cells))
+        coords = np.full((n_states, len(cells)), -1, np.int64)
+        coords[:N] = np.stack(np.unravel_index(np.arange(N), cells), axis=1)
+        fh.write("(" + ",".join(f"{STA_CELL}{a + 1}" for a in range(len(cells))) + ")\n")
+        fh.write("".join(f"{i}:({','.join(map(str, row))})\n"
+                         for i, row in enumerate(coords.tolist())))
 
 
 def write_lab(ex: Explicit, path: Path) -> None:
-    """``0="init" 1="goal" 2="unsafe"``; one line per original state (all are init)."""
+    """``0="init" 1="goal" 2="unsafe"``; one line per labelled original state.
+
+    ``init`` marks the states where the question means something: those neither goal nor
+    avoid (so not the sink; intermediate states never); every original state if there is none.
+    """
     m = ex.model
     S = ex.n_states
-    code = m.goal[:S].astype(np.int64) + 2 * m.avoid[:S]
-    texts = np.array(["", " 1", " 2", " 1 2"])[code].tolist()
+    goal, avoid = m.goal[:S], m.avoid[:S]
+    init = ~goal & ~avoid
+    if not init.any():
+        init = np.ones(S, bool)
+    code = init.astype(np.int64) + 2 * goal + 4 * avoid
+    names = np.array(["", "0", " 1", "0 1", " 2", "0 2", " 1 2", "0 1 2"])
+    texts = names[code].tolist()
     with open(path, "w", newline="\n") as fh:
         fh.write('0="init" 1="goal" 2="unsafe"\n')
-        fh.write("".join(f"{s}: 0{t}\n" for s, t in enumerate(texts)))
+        fh.write("".join(f"{s}: {t.strip()}\n" for s, t in enumerate(texts) if t))
 
 
 def _script(ex: Explicit, name: str, horizon: int, prop: str) -> str:
