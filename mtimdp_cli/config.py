@@ -57,6 +57,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "B": F("matrix", required=True, shape=("n", "m"),
                doc="input matrix, n x m; B_T of the lumped model must have full row rank n"),
         "q": F("vector", shape=("n",), doc="constant drift, default 0"),
+        "state_names": F("names", shape=("n",),
+                         doc="a name per state axis for figures, units included, e.g. "
+                             "['position [m]', 'velocity [m/s]']; default x1, x2, ..."),
         "lump": F("lump", default=1, low=1, high=1000,
                   doc="T, time steps per abstraction step (an integer, or auto: the smallest T "
                       "with B_T of full row rank)"),
@@ -201,6 +204,7 @@ class Config:
     simulate: dict
     paper: PaperMode = PaperMode()
     lump: int = 1  # T: time steps per step of the abstraction (module lumping)
+    state_names: tuple[str, ...] | None = None  # axis names for figures (system.state_names)
 
     @property
     def ndim(self) -> int:
@@ -234,7 +238,9 @@ class Config:
         return {
             "name": self.name, "seed": self.seed, "horizon": self.horizon, "method": self.method,
             "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q),
-                       **({"lump": self.lump} if self.lump != 1 else {})},
+                       **({"lump": self.lump} if self.lump != 1 else {}),
+                       **({"state_names": list(self.state_names)} if self.state_names
+                          else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -446,6 +452,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         expect={k: val for k, val in ex.items() if val is not None},
         simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump,
+        state_names=None if sysv["state_names"] is None else tuple(sysv["state_names"]),
     )
 
 
@@ -609,6 +616,13 @@ class _Validator:
                 raise self.error(name, f"a name of letters, digits, '.', '_', '-' (at most "
                                  f"{NAME_MAX} characters, not starting with a dot)", x)
             return x
+        if f.kind == "names":
+            n = dims.get("n", -1)
+            if not isinstance(x, list) or len(x) != n or not all(
+                    isinstance(t, str) and t.strip() and len(t) <= 80 for t in x):
+                raise self.error(name, f"a list of {n} names (non-empty strings, at most 80 "
+                                 "characters)", x)
+            return tuple(x)
         if f.kind == "starts":
             if x == "centres" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1):
                 return x

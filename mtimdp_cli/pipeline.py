@@ -174,8 +174,12 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
 
 def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
                  runs: int | None = None, seed: int | None = None, noise: str | None = None,
-                 delta: float | None = None, progress: bool = False) -> tuple[dict, list[str]]:
+                 delta: float | None = None, progress: bool = False,
+                 sample: int | str | None = None) -> tuple[dict, list[str]]:
     """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
+
+    ``sample``: ``"centres"`` or a number of starts, instead of the config's
+    ``simulate.starts``.
 
     ``noise``: ``config`` or ``file:PATH``; default the config's ``simulate.noise``, else
     ``config``. Without ``starts``, the config's ``simulate.starts`` says which cell centres
@@ -188,7 +192,8 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     if starts is None:
         starts = default_starts(ctl, all_cells=all_cells)
         if not all_cells:
-            starts = sample_starts(starts, cfg.simulate.get("starts", "centres"), seed)
+            k = cfg.simulate.get("starts", "centres") if sample is None else sample
+            starts = sample_starts(starts, k, seed)
     source = noise_source(cfg, noise)
     runs = runs or int(cfg.simulate["runs"])
     delta = float(cfg.simulate["delta"]) if delta is None else delta

@@ -1,13 +1,19 @@
-"""PNG figures of a controller: certified bounds, the labelled partition, sample trajectories.
+"""Figures of a controller: certified bounds (at any step), the optimistic bound and the gap,
+the labelled partition, sample trajectories, and the simulation's empirical rates against the
+certified bounds.
 
 matplotlib is an optional extra (``pip install 'mtimdp-cli[plot]'``); it is imported only when a
-figure is drawn, with the non-interactive Agg backend. Two-dimensional grids are drawn as they are;
-for n > 2 the figures show the slice through the middle cell of every axis beyond the first two
-(and say so in the title); n = 1 is drawn as a single row of cells.
+figure is drawn, with the non-interactive Agg backend. The format follows the file's extension
+(``.png``, ``.svg``, ``.pdf``). Two-dimensional grids are drawn as they are; for n > 2 the figures
+show a slice (by default through the middle cell of every axis beyond the first two; ``fixed``
+chooses it) and say so in the title; n = 1 is drawn as a single row of cells. Goal and unsafe
+cells are outlined on every map (green and red), and every legend sits outside the axes, so it
+never covers the goal.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +38,17 @@ def _pyplot() -> Any:
     return plt
 
 
-def plane(controller: Controller) -> tuple[np.ndarray, str]:
+def plane(controller: Controller, fixed: np.ndarray | None = None,
+          names: tuple[str, ...] | None = None) -> tuple[np.ndarray, str]:
     """The cells of the plotted plane and a title suffix.
+
+    Parameters
+    ----------
+    controller : Controller
+    fixed : (n - 2,) float, optional
+        State values of the axes beyond the first two: the slice through the cells containing
+        them (default: the middle cell of each).
+    names : axis names for the note (default x1, x2, ...).
 
     Returns
     -------
@@ -44,15 +59,26 @@ def plane(controller: Controller) -> tuple[np.ndarray, str]:
     n = len(shape)
     if n == 1:
         return np.arange(shape[0])[:, None], ""
-    mid = [s // 2 for s in shape[2:]]
+    names = names or tuple(f"x{a + 1}" for a in range(n))
+    if fixed is None or n == 2:
+        mid = [s // 2 for s in shape[2:]]
+    else:
+        g = controller.grid
+        fixed = np.asarray(fixed, np.float64)
+        if fixed.shape != (n - 2,) or np.any(fixed < g.lower[2:]) or np.any(fixed > g.upper[2:]):
+            raise MtimdpError(f"--slice: expected {n - 2} values inside the domain for "
+                              f"{', '.join(names[2:])}, got {fixed.tolist()}")
+        idx = np.floor((fixed - g.lower[2:]) / g.width[2:]).astype(np.int64)
+        mid = np.minimum(idx, np.array(shape[2:]) - 1).tolist()
     i0, i1 = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
     multi = np.stack([i0, i1] + [np.full_like(i0, m) for m in mid], axis=-1)
     cells = controller.grid.flat_index(multi.reshape(-1, n)).reshape(i0.shape)
     if n == 2:
         return cells, ""
     centre = controller.grid.lower[2:] + (np.array(mid) + 0.5) * controller.grid.width[2:]
-    where = ", ".join(f"x{a + 3} = {v:.4g}" for a, v in enumerate(centre))
-    return cells, f" (slice through the middle cells: {where})"
+    where = ", ".join(f"{names[a + 2]} = {v:.4g}" for a, v in enumerate(centre))
+    which = "the middle cells" if fixed is None else "the cells"
+    return cells, f" (slice through {which}: {where})"
 
 
 def _extent(controller: Controller) -> list[float]:
@@ -62,40 +88,103 @@ def _extent(controller: Controller) -> list[float]:
     return [lo[0], hi[0], lo[1], hi[1]]
 
 
-def _axes_labels(ax: Any, controller: Controller) -> None:
-    ax.set_xlabel("x1")
-    ax.set_ylabel("x2" if controller.ndim > 1 else "")
+@dataclass(frozen=True)
+class View:
+    """How a figure shows the state space: axis names (units included) and the slice."""
+
+    names: tuple[str, ...] | None = None
+    fixed: np.ndarray | None = None  # (n - 2,) values of the axes beyond the first two
+
+    def axis(self, a: int) -> str:
+        return self.names[a] if self.names else f"x{a + 1}"
+
+
+def _axes_labels(ax: Any, controller: Controller, view: View = View()) -> None:
+    ax.set_xlabel(view.axis(0))
+    ax.set_ylabel(view.axis(1) if controller.ndim > 1 else "")
     ax.set_aspect("auto")
 
 
-def _heatmap_axes(plt: Any, controller: Controller, title: str) -> tuple[Any, Any]:
-    cells, note = plane(controller)
-    values = controller.lower_bound[cells]
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+def _outline(ax: Any, controller: Controller, cells: np.ndarray) -> list[Any]:
+    """Outline the goal (green) and unsafe (red) cells of the plane; legend handles."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    if controller.ndim < 2:
+        return handles
+    lo, w = controller.grid.lower, controller.grid.width
+    c0, c1 = cells.shape
+    # The contour of a 0/1 mask (padded by one cell of zeros) runs halfway between samples;
+    # sampling each cell r x r times puts it within w / (2r) of the cell borders, with corners
+    # cut by that much only.
+    r = int(max(2, min(8, 1600 // max(c0, c1))))
+    xs = lo[0] + (np.arange(-r, (c0 + 1) * r) + 0.5) * w[0] / r
+    ys = lo[1] + (np.arange(-r, (c1 + 1) * r) + 0.5) * w[1] / r
+    limits = ax.get_xlim(), ax.get_ylim()
+    for mask, colour, name in ((controller.goal, "#00c853", "goal cells (outline)"),
+                               (controller.unsafe, "#d50000", "unsafe cells (outline)")):
+        m = mask[cells]
+        if m.any():
+            fine = np.pad(np.kron(m.astype(float), np.ones((r, r))), r)
+            ax.contour(xs, ys, fine.T, levels=[0.5], colors=[colour], linewidths=1.6)
+            handles.append(Line2D([], [], color=colour, linewidth=1.6, label=name))
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    return handles
+
+
+def _legend_below(ax: Any, handles: list[Any]) -> None:
+    if handles:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12),
+                  ncol=min(3, len(handles)), fontsize=7, frameon=False)
+
+
+def _heatmap_axes(plt: Any, controller: Controller, title: str, values: np.ndarray | None = None,
+                  label: str = "certified lower bound", view: View = View(),
+                  cmap: str = "viridis") -> tuple[Any, Any, list[Any]]:
+    cells, note = plane(controller, view.fixed, view.names)
+    vals = (controller.lower_bound if values is None else values)[cells]
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
     # imshow's first array axis is vertical: transpose so x1 runs horizontally.
-    im = ax.imshow(values.T, origin="lower", extent=_extent(controller), vmin=0.0, vmax=1.0,
-                   cmap="viridis", interpolation="nearest")
-    fig.colorbar(im, ax=ax, label="certified lower bound")
+    im = ax.imshow(vals.T, origin="lower", extent=_extent(controller), vmin=0.0, vmax=1.0,
+                   cmap=cmap, interpolation="nearest")
+    fig.colorbar(im, ax=ax, label=label)
     ax.set_title(title + note, fontsize=9)
-    _axes_labels(ax, controller)
-    return fig, ax
+    _axes_labels(ax, controller, view)
+    return fig, ax, _outline(ax, controller, cells)
+
+
+FORMATS = ("png", "svg", "pdf")
 
 
 def _save(plt: Any, fig: Any, path: Path) -> Path:
     path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    if fmt not in FORMATS:
+        plt.close(fig)
+        raise MtimdpError(f"{path}: figure format must be one of {', '.join(FORMATS)} (by the "
+                          "file's extension)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", dpi=110, metadata=PNG_METADATA, bbox_inches="tight")
+    # No tool versions or dates in the files: reruns give comparable figures.
+    meta = {"png": PNG_METADATA, "svg": {"Date": None},
+            "pdf": {"Creator": None, "Producer": None, "CreationDate": None}}[fmt]
+    fig.savefig(path, format=fmt, dpi=110, metadata=meta, bbox_inches="tight")
     plt.close(fig)
     return path
 
 
-def plot_heatmap(controller: Controller, path: str | Path) -> Path:
-    """Certified lower bound per cell (time 0).
+def plot_heatmap(controller: Controller, path: str | Path, *, values: np.ndarray | None = None,
+                 k: int = 0, view: View = View()) -> Path:
+    """Certified lower bound per cell at step ``k`` (default 0), goal and unsafe outlined.
 
     Parameters
     ----------
     controller : Controller
-    path : output PNG.
+    path : output file (.png, .svg or .pdf).
+    values : (N,) float, optional
+        The bounds at step ``k`` (``controller.lower_bound`` is step 0).
+    k : int, the step shown (for the title).
+    view : axis names and slice.
 
     Returns
     -------
@@ -103,12 +192,73 @@ def plot_heatmap(controller: Controller, path: str | Path) -> Path:
     """
     plt = _pyplot()
     c = controller
-    fig, _ = _heatmap_axes(plt, c, f"{c.name}: certified lower bound ({c.method.upper()}, "
-                           f"{c.model}, K = {c.horizon}, alpha_union = {c.alpha_union:.2g})")
+    fig, ax, handles = _heatmap_axes(
+        plt, c, f"{c.name}: certified lower bound at step k = {k} ({c.method.upper()}, "
+        f"{c.model}, K = {c.horizon}, alpha_union = {c.alpha_union:.2g})", values, view=view)
+    _legend_below(ax, handles)
     return _save(plt, fig, path)
 
 
-def plot_partition(controller: Controller, path: str | Path) -> Path:
+def plot_gap(controller: Controller, path: str | Path, *, view: View = View()) -> Path:
+    """Two maps: the optimistic (upper) bound and the gap upper - lower, per cell at step 0.
+
+    A large gap marks cells where the abstraction is coarse (more samples or cells help).
+    """
+    plt = _pyplot()
+    c = controller
+    cells, note = plane(c, view.fixed, view.names)
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.2))
+    handles: list[Any] = []
+    for ax, vals, label, cmap in (
+            (axes[0], c.upper_bound, "optimistic upper bound", "viridis"),
+            (axes[1], c.upper_bound - c.lower_bound, "gap: upper - lower", "magma")):
+        im = ax.imshow(vals[cells].T, origin="lower", extent=_extent(c), vmin=0.0, vmax=1.0,
+                       cmap=cmap, interpolation="nearest")
+        fig.colorbar(im, ax=ax, label=label)
+        _axes_labels(ax, c, view)
+        handles = _outline(ax, c, cells)
+    axes[0].set_title(f"{c.name}: optimistic bound (K = {c.horizon})" + note, fontsize=9)
+    gap = float(np.max(c.upper_bound - c.lower_bound, initial=0.0))
+    axes[1].set_title(f"gap to the certified bound (max {gap:.3g})", fontsize=9)
+    _legend_below(axes[0], handles)
+    return _save(plt, fig, path)
+
+
+def plot_empirical(simulation: dict, path: str | Path) -> Path:
+    """Empirical success rate (with its confidence interval) against the certified bound of
+    every simulated start (``simulation.json``): a sound bound keeps every point on or above
+    the diagonal up to its interval; violations are drawn red."""
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    per = simulation.get("per_start") or []
+    bound = np.array([s["bound"] for s in per], float)
+    rate = np.array([s["rate"] for s in per], float)
+    ci = np.array([s["ci"] for s in per], float).reshape(-1, 2)
+    bad = np.array([s["violation"] for s in per], bool)
+    fig, ax = plt.subplots(figsize=(5.6, 5.6))
+    ax.plot([0, 1], [0, 1], "--", color="#555555", linewidth=1)
+    for sel, colour in ((~bad, "#1f77b4"), (bad, "#d50000")):
+        if sel.any():
+            err = [rate[sel] - ci[sel, 0], ci[sel, 1] - rate[sel]]
+            ax.errorbar(bound[sel], rate[sel], yerr=err, fmt="o", color=colour, markersize=3,
+                        elinewidth=0.6, capsize=0)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("certified lower bound of the start's cell")
+    ax.set_ylabel(f"empirical success rate ({simulation.get('runs', '?')} runs)")
+    ax.set_title(f"{len(per)} starts: empirical vs certified ({int(bad.sum())} violations, "
+                 f"delta = {simulation.get('delta', float('nan')):g})", fontsize=9)
+    handles = [Line2D([], [], color="#555555", linestyle="--", label="rate = bound"),
+               Line2D([], [], color="#1f77b4", marker="o", linestyle="none", markersize=4,
+                      label="start: rate with its Clopper-Pearson interval"),
+               Line2D([], [], color="#d50000", marker="o", linestyle="none", markersize=4,
+                      label="violation: whole interval below the bound")]
+    _legend_below(ax, handles)
+    return _save(plt, fig, path)
+
+
+def plot_partition(controller: Controller, path: str | Path, *, view: View = View()) -> Path:
     """The partition: goal, unsafe, cells with an action at k = 0, cells without one.
 
     Returns
@@ -119,7 +269,7 @@ def plot_partition(controller: Controller, path: str | Path) -> Path:
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    cells, note = plane(controller)
+    cells, note = plane(controller, view.fixed, view.names)
     # 0 no action, 1 action at k = 0, 2 goal, 3 unsafe
     kind = np.where(controller.policy[0] >= 0, 1, 0) if controller.horizon else \
         np.zeros(controller.n_cells, np.int64)
@@ -143,12 +293,12 @@ def plot_partition(controller: Controller, path: str | Path) -> Path:
               loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.set_title(f"{controller.name}: partition {' x '.join(map(str, controller.cells))}" + note,
                  fontsize=9)
-    _axes_labels(ax, controller)
+    _axes_labels(ax, controller, view)
     return _save(plt, fig, path)
 
 
 def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray,
-                      path: str | Path, seed: int, runs: int = 3) -> Path:
+                      path: str | Path, seed: int, runs: int = 3, view: View = View()) -> Path:
     """Closed-loop sample trajectories on top of the bound heatmap (2-D only).
 
     Parameters
@@ -177,9 +327,10 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     x0 = np.repeat(starts, runs, axis=0)
     outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
                                record=True)
-    fig, ax = _heatmap_axes(plt, controller,
-                            f"{controller.name}: {len(x0)} closed-loop trajectories "
-                            f"(seed {seed}) over the certified lower bound")
+    fig, ax, handles = _heatmap_axes(plt, controller,
+                                     f"{controller.name}: {len(x0)} closed-loop trajectories "
+                                     f"(seed {seed}) over the certified lower bound",
+                                     view=view)
     # One artist per outcome group: NaN rows separate the trajectories inside a single line.
     R, T, _ = path_xy.shape
     last = np.sum(~np.isnan(path_xy[:, :, 0]), axis=1) - 1  # NaN only after the end
@@ -199,9 +350,16 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     reached = int(np.sum(outcome == GOAL))
     fails = ", ".join(f"{OUTCOMES[o]} {int(np.sum(outcome == o))}" for o in range(1, 5)
                       if np.any(outcome == o))
-    ax.text(0.01, 0.01, f"white: reached goal ({reached}); orange: failed ({fails or 0})",
-            transform=ax.transAxes, fontsize=7, color="black",
-            bbox={"facecolor": "white", "alpha": 0.7, "linewidth": 0})
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="black", marker="s", linestyle="none", markersize=4,
+                      label=f"start ({len(starts)}, {runs} runs each)"),
+               Line2D([], [], color="white", marker="o", markeredgecolor="#555555",
+                      linewidth=0.9, markersize=4,
+                      label=f"reached the goal ({reached}): path, end"),
+               Line2D([], [], color="#ff7f00", marker="x", linewidth=0.9, markersize=4,
+                      label=f"failed ({fails or 0}): path, end")] + handles
+    _legend_below(ax, handles)
     return _save(plt, fig, path)
 
 

@@ -38,6 +38,8 @@ def bad_values(f):
         yield "yes"
     elif f.kind == "str":
         yield from [5, ""]
+    elif f.kind == "names":
+        yield from ["x", ["a"], ["a", ""], ["a", 5], ["a", "b", "c"]]
     elif f.kind == "starts":
         yield from ["all", 0, 1.5, True]
     elif f.kind == "noise_source":

@@ -243,7 +243,8 @@ def test_controller_returns_T_inputs_that_reach_c_star(di1_run):
 
 
 def test_closed_loop_has_no_violated_bound(di1_run):
-    res = CliRunner().invoke(cli, ["simulate", str(di1_run), "--runs", "300", "--json"],
+    res = CliRunner().invoke(cli, ["simulate", str(di1_run), "--runs", "300", "--json",
+                                   "--starts", "centres"],
                              catch_exceptions=False)
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)

@@ -113,7 +113,7 @@ def invoke(*args: str):
 def test_cli_plot(folder, tmp_path):
     r = invoke("plot", str(folder))
     assert r.exit_code == 0, r.output
-    names = ("heatmap.png", "partition.png", "trajectories.png")
+    names = ("heatmap.png", "gap.png", "partition.png", "trajectories.png")
     assert r.stdout.strip() == "wrote " + ", ".join(str(folder / n) for n in names)
     for n in names:
         assert_png(folder / n)

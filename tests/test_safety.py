@@ -638,3 +638,82 @@ def test_resolving_an_exported_tra_takes_k_from_the_pctl_and_counts_only_cells(t
     np.testing.assert_allclose(json.loads((pm / "di-mtp-solution" / "solution.json")
                                           .read_text())["lower"][:122], ref["lower"], atol=1e-10)
     assert abs(data["mean_lower"] - ref["mean_lower"]) < 1e-10
+
+
+# --- 15. plots -------------------------------------------------------------------------------
+
+def test_plots_outline_goal_and_unsafe_name_the_axes_and_follow_the_format(tmp_path):
+    pytest.importorskip("matplotlib")
+    import json
+
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller
+    from mtimdp_cli.plot import View, plane
+
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["unsafe"] = [{"lower": [4, -11], "upper": [6, -5]}]
+    raw["system"]["state_names"] = ["position [m]", "velocity [m/s]"]
+    cfg = tmp_path / "di.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q").exit_code == 0
+    res = invoke("plot", out, "--format", "svg", "--k", 2, "--out", tmp_path / "figs", "--json")
+    assert res.exit_code == 0, res.output
+    names = ["empirical.svg", "gap.svg", "heatmap.svg", "partition.svg", "trajectories.svg"]
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == names
+    heat = (tmp_path / "figs" / "heatmap.svg").read_text()
+    assert heat.startswith("<?xml") and "position [m]" in heat and "velocity [m/s]" in heat
+    assert "#00c853" in heat and "#d50000" in heat  # goal and unsafe outlines
+    assert "step k = 2" in heat and "goal cells (outline)" in heat
+    traj = (tmp_path / "figs" / "trajectories.svg").read_text()
+    for legend in ("start (6, 3 runs each)", "reached the goal", "failed", "unsafe cells"):
+        assert legend in traj
+    emp = (tmp_path / "figs" / "empirical.svg").read_text()
+    assert "violation: whole interval below the bound" in emp and "rate = bound" in emp
+    res = invoke("plot", out, "--format", "pdf", "--out", tmp_path / "pdf", "-q")
+    assert res.exit_code == 0 and res.output == ""
+    assert (tmp_path / "pdf" / "heatmap.pdf").read_bytes()[:5] == b"%PDF-"
+    res = invoke("plot", out, "--k", 6)
+    assert res.exit_code == 2 and res.output == "Error: --k 6: expected a step in 0..5 (the " \
+        "horizon)\n"
+    ctl = Controller.load(out / "controller.json")
+    cells, note = plane(ctl)
+    assert cells.shape == (11, 11) and note == ""
+    sim = json.loads((out / "simulation.json").read_text())
+    assert sim["starts"] > 0 and View(names=("a", "b")).axis(1) == "b"
+    assert np.all(ctl.goal[cells].sum() > 0)
+
+
+def test_slice_of_a_3d_controller_is_chosen_by_value(tmp_path):
+    pytest.importorskip("matplotlib")
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller
+    from mtimdp_cli.plot import plane
+
+    raw = {"name": "cube", "horizon": 3, "method": "stp",
+           "system": {"A": np.eye(3).tolist(), "B": np.eye(3).tolist(),
+                      "state_names": ["p", "v", "a [m/s2]"]},
+           "domain": {"lower": [-3, -3, -3], "upper": [3, 3, 3]},
+           "partition": {"cells": [6, 6, 5]},
+           "inputs": {"lower": [-1.5, -1.5, -1.5], "upper": [1.5, 1.5, 1.5]},
+           "goal": [{"lower": [-1, -1, -0.6], "upper": [1, 1, 0.6]}],
+           "noise": {"generator": "gaussian", "mean": [0, 0, 0],
+                     "cov": (0.05 * np.eye(3)).tolist(), "count": 5000, "seed": 2},
+           "simulate": {"runs": 10}}
+    cfg = tmp_path / "cube.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q", "--no-simulate").exit_code == 0
+    ctl = Controller.load(out / "controller.json")
+    cells, note = plane(ctl, np.array([-2.9]), ("p", "v", "a [m/s2]"))
+    assert np.all(ctl.grid.multi_index(cells.ravel())[:, 2] == 0)
+    assert note == " (slice through the cells: a [m/s2] = -2.4)"
+    res = invoke("plot", out, "--slice", "-2.9", "--format", "svg")
+    assert res.exit_code == 0, res.output
+    assert "a [m/s2] = -2.4" in (out / "heatmap.svg").read_text()
+    res = invoke("plot", out, "--slice", "7")
+    assert res.exit_code == 2
+    assert res.output == ("Error: --slice: expected 1 values inside the domain for a [m/s2], "
+                          "got [7.0]\n")

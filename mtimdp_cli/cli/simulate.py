@@ -40,6 +40,9 @@ def _fmt_state(x: list[float]) -> str:
 @click.option("--x0", "x0", multiple=True, metavar='"x1,x2,..."',
               help="Start state (repeatable). Default: the centre of every cell with an action "
                    "at k = 0.")
+@click.option("--starts", "sample", default=None, metavar="centres|N",
+              help="Cell centres to start from: all ('centres') or a seeded sample of N; "
+                   "default: the config's simulate.starts.")
 @click.option("--all-cells", is_flag=True,
               help="Start from the centre of every cell (goal, unsafe and no-action cells too).")
 @click.option("--runs", type=click.IntRange(min=1), default=None,
@@ -57,7 +60,8 @@ def _fmt_state(x: list[float]) -> str:
               help="Level of the Clopper-Pearson intervals (1 - delta); default: the config's "
                    "simulate.delta (1e-3).")
 @common_options
-def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int | None,
+def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cells: bool,
+                 runs: int | None,
                  seed: int | None, noise: str | None, verbose: bool, delta: float | None,
                  quiet: bool, as_json: bool) -> None:
     """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
@@ -67,9 +71,13 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
     violating starts are listed). A start VIOLATES its bound when the upper end of its
     confidence interval lies below the certified lower bound; the exit status is 0 either way.
     """
+    if sample is not None and sample != "centres":
+        if not sample.isdigit() or int(sample) < 1:
+            raise MtimdpError(f"--starts {sample!r}: expected 'centres' or a number >= 1")
+    k = None if sample is None else sample if sample == "centres" else int(sample)
     starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
     data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
-                                  noise=noise, delta=delta,
+                                  noise=noise, delta=delta, sample=k,
                                   progress=show_progress(quiet, as_json))
     warn(warnings, quiet or as_json)
     limit = data.get("expect_max_violations")
