@@ -40,4 +40,11 @@ unseen:
 labelling:
   goal: inner
 simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
   runs: 200
+  delta: 1.0e-6          # per-start level: false-alarm bound 40 x 1e-6
+expect:                  # CI gate (`mtimdp batch`); measured 0.04 (20 x 20 certifies only the goal
+  min_reach_fraction: 0.035   # cells, see above) and 1.0 at a goal cell, minus 0.005
+  min_lower_bound: 0.995
+  at: [0.5, 0.5]
+  max_violations: 0
