@@ -258,6 +258,30 @@ def plot_empirical(simulation: dict, path: str | Path) -> Path:
     return _save(plt, fig, path)
 
 
+def plot_layer_heatmaps(controller: Controller, folder: str | Path, fmt: str = "png",
+                        view: View = View()) -> list[Path]:
+    """Temporal tasks: one heatmap per automaton state q (``heatmap_q<i>.FMT``), the certified
+    value of each cell when the automaton is in q after reading the cell's label.
+
+    Returns
+    -------
+    list of Path (empty without an automaton).
+    """
+    if controller.automaton is None or controller.layer_bound is None:
+        return []
+    plt = _pyplot()
+    c, aut = controller, controller.automaton
+    out = []
+    for i, name in enumerate(aut["states"]):
+        tag = " (accepting)" if aut["accepting"][i] else ""
+        fig, ax, handles = _heatmap_axes(
+            plt, c, f"{c.name}: certified value in automaton state {name}{tag} ({c.task}, "
+            f"{c.model})", c.layer_bound[i], view=view)
+        _legend_below(ax, handles)
+        out.append(_save(plt, fig, Path(folder) / f"heatmap_q{i}.{fmt}"))
+    return out
+
+
 def plot_partition(controller: Controller, path: str | Path, *, view: View = View()) -> Path:
     """The partition: goal, unsafe, cells with an action at k = 0, cells without one.
 
@@ -271,8 +295,7 @@ def plot_partition(controller: Controller, path: str | Path, *, view: View = Vie
 
     cells, note = plane(controller, view.fixed, view.names)
     # 0 no action, 1 action at k = 0, 2 goal, 3 unsafe
-    kind = np.where(controller.policy[0] >= 0, 1, 0) if controller.horizon else \
-        np.zeros(controller.n_cells, np.int64)
+    kind = np.isin(np.arange(controller.n_cells), controller.enabled_cells(0)).astype(np.int64)
     kind = np.where(controller.goal, 2, np.where(controller.unsafe, 3, kind))[cells]
     colours = ["#bdbdbd", "#ffffff", "#4daf4a", "#e41a1c"]
     names = ["no action (k = 0)", "action (k = 0)", "goal", "unsafe"]
@@ -325,8 +348,12 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     plt = _pyplot()
     starts = np.asarray(starts, np.float64)
     x0 = np.repeat(starts, runs, axis=0)
-    outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
-                               record=True)
+    roll = rollout
+    if controller.format_version > 1:  # other tasks: the automaton is tracked there
+        from .spec.closed_loop import task_rollout
+        roll = task_rollout(None)
+    outcome, path_xy = roll(controller, noise_draw, x0, np.random.default_rng(seed),
+                            record=True)
     fig, ax, handles = _heatmap_axes(plt, controller,
                                      f"{controller.name}: {len(x0)} closed-loop trajectories "
                                      f"(seed {seed}) over the certified lower bound",
@@ -371,7 +398,8 @@ def trajectory_starts(controller: Controller, count: int = 6) -> np.ndarray:
     -------
     (P, n) float64, P <= count (0 when no cell qualifies).
     """
-    cells = controller.enabled_cells(0) if controller.horizon else np.zeros(0, np.int64)
+    cells = controller.enabled_cells(0) if controller.horizon or controller.stationary else \
+        np.zeros(0, np.int64)
     cells = cells[controller.lower_bound[cells] > 0]
     if not len(cells):
         return np.zeros((0, controller.ndim))

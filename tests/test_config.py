@@ -56,6 +56,12 @@ def bad_values(f):
         yield from ["x", [{"lower": [0, 0]}], [{"lower": [1, 1], "upper": [0, 0]}]]
     elif f.kind == "shapes":
         yield from ["x", [[0, 1]], [[1.5, 1]]]
+    elif f.kind == "horizon":
+        yield from ["abc", 1.5, True, -1, 100001, "infinity"]
+    elif f.kind == "regions":
+        yield from ["x", {}, {"a": "x"}, {"a b": []}, {"a": []}]
+    elif f.kind == "dfa":
+        yield from ["x", [1]]
     elif f.kind == "lump":
         yield from [0, -1, "abc", 1.5, True, int(f.high) + 1]
     elif f.kind == "window":
@@ -113,8 +119,8 @@ def test_missing_required_keys(sec, key):
 NAMED = [
     ("unknown top-level key", lambda r: r.update(horizn=5),
      "c.yaml: horizn: expected a known key (one of confidence, domain, expect, goal, horizon, "
-     "inputs, labelling, method, name, noise, paper, partition, seed, simulate, system, targets, "
-     "unsafe, unseen), got unknown key"),
+     "inputs, labelling, method, name, noise, paper, partition, seed, simulate, spec, system, "
+     "targets, unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
      "c.yaml: system.C: expected a known key (one of A, B, lump, q, state_names), got unknown key"),
     ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),

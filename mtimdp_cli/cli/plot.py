@@ -15,6 +15,7 @@ from ..plot import (
     plot_empirical,
     plot_gap,
     plot_heatmap,
+    plot_layer_heatmaps,
     plot_partition,
     plot_trajectories,
     trajectory_starts,
@@ -89,7 +90,8 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     with atomic_files(out) as tmp:
         written = [plot_heatmap(ctl, tmp / f"heatmap.{fmt}", values=values, k=k, view=view),
                    plot_gap(ctl, tmp / f"gap.{fmt}", view=view),
-                   plot_partition(ctl, tmp / f"partition.{fmt}", view=view)]
+                   plot_partition(ctl, tmp / f"partition.{fmt}", view=view),
+                   *plot_layer_heatmaps(ctl, tmp, fmt, view)]
         if source is not None:
             starts = trajectory_starts(ctl) if starts is None else starts
             written.append(plot_trajectories(ctl, source, starts, tmp / f"trajectories.{fmt}",
