@@ -39,7 +39,11 @@ spec:
   type: reach_avoid
   tolerance: 1.0e-6
 simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
   runs: 400
   delta: 1.0e-6
-expect:
+expect:                  # CI gate (`mtimdp batch`); measured 0.6240 and 0.9950, minus 0.005
+  min_reach_fraction: 0.619
+  min_lower_bound: 0.99
+  at: [-5.5, -0.5]
   max_violations: 0

@@ -38,7 +38,11 @@ labelling:
 spec:
   type: safety
 simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
   runs: 400
   delta: 1.0e-6
-expect:
+expect:                  # CI gate (`mtimdp batch`); measured 0.5207 and 0.9849, minus 0.005
+  min_reach_fraction: 0.515
+  min_lower_bound: 0.979
+  at: [-8.5, 0.5]
   max_violations: 0

@@ -41,7 +41,11 @@ spec:
     c: [{lower: [-1, -11], upper: [1, -3]}, {lower: [-1, 3], upper: [1, 11]}]
   ltlf: "F (a & F b) & G !c"
 simulate:
+  starts: 40             # a seeded sample of the cells with an action (CI-sized)
   runs: 400
   delta: 1.0e-6
-expect:
+expect:                  # CI gate (`mtimdp batch`); measured 0.5785 and 0.9351, minus 0.005
+  min_reach_fraction: 0.573
+  min_lower_bound: 0.93
+  at: [-6.5, 3.5]
   max_violations: 0
