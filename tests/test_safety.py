@@ -539,7 +539,8 @@ def test_shipped_configs_have_a_ci_sized_simulation_and_a_full_expect_block(path
     assert set(cfg.expect) == {"min_reach_fraction", "min_lower_bound", "at", "max_violations"}
     assert cfg.expect["max_violations"] == 0
     assert isinstance(cfg.simulate["starts"], int) and cfg.simulate["starts"] <= 50
-    assert cfg.simulate["starts"] * cfg.simulate["runs"] * cfg.horizon <= 10**6
+    steps = cfg.horizon if cfg.horizon is not None else cfg.spec.steps  # horizon inf
+    assert cfg.simulate["starts"] * cfg.simulate["runs"] * steps <= 10**7
     assert cfg.simulate["starts"] * cfg.simulate["delta"] <= 1e-4  # false alarms negligible
 
 

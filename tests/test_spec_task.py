@@ -203,7 +203,11 @@ def test_aligned_regions_change_nothing_and_partial_ones_only_lower():
 @pytest.mark.parametrize("name", ["double_integrator_sequence", "double_integrator_safety",
                                   "double_integrator_inf"])
 def test_shipped_task_configs_hold_their_bounds_in_closed_loop(tmp_path, name):
-    res = run_config(CONFIGS / f"{name}.yaml", tmp_path / name, runs=300)
+    raw = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+    raw["simulate"]["starts"] = "centres"  # every cell with an action, not the CI sample
+    cfg = tmp_path / f"{name}.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    res = run_config(cfg, tmp_path / name, runs=300)
     sim = json.loads((tmp_path / name / "simulation.json").read_text())
     assert res["ok"], res["expect"]
     assert sim["violations"] == 0 and sim["starts"] > 100
