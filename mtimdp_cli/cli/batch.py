@@ -6,7 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..batch import case_names, run_batch
 from ..errors import MtimdpError as UsageFailure
 from .cluster import cluster_options, executor_for
 from .main import (
@@ -51,6 +50,8 @@ def batch(configs: tuple[Path, ...], jobs: int, out: Path, junit: Path | None,
     missed it or could not run, 2 for bad usage. With --scheduler or --dask the configs run on
     a Dask cluster whose workers share this machine's file system (config and run folders).
     """
+    from ..batch import case_names, run_batch
+
     for path in configs:  # a missing file is bad usage, not a failed config
         if not path.exists():
             raise UsageFailure(f"{path}: config file not found")

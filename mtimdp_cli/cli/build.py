@@ -6,13 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..abstraction import build_abstraction
-from ..config import load_config
 from ..errors import ModelError
-from ..geometry_check import verify_sample
-from ..output import check_replaceable
-from ..runs import save_build
-from ..solvers.prism_export import SCRIPT_NAME, export_build
 from .main import (
     budget_of,
     cli,
@@ -56,6 +50,12 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     effective config and the PRISM files (OUT/prism/), all at once: a failed build leaves no
     partial folder and nothing outside OUT.
     """
+    from ..abstraction import build_abstraction
+    from ..config import load_config
+    from ..output import check_replaceable
+    from ..runs import save_build
+    from ..solvers.prism_export import SCRIPT_NAME, export_build
+
     budget = budget_of(max_memory)
     cfg = load_config(config)
     prism = prism and cfg.spec.is_default  # other tasks: `solve --backend` exports the product
@@ -63,6 +63,8 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     check_replaceable(out, force)  # before the work, not after it
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json), budget=budget)
     if verify_geometry:
+        from ..geometry_check import verify_sample
+
         problems = verify_sample(ab, verify_geometry, cfg.seed)
         if problems:
             raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "

@@ -7,24 +7,12 @@ from pathlib import Path
 import click
 
 from ..errors import MtimdpError
-from ..output import atomic_files, read_json
-from ..pipeline import SIMULATION_FILE, load_controller, load_run_config, simulation_noise
-from ..plot import (
-    FORMATS,
-    View,
-    plot_empirical,
-    plot_gap,
-    plot_heatmap,
-    plot_layer_heatmaps,
-    plot_partition,
-    plot_trajectories,
-    trajectory_starts,
-)
-from ..runs import load_run
-from ..simulation import fresh_seed, noise_source
-from ..solvers import bundled
 from .main import cli, common_options, emit, warn
 from .simulate import parse_x0
+
+#: Figure formats (the files' extension); the same list as ``plot.FORMATS``, kept here so that
+#: the CLI does not import the plotting stack to build its options.
+FORMATS = ("png", "svg", "pdf")
 
 
 @cli.command("plot")
@@ -56,11 +44,29 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     unsafe cells are outlined; axis names come from the config's system.state_names.
     Needs matplotlib: pip install 'mtimdp-cli[plot]'.
     """
+    from ..output import atomic_files, read_json
+    from ..pipeline import SIMULATION_FILE, load_controller, load_run_config, simulation_noise
+    from ..plot import (
+        View,
+        plot_empirical,
+        plot_gap,
+        plot_heatmap,
+        plot_layer_heatmaps,
+        plot_partition,
+        plot_trajectories,
+        trajectory_starts,
+    )
+    from ..runs import load_run
+    from ..simulation import fresh_seed, noise_source
+    from ..solvers import bundled
+
     ctl = load_controller(folder)
     out = out or folder
     starts = parse_x0(x0, ctl.ndim) if x0 else None
     fixed = parse_x0((slice_,), ctl.ndim - 2)[0] if slice_ and ctl.ndim > 2 else None
-    if k > ctl.horizon:
+    if k and (ctl.horizon is None or getattr(ctl, "stationary", False)):
+        raise MtimdpError(f"--k {k}: a stationary (infinite-horizon) controller has one bound")
+    if k and k > ctl.horizon:
         raise MtimdpError(f"--k {k}: expected a step in 0..{ctl.horizon} (the horizon)")
     warnings: list[str] = []
     source = None

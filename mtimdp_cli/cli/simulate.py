@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
 from ..errors import MtimdpError
-from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
 from .main import cli, common_options, emit, show_progress, warn
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def parse_x0(texts: tuple[str, ...], n: int) -> np.ndarray:
     """``("x1,x2", ...)`` -> (P, n) float64; one-line MtimdpError for a malformed state."""
+    import numpy as np
+
     out = []
     for text in texts:
         parts = [p.strip() for p in text.split(",")]
@@ -71,6 +75,8 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cell
     violating starts are listed). A start VIOLATES its bound when the upper end of its
     confidence interval lies below the certified lower bound; the exit status is 0 either way.
     """
+    from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
+
     if sample is not None and sample != "centres":
         if not sample.isdigit() or int(sample) < 1:
             raise MtimdpError(f"--starts {sample!r}: expected 'centres' or a number >= 1")
