@@ -30,7 +30,7 @@ from .spec.model import TYPES as SPEC_TYPES
 class Field:
     """One config key: its kind, shape (symbolic dims) and allowed values."""
 
-    kind: str  # float, int, bool, str, token, choice, vector, matrix, boxes, shapes, window
+    kind: str  # float, int, bool, str, token, choice, starts, noise_source, vector, matrix, ...
     required: bool = False
     default: Any = None
     shape: tuple = ()  # symbols "n" (state dim), "m" (input dim), "k" (mixture size)
@@ -60,6 +60,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "B": F("matrix", required=True, shape=("n", "m"),
                doc="input matrix, n x m; B_T of the lumped model must have full row rank n"),
         "q": F("vector", shape=("n",), doc="constant drift, default 0"),
+        "state_names": F("names", shape=("n",),
+                         doc="a name per state axis for figures, units included, e.g. "
+                             "['position [m]', 'velocity [m/s]']; default x1, x2, ..."),
         "lump": F("lump", default=1, low=1, high=1000,
                   doc="T, time steps per abstraction step (an integer, or auto: the smallest T "
                       "with B_T of full row rank)"),
@@ -140,7 +143,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "runs": F("int", default=1000, low=1, high=10**7),
         "delta": F("float", default=1e-3, low=0.0, high=1.0, low_open=True,
                    doc="level of each start's confidence interval (1 - delta)"),
-        "starts": F("choice", default="centres", choices=("centres",)),
+        "starts": F("starts", default="centres",
+                    doc="'centres': the centre of every cell with an action; an integer k: k of "
+                        "them, drawn without replacement with the simulation seed"),
+        "noise": F("noise_source",
+                   doc="held-out noise of the simulation: a samples file (.npy/.csv, relative "
+                       "to the config) or 'config' (the noise generator, fresh seed)"),
     },
     "spec": {
         "type": F("choice", default="reach_avoid", choices=SPEC_TYPES,
@@ -213,6 +221,7 @@ class Config:
     paper: PaperMode = PaperMode()
     lump: int = 1  # T: time steps per step of the abstraction (module lumping)
     spec: Spec = field(default_factory=Spec)  # the task (default: finite reach-avoid)
+    state_names: tuple[str, ...] | None = None  # axis names for figures (system.state_names)
 
     @property
     def ndim(self) -> int:
@@ -248,7 +257,9 @@ class Config:
             "name": self.name, "seed": self.seed,
             "horizon": "inf" if self.horizon is None else self.horizon, "method": self.method,
             "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q),
-                       **({"lump": self.lump} if self.lump != 1 else {})},
+                       **({"lump": self.lump} if self.lump != 1 else {}),
+                       **({"state_names": list(self.state_names)} if self.state_names
+                          else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -303,8 +314,8 @@ def read_config_file(path: str | Path) -> Any:
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f"line {line + 1}" if line is not None else "the file"
-        raise ConfigError("yaml", f"valid YAML ({where})", getattr(exc, "problem", str(exc)),
-                          source=src) from None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError("yaml", f"valid YAML ({where})", Text(problem), source=src) from None
     return raw
 
 
@@ -471,8 +482,9 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         unseen=un["rule"], window=window, pilot=un["pilot"], margin=un["margin"],
         goal_rule=vals["labelling"]["goal"],
         expect={k: val for k, val in ex.items() if val is not None},
-        simulate=vals["simulate"],
+        simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump, spec=spec,
+        state_names=None if sysv["state_names"] is None else tuple(sysv["state_names"]),
     )
 
 
@@ -517,6 +529,17 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
                       "image is flat and the exact cover test does not apply",
                       Text(f"rank {row_rank(A_T)}"))
     return T
+
+
+def _simulate(sim: dict, base_dir: Path | None) -> dict:
+    """The simulate section, with a held-out samples file as ``file:ABSOLUTE_PATH``."""
+    noise = sim.get("noise")
+    if noise is None or noise == "config":
+        return sim
+    p = Path(noise[len("file:"):] if noise.startswith("file:") else noise)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    return {**sim, "noise": f"file:{p.resolve()}"}
 
 
 def _split_sections(raw: dict, v: _Validator) -> dict[str, dict]:
@@ -624,6 +647,24 @@ class _Validator:
             if not isinstance(x, str) or not NAME_RE.fullmatch(x):
                 raise self.error(name, f"a name of letters, digits, '.', '_', '-' (at most "
                                  f"{NAME_MAX} characters, not starting with a dot)", x)
+            return x
+        if f.kind == "names":
+            n = dims.get("n", -1)
+            if not isinstance(x, list) or len(x) != n or not all(
+                    isinstance(t, str) and t.strip() and len(t) <= 80 for t in x):
+                raise self.error(name, f"a list of {n} names (non-empty strings, at most 80 "
+                                 "characters)", x)
+            return tuple(x)
+        if f.kind == "starts":
+            if x == "centres" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1):
+                return x
+            raise self.error(name, "'centres' or a number of starts >= 1", x)
+        if f.kind == "noise_source":
+            if not isinstance(x, str) or not x.strip():
+                raise self.error(name, "a samples file (.npy or .csv) or 'config'", x)
+            path = x[len("file:"):] if x.startswith("file:") else x
+            if x != "config" and Path(path).suffix not in (".npy", ".csv", ".txt"):
+                raise self.error(name, "a samples file (.npy or .csv) or 'config'", x)
             return x
         if f.kind == "bool":
             if not isinstance(x, bool):

@@ -38,6 +38,12 @@ def bad_values(f):
         yield "yes"
     elif f.kind == "str":
         yield from [5, ""]
+    elif f.kind == "names":
+        yield from ["x", ["a"], ["a", ""], ["a", 5], ["a", "b", "c"]]
+    elif f.kind == "starts":
+        yield from ["all", 0, 1.5, True]
+    elif f.kind == "noise_source":
+        yield from [5, "", "held_out.txtx", "generator"]
     elif f.kind == "token":
         yield from [5, "", "../../escape", "/abs/path", ".hidden", "a b", "x" * 101, "a/b"]
     elif f.kind in ("vector", "intvector"):
@@ -116,7 +122,7 @@ NAMED = [
      "inputs, labelling, method, name, noise, paper, partition, seed, simulate, spec, system, "
      "targets, unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
-     "c.yaml: system.C: expected a known key (one of A, B, lump, q), got unknown key"),
+     "c.yaml: system.C: expected a known key (one of A, B, lump, q, state_names), got unknown key"),
     ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),
      "c.yaml: system.A: expected a 2 x 2 matrix (list of rows), got [[1, 1, 0], [0, 1, 0]]"),
     ("non-invertible B", lambda r: r["system"].update(B=[[1, 2], [2, 4]]),

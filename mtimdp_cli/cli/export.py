@@ -40,7 +40,9 @@ def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if run.imdp.has_subregions else "imdp")
     if fmt == "prism":
-        exp = export_prism(run.imdp, out or Path(EXPORT_ROOT) / base, base, K, model=model)
+        cells = run.build.get("cells_per_axis")
+        exp = export_prism(run.imdp, out or Path(EXPORT_ROOT) / base, base, K, model=model,
+                           cells=tuple(cells) if cells else None)
         result = {"format": fmt, "model": exp.model, "horizon": K, "folder": exp.folder,
                   "files": [p.name for p in exp.paths], "states": exp.states,
                   "choices": exp.choices, "transitions": exp.transitions, "eps": exp.eps,
@@ -55,4 +57,4 @@ def export(run_dir: Path, fmt: str, out: Path | None, model: str | None, horizon
                   "files": [path.name, path.with_suffix(".props").name]}
         note = "check with uncertainty resolution robust (lower) / cooperative (upper)"
     emit(result, as_json, f"{fmt} export of {base} ({result['model']} model, K = {K}) -> "
-         f"{result['folder']}: {', '.join(result['files'])}\n{note}")
+         f"{result['folder']}: {', '.join(result['files'])}\n{note}", quiet)

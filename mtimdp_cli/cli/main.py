@@ -36,7 +36,9 @@ def common_options(f: Callable) -> Callable:
         except MtimdpError as exc:
             raise UserError(str(exc)) from None
         except OSError as exc:  # one line naming the path, whatever the library missed
-            where = exc.filename if exc.filename is not None else "?"
+            from ..output import short_path
+
+            where = short_path(exc.filename if exc.filename is not None else "?")
             raise UserError(f"{where}: {exc.strerror or exc}") from None
 
     return wrapper
@@ -65,6 +67,44 @@ def force_option(f: Callable) -> Callable:
     return click.option("--force", is_flag=True,
                         help="Replace --out even if it is a folder mtimdp did not write "
                              "(its files are lost).")(f)
+
+
+def noise_option(f: Callable) -> Callable:
+    """--noise of run and batch: the simulation's noise (held-out samples or the generator)."""
+    return click.option("--noise", "noise", default=None, metavar="config|file:PATH",
+                        callback=_absolute_noise,
+                        help="Noise of the simulation: held-out samples (.npy/.csv) or the "
+                             "config's generator; default: the config's simulate.noise, else "
+                             "its generator (a config with recorded samples and neither is "
+                             "built and solved, not simulated).")(f)
+
+
+def _absolute_noise(ctx, param, value: str | None) -> str | None:
+    # Workers may run elsewhere (batch --jobs, a cluster): send them an absolute path.
+    if value is None or value == "config":
+        return value
+    from pathlib import Path
+
+    path = value[len("file:"):] if value.startswith("file:") else value
+    return f"file:{Path(path).resolve()}"
+
+
+def memory_option(f: Callable) -> Callable:
+    """--max-memory: refuse, from the sizes and before allocating, work that would not fit."""
+    return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+                        help="Refuse (before allocating) a stage whose estimated memory "
+                             "exceeds SIZE, e.g. 4g; default 75% of the available RAM; "
+                             "'none': no check.")(f)
+
+
+def budget_of(max_memory: str | None):
+    """The Budget of a --max-memory value; a malformed one is a one-line error."""
+    from ..budget import Budget
+
+    try:
+        return Budget.of(max_memory)
+    except ValueError as exc:
+        raise MtimdpError(f"--max-memory: {exc}") from None
 
 
 def emit(result: dict, as_json: bool, text: str, quiet: bool = False) -> None:
