@@ -50,7 +50,12 @@ class LinearSystem:
             return np.linalg.inv(self.B)
         from .enabled_actions import zonotope_normals  # noqa: PLC0415 - avoids an import cycle
 
-        return zonotope_normals(self.B * ((self.u_upper - self.u_lower) / 2))
+        # Facet directions do not depend on the generators' lengths: unit columns keep the
+        # degeneracy threshold of zonotope_normals scale-free (a dropped facet would make Pre
+        # sets too large); zero columns generate nothing.
+        gens = self.B * ((self.u_upper - self.u_lower) / 2)
+        length = np.linalg.norm(gens, axis=0)
+        return zonotope_normals(gens[:, length > 0] / length[length > 0])
 
     @cached_property
     def G(self) -> np.ndarray:

@@ -406,3 +406,23 @@ def test_wide_3d_system_matches_the_qhull_reference():
     cells = np.concatenate([actions.choice_state, rng.integers(0, grid.n_cells, 40)])
     tids = np.concatenate([actions.choice_action, rng.integers(0, targets.count, 40)])
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
+
+
+@pytest.mark.parametrize("scale", [1e-8, 1.0, 1e8])
+def test_wide_pre_coordinates_do_not_depend_on_the_scale_of_B(scale):
+    """Tiny or huge B_T (a spacecraft's thrust in SI units) must give the same facets: a
+    dropped facet would make every Pre set too large."""
+    triple = np.array([[1.0, 1, 0.5], [0, 1, 1], [0, 0, 1]])
+    base = lumped_system(triple, np.array([[1 / 6], [0.5], [1.0]]), np.zeros(3),
+                         np.array([-1.0]), np.array([1.0]), 4)
+    scaled = LinearSystem(base.A, base.B * scale, base.q, base.u_lower, base.u_upper)
+    assert len(base.normals) == 6  # C(4, 2) facet directions of 4 generators in 3-D
+    assert np.allclose(scaled.normals, base.normals)
+    x = np.random.default_rng(0).normal(size=(50, 3)) * scale
+    c = x @ base.A.T + scale * (base.B @ np.random.default_rng(1).uniform(-1.2, 1.2, (4, 50))).T
+    lo, hi = scaled.pre_box(c)
+    z = x @ scaled.G.T
+    inside = np.all((z >= lo - 1e-9 * scale) & (z <= hi + 1e-9 * scale), axis=1)
+    u = scaled.input_to(x, c)
+    feasible = np.all(np.abs(u) <= 1 + 1e-9, axis=1)  # the input rule's verdict: in U or not
+    assert np.array_equal(inside, feasible) and 0 < inside.sum() < 50
