@@ -6,9 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..compare import compare as run_compare
-from ..compare import render
-from ..config import load_config
 from ..errors import ConfigError
 from .main import cli, common_options, show_progress
 
@@ -39,6 +36,10 @@ def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, n
     paper mode, NOT covered by the guarantee, and printed beside the paper's own Table I values
     and the c* reading without the section.
     """
+    from ..compare import compare as run_compare
+    from ..compare import render
+    from ..config import load_config
+
     cfg = load_config(config)
     try:
         sizes = tuple(int(p) for p in partitions.split(","))

@@ -19,6 +19,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from ..arrays import ranges
 from ..errors import InputError, ModelError
 from ..imdp import FEASIBILITY_TOL, IMDP
+from . import prism_fast
 
 # ---------------------------------------------------------------------------------------------
 # Reading any PRISM explicit (interval) MDP
@@ -98,11 +99,11 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
                          ".tra file)")
     data = _parse_tra(tra, tra.read_bytes())
     t1 = time.perf_counter()
-    labels = _parse_lab(lab, data.n_states)
+    labels, head_line = _parse_lab(lab, data.n_states)
     for role, want in (("--goal", goal_label), ("--avoid", avoid_label)):
         if want is not None and want not in labels:
             raise InputError(lab, f"no label {want!r} ({role}); labels in this file: "
-                             + ", ".join(labels), line=1)
+                             + ", ".join(labels), line=head_line)
     goal = labels[goal_label]
     avoid = labels[avoid_label] if avoid_label is not None else np.zeros(data.n_states, bool)
     imdp, names, n_absorbing = _build(tra, data, goal, avoid)
@@ -131,8 +132,17 @@ _LINES_PER_CHUNK = 1 << 19
 
 
 def _parse_tra(path: Path, raw: bytes) -> _Tra:
-    """Tokenize and parse a ``.tra`` file with numpy, in chunks of lines (bounded memory)."""
+    """Tokenize and parse a ``.tra`` file: large well-formed files with the compiled fast path
+    (:mod:`.prism_fast`), everything else with numpy, in chunks of lines (bounded memory)."""
     buf = np.frombuffer(raw, np.uint8)
+    if len(raw) >= prism_fast.MIN_BYTES and prism_fast.usable():
+        fast = prism_fast.parse(buf)
+        if fast is not None:
+            names: dict[bytes, int] = {}
+            labels = _label_codes(buf, fast["label_start"], fast["label_len"], names)
+            S, C, T, hline = fast["header"]
+            return _Tra(S, C, T, hline, fast["src"], fast["choice"], fast["dst"], fast["lo"],
+                        fast["hi"], labels, _label_names(names), fast["line"])
     nl = np.flatnonzero(buf == 10)
     line_start = np.concatenate([[0], nl + 1])
     line_end = np.concatenate([nl, [len(buf)]])
@@ -143,7 +153,7 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     for a in range(0, n_lines, _LINES_PER_CHUNK):
         b = min(a + _LINES_PER_CHUNK, n_lines)
         chunk = _Chunk(path, raw, buf, line_start, line_end, a, b)
-        if chunk.blank:
+        if len(chunk.lines) == 0:  # blank or comment lines only
             continue
         if header is None:
             header = chunk.header()
@@ -159,10 +169,29 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     else:
         src = ch = dst = lab = line = np.zeros(0, np.int64)
         lo = hi = np.zeros(0)
+    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, _label_names(names), line)
+
+
+def _label_names(names: dict[bytes, int]) -> list[str]:
     label_names = [""] * len(names)
     for text, code in names.items():
         label_names[code] = text.decode("utf-8", "replace")
-    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, label_names, line)
+    return label_names
+
+
+def _label_codes(buf: np.ndarray, l_start: np.ndarray, l_len: np.ndarray,
+                 names: dict[bytes, int]) -> np.ndarray:
+    """Label code of each line (length 0: no label, code of ``b""``). A choice's lines share
+    one label, so only the lines where the label text changes need a dictionary look-up."""
+    width = max(int(l_len.max(initial=0)), 1)
+    texts = _gather(buf, l_start, l_len, width).view(f"S{width}").ravel()
+    run = np.ones(len(texts), bool)
+    run[1:] = texts[1:] != texts[:-1]
+    run_idx = np.flatnonzero(run)
+    codes = np.empty(len(run_idx), np.int64)
+    for j, label_text in enumerate(texts[run_idx].tolist()):
+        codes[j] = names.setdefault(label_text, len(names))
+    return codes[np.cumsum(run) - 1]
 
 
 class _Chunk:
@@ -186,12 +215,17 @@ class _Chunk:
             edges = np.concatenate([[0], edges])
         if len(edges) % 2:
             edges = np.append(edges, n_bytes)
-        self.blank = len(edges) == 0
         self.seg = seg
         self.t_start, self.t_end = edges[0::2] + bs, edges[1::2] + bs  # tokens, file offsets
         first = np.searchsorted(self.t_start, line_start[a:b])  # first token of each line
         self.first = first
         self.count = np.diff(np.append(first, len(self.t_start)))
+        # Comment lines (first token starts with '#', as PRISM writes '# Transitions (IMDP)'
+        # before the header) count as blank.
+        has = self.count > 0
+        comment = np.zeros(len(first), bool)
+        comment[has] = buf[self.t_start[first[has]]] == ord("#")
+        self.count[comment] = 0
         self.lines = np.flatnonzero(self.count)  # non-blank lines, chunk-relative
 
     def fail(self, i: int, message: str) -> None:
@@ -288,20 +322,11 @@ class _Chunk:
         return values[at][inverse], values[at + per - 1][inverse]
 
     def _labels(self, f0: np.ndarray, has: np.ndarray, names: dict[bytes, int]) -> np.ndarray:
-        """Label code of each line. A choice's lines share one label, so only the lines where
-        the label text changes need a dictionary look-up."""
+        """Label code of each line (see :func:`_label_codes`)."""
         l_tok = np.where(has, f0 + 4, 0)
         l_start = self.t_start[l_tok]
         l_len = np.where(has, self.t_end[l_tok] - l_start, 0)
-        width = max(int(l_len.max(initial=0)), 1)
-        texts = _gather(self.buf, l_start, l_len, width).view(f"S{width}").ravel()
-        run = np.ones(len(texts), bool)
-        run[1:] = texts[1:] != texts[:-1]
-        run_idx = np.flatnonzero(run)
-        codes = np.empty(len(run_idx), np.int64)
-        for j, label_text in enumerate(texts[run_idx].tolist()):
-            codes[j] = names.setdefault(label_text, len(names))
-        return codes[np.cumsum(run) - 1]
+        return _label_codes(self.buf, l_start, l_len, names)
 
 
 # "[" followed by whitespace before any "]": a space inside brackets (or an unclosed bracket).
@@ -376,25 +401,29 @@ def _gather(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int
 _LAB_HEAD = re.compile(r'\s*(\d+)="([^"]*)"')
 
 
-def _parse_lab(path: Path, n_states: int) -> dict[str, np.ndarray]:
+def _parse_lab(path: Path, n_states: int) -> tuple[dict[str, np.ndarray], int]:
     """``0="init" 1="goal" ...`` then ``state: idx idx ...`` lines (one Python step per state
-    line: a .lab has at most one line per state)."""
-    lines = path.read_text(errors="replace").splitlines()
-    if not lines or not lines[0].strip():
+    line: a .lab has at most one line per state). Lines starting with ``#`` are comments (PRISM
+    writes ``# Labels`` first). Returns the label masks and the line of the declarations."""
+    lines = [(no, text) for no, text in enumerate(
+        path.read_text(errors="replace").splitlines(), start=1)
+        if not text.lstrip().startswith("#")]
+    head_no = lines[0][0] if lines else 1
+    if not lines or not lines[0][1].strip():
         raise InputError(path, "empty labels file: expected a first line like "
-                         '0="init" 1="goal"', line=1)
-    head = lines[0]
+                         '0="init" 1="goal"', line=head_no)
+    head = lines[0][1]
     items = _LAB_HEAD.findall(head)
     if not items or _LAB_HEAD.sub("", head).strip():
         raise InputError(path, f'bad label declarations {head.strip()!r}: expected 0="init" '
-                         '1="goal" ...', line=1)
+                         '1="goal" ...', line=head_no)
     by_index: dict[int, str] = {}
     for idx, name in items:
         if int(idx) in by_index or name in by_index.values():
-            raise InputError(path, f"label {name!r} / index {idx} declared twice", line=1)
+            raise InputError(path, f"label {name!r} / index {idx} declared twice", line=head_no)
         by_index[int(idx)] = name
     masks = {name: np.zeros(n_states, bool) for name in by_index.values()}
-    for no, text in enumerate(lines[1:], start=2):
+    for no, text in lines[1:]:
         if not text.strip():
             continue
         state, sep, rest = text.partition(":")
@@ -413,7 +442,7 @@ def _parse_lab(path: Path, n_states: int) -> dict[str, np.ndarray]:
             if v not in by_index:
                 raise InputError(path, f"label index {v} is not declared on line 1", line=no)
             masks[by_index[v]][s] = True
-    return masks
+    return masks, head_no
 
 
 _OWN_LABEL = re.compile(r"a(0|[1-9][0-9]{0,17})")
