@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .budget import Budget, check_solve
 from .config import Config, load_config
 from .controller import CONTROLLER_FILE, Controller, build_controller
 from .errors import InputError, ModelError
@@ -55,9 +56,12 @@ def with_policy(imdp: IMDP, sol: Solution, progress: bool = False) -> tuple[Solu
             {"policy_check_max_abs_diff": diff})
 
 
-def summary(sol: Solution, cells: int) -> dict:
-    """Figures over the first ``cells`` states (the partition cells; the sink is excluded)."""
-    lower = sol.lower[:cells]
+def summary(sol: Solution, cells: int, is_cell: np.ndarray | None = None) -> dict:
+    """Figures over the first ``cells`` states (the partition cells; the sink is excluded), or
+    over the states ``is_cell`` marks (a ``.sta`` of mtimdp: intermediate states are not
+    cells)."""
+    lower = sol.lower[:cells] if is_cell is None else sol.lower[is_cell]
+    cells = len(lower)
     return {
         "backend": sol.backend, "model": sol.model, "horizon": sol.horizon,
         "states": int(len(sol.lower)), "cells": int(cells),
@@ -79,7 +83,8 @@ def _eps_note(imdp: IMDP, sol: Solution) -> dict:
 
 def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = None,
               model: str | None = None, prism: str | None = None,
-              javamaxmem: str | None = None, progress: bool = False) -> dict:
+              javamaxmem: str | None = None, progress: bool = False,
+              budget: Budget | None = None) -> dict:
     """Solve a run folder; writes ``solution.json``, ``policy.npy`` and (when the controller
     module is available) ``controller.json`` into it, all at once. Returns the summary."""
     t0 = time.perf_counter()
@@ -91,6 +96,8 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     imdp = run.imdp
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if imdp.has_subregions else "imdp")
+    check_solve(imdp.n_states, imdp.n_transitions, K, budget or Budget.default(),
+                f"{folder}: ")
     sol = run_backend(imdp, K, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(imdp, sol, progress)
@@ -113,22 +120,30 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     return result
 
 
-def solve_tra(path: Path, horizon: int, *, backend: str = "bundled", model: str = "imdp",
+def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", model: str = "imdp",
               goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
               prism: str | None = None, javamaxmem: str | None = None,
-              progress: bool = False) -> dict:
+              progress: bool = False, budget: Budget | None = None) -> dict:
     """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
     ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file)."""
     from .solvers.prism_read import read_prism
 
     t0 = time.perf_counter()
+    from .solvers.prism_meta import pctl_horizon, sta_cells
+
+    from_pctl = horizon is None
+    horizon = pctl_horizon(path) if from_pctl else horizon
     pm = read_prism(path, goal_label=goal, avoid_label=avoid)
+    check_solve(pm.imdp.n_states, pm.imdp.n_transitions, horizon, budget or Budget.default(),
+                f"{path}: ")
     sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(pm.imdp, sol, progress)
     out = out or path.with_name(f"{path.stem}-solution")
     out.mkdir(parents=True, exist_ok=True)
-    result = {**summary(sol, pm.imdp.n_states), **extra, **_eps_note(pm.imdp, sol),
+    is_cell = sta_cells(path, pm.imdp.n_states)
+    result = {**summary(sol, pm.imdp.n_states, is_cell), **extra, **_eps_note(pm.imdp, sol),
+              "horizon_from": f"{path.with_suffix('.pctl').name}" if from_pctl else "--horizon",
               "source": str(path), "goal_label": goal, "avoid_label": avoid,
               "absorbing_self_loops": pm.absorbing, "action_names": pm.action_names,
               "files": [SOLUTION_FILE, POLICY_FILE]}
@@ -161,17 +176,28 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
 
 
 def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
-                 runs: int | None = None, seed: int | None = None, noise: str = "config",
-                 delta: float | None = None, progress: bool = False) -> tuple[dict, list[str]]:
+                 runs: int | None = None, seed: int | None = None, noise: str | None = None,
+                 delta: float | None = None, progress: bool = False,
+                 sample: int | str | None = None) -> tuple[dict, list[str]]:
     """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
 
-    Returns the result (as written) and warnings for the user.
+    ``sample``: ``"centres"`` or a number of starts, instead of the config's
+    ``simulate.starts``.
+
+    ``noise``: ``config`` or ``file:PATH``; default the config's ``simulate.noise``, else
+    ``config``. Without ``starts``, the config's ``simulate.starts`` says which cell centres
+    (all, or a seeded sample of them). Returns the result (as written) and warnings.
     """
     ctl = load_controller(folder)
     cfg = load_run_config(folder, ctl)
-    starts = default_starts(ctl, all_cells=all_cells) if starts is None else starts
-    source = noise_source(cfg, noise)
+    noise = simulation_noise(cfg, noise) or "config"
     seed = fresh_seed(cfg) if seed is None else seed
+    if starts is None:
+        starts = default_starts(ctl, all_cells=all_cells)
+        if not all_cells:
+            k = cfg.simulate.get("starts", "centres") if sample is None else sample
+            starts = sample_starts(starts, k, seed)
+    source = noise_source(cfg, noise)
     runs = runs or int(cfg.simulate["runs"])
     delta = float(cfg.simulate["delta"]) if delta is None else delta
     warnings = list(source.warnings)
@@ -194,8 +220,13 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
 def run_config(config_path: Path | Config, out: Path | None = None, *,
                method: str | None = None, backend: str = "bundled", model: str | None = None,
                runs: int | None = None, simulate_starts: bool = True, progress: bool = False,
-               force: bool = False) -> dict:
+               force: bool = False, budget: Budget | None = None,
+               noise: str | None = None) -> dict:
     """Build, solve and (optionally) simulate one config into a run folder.
+
+    ``noise``: the simulation's noise (``config`` or ``file:PATH``); default the config's
+    ``simulate.noise``, else its generator. A config with recorded samples and no held-out
+    noise is built and solved, not simulated (``simulation_skipped`` says why).
 
     ``config_path`` is a YAML file or an already validated :class:`Config` (e.g. one with
     sweep overrides applied). Returns a summary: the build figures, the solution figures,
@@ -213,20 +244,45 @@ def run_config(config_path: Path | Config, out: Path | None = None, *,
         cfg = load_config(config_path)
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # refuse before the work
-    ab = build_abstraction(cfg, method, progress=progress)
+    ab = build_abstraction(cfg, method, progress=progress, budget=budget)
     save_build(ab, out, force=force)
-    solved = solve_run(out, backend=backend, model=model, progress=progress)
+    solved = solve_run(out, backend=backend, model=model, progress=progress, budget=budget)
     result = {"config": str(config_path), "name": cfg.name, "out": str(out),
               "build": {k: v for k, v in ab.summary().items() if k != "warnings"},
               "warnings": ab.warnings(), "solve": solved}
-    if simulate_starts:
-        sim, warnings = simulate_run(out, runs=runs, progress=progress)
+    spec = simulation_noise(cfg, noise)
+    if simulate_starts and spec is None:
+        result["simulation_skipped"] = (
+            "not simulated: the config records its noise as samples (noise.samples_file) and "
+            "names no held-out samples to simulate with; set simulate.noise in the config or "
+            "give --noise file:PATH")
+    elif simulate_starts:
+        sim, warnings = simulate_run(out, runs=runs, noise=spec, progress=progress)
         result["simulation"] = {k: v for k, v in sim.items() if k != "per_start"}
         result["warnings"] += warnings
     result["expect"] = check_expectations(cfg, out, solved, result.get("simulation"))
     result["ok"] = all(e["ok"] for e in result["expect"])
     result["seconds"] = round(time.perf_counter() - t0, 4)
     return result
+
+
+def simulation_noise(cfg: Config, noise: str | None = None) -> str | None:
+    """The noise spec a simulation of ``cfg`` uses, or None when there is none: given
+    (``--noise``), else ``simulate.noise``, else the config's generator."""
+    if noise is not None:
+        return noise
+    if cfg.simulate.get("noise") is not None:
+        return str(cfg.simulate["noise"])
+    return "config" if cfg.noise.generator is not None else None
+
+
+def sample_starts(starts: np.ndarray, k: int | str, seed: int) -> np.ndarray:
+    """``k`` of the (P, n) starts, drawn without replacement with ``seed`` (order kept), or all
+    of them (``k = "centres"`` or ``k >= P``). Deterministic: same seed, same starts."""
+    if isinstance(k, str) or k >= len(starts):
+        return starts
+    pick = np.random.default_rng([seed, 0x5EED]).choice(len(starts), size=k, replace=False)
+    return starts[np.sort(pick)]
 
 
 def check_expectations(cfg: Config, folder: Path, solved: dict,

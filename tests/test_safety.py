@@ -29,6 +29,7 @@ def invoke(*args):
 def small(tmp_path: Path, name: str = "di", **changes) -> Path:
     raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
     raw["name"] = name
+    raw.pop("expect", None)  # the shipped gate is for the shipped grid
     raw["partition"]["cells"] = [11, 11]
     raw["simulate"] = {"runs": 20}
     for key, value in changes.items():
@@ -207,3 +208,513 @@ def test_make_run_and_readme_say_how_to_get_mtimdp_on_path():
     readme = (ROOT / "README.md").read_text()
     first_use = readme.index("mtimdp build ")
     assert readme.index("source .venv/bin/activate") < first_use
+
+
+# --- 5. estimates before allocating ----------------------------------------------------------
+
+def _cfg(tmp_path: Path, edit) -> Path:
+    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
+    raw.pop("expect", None)
+    edit(raw)
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def _identity(n):
+    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+
+
+def _ten_d(raw):
+    n = 10
+    raw["system"] = {"A": _identity(n), "B": _identity(n)}
+    raw["domain"] = {"lower": [-1] * n, "upper": [1] * n}
+    raw["partition"] = {"cells": [10] * n}
+    raw["inputs"] = {"lower": [-1] * n, "upper": [1] * n}
+    raw["goal"] = [{"lower": [-0.2] * n, "upper": [0.2] * n}]
+    raw["noise"] = {"generator": "gaussian", "mean": [0] * n,
+                    "cov": [[0.01 * v for v in row] for row in _identity(n)], "count": 2000}
+    raw["targets"] = {"shapes": [[2] + [1] * (n - 1)]}
+
+
+LIMIT = "needs about {} of memory ({}), more than the limit of 4 GB (--max-memory): make the " \
+        "model smaller, or raise --max-memory"
+HUGE = [
+    (lambda r: r["partition"].update(cells=[100000, 100000]),
+     "partition: " + LIMIT.format("1.46 TB", "1e+10 cells = 100000 x 100000, 160 bytes each")),
+    (lambda r: r["partition"].update(cells=[3000, 3000]),
+     "target sets: " + LIMIT.format("310 TB", "6.092e+12 candidate (cell, target set) pairs")),
+    (_ten_d, "partition: " + LIMIT.format(
+        "4.95 TB", "1e+10 cells = " + " x ".join(["10"] * 10) + ", 544 bytes each")),
+    (lambda r: r["unseen"].update(window=[[-1000, 1000], [-1000, 1000]]),
+     "intervals: " + LIMIT.format("121 GB", "484 reference cells x 4.004e+06 window offsets")),
+    (lambda r: r["targets"].update(shapes=[[22, 22]]),
+     "target sets: about 4.4e+11 elementary operations (484 candidate (cell, target set) "
+     "pairs), more than the limit of 1e+11 (many minutes of work): make the model smaller, or "
+     "--max-memory none to run it anyway"),
+    (lambda r: r["noise"].update(count=10**8),
+     "noise: " + LIMIT.format("8.94 GB", "1e+08 samples x 2 dimensions, with the offsets and "
+                                         "temporaries")),
+]
+
+
+@pytest.mark.parametrize("edit,message", HUGE, ids=["1e5^2", "3000^2", "10-D", "window",
+                                                    "shape22", "count1e8"])
+def test_huge_builds_are_refused_from_the_sizes(tmp_path, edit, message):
+    cfg = _cfg(tmp_path, edit)
+    t0 = time.perf_counter()
+    res = invoke("build", cfg, "--out", tmp_path / "o", "--max-memory", "4g")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {cfg}: {message}\n"
+    assert time.perf_counter() - t0 < 30  # refused from the sizes, not after the work
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+def test_default_limit_is_a_share_of_the_available_ram(tmp_path):
+    cfg = _cfg(tmp_path, lambda r: r["partition"].update(cells=[100000, 100000]))
+    for cmd in ("build", "run"):
+        res = invoke(cmd, cfg, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert "(--max-memory; default 75% of the available RAM)" in res.output
+        assert res.output.count("\n") == 1
+    res = invoke("batch", cfg, "--out", tmp_path / "b", "--max-memory", "1g")
+    assert res.exit_code == 1 and "needs about 1.46 TB of memory" in res.output
+    assert not (tmp_path / "o").exists() and not (tmp_path / "b" / "double_integrator-mtp").exists()
+    res = invoke("build", cfg, "--max-memory", "lots")
+    assert res.exit_code == 2
+    assert res.output == "Error: --max-memory: expected a size like 512m, 4g or none, got 'lots'\n"
+
+
+def test_solve_with_a_huge_horizon_is_refused(tmp_path):
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
+    res = invoke("solve", out, "-K", 100000, "--max-memory", "50m")
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {out}: solve: needs about 93.4 MB of memory (policy of "
+                          "100000 steps x 122 states, 6406 transitions), more than the limit of "
+                          "50 MB (--max-memory): make the model smaller, or raise --max-memory\n")
+    assert sorted(p.name for p in out.iterdir()) == ["abstraction.npz", "build.json",
+                                                     "config.yaml"]
+
+
+# --- 6. a .tra header is not trusted before the content --------------------------------------
+
+def _model(folder: Path, tra: str, lab: str = '0="init" 1="goal"\n0: 0\n2: 1\n') -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "m.tra").write_text(tra)
+    (folder / "m.lab").write_text(lab)
+    return folder / "m.tra"
+
+
+def test_tra_header_with_10_to_the_12_states_is_refused(tmp_path):
+    tra = _model(tmp_path / "m", "1000000000000 1 2\n0 0 1 [0.3,0.6] a\n0 0 2 [0.4,0.7] a\n")
+    res = invoke("solve", tra, "-K", 2, "--avoid", "none")
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {tra}:1: header says 1000000000000 states, more than the .tra "
+                          "and .lab files can describe (82 bytes)\n")
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["m.lab", "m.tra"]
+
+
+# --- 7. only regular files are read ----------------------------------------------------------
+
+def test_samples_file_that_is_a_fifo_is_refused_without_blocking(tmp_path):
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": "w.npy"}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    (tmp_path / "di.yaml").write_text(yaml.safe_dump(raw))
+    os.mkfifo(tmp_path / "w.npy")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-m", "mtimdp_cli", "build", str(tmp_path / "di.yaml"),
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr == (f"Error: {tmp_path / 'w.npy'}: noise samples file is not a regular file "
+                        "(a FIFO): only regular files are read\n")
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["di.yaml", "w.npy"]
+
+
+# --- 8. every OS and decoding error: one line, exit 2, nothing left ---------------------------
+
+def _samples_config(tmp_path: Path, name: str) -> Path:
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": name}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    path = tmp_path / "di.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+BAD_SAMPLES = [
+    ("s.npy", lambda p: __import__("numpy").save(p, __import__("numpy").array([["a", "b"]] * 9)),
+     "noise samples must be real numbers, got dtype <U1"),
+    ("c.npy", lambda p: __import__("numpy").save(p, __import__("numpy").ones((9, 2)) * (1 + 1j)),
+     "noise samples must be real numbers, got dtype complex128"),
+    ("x.npy", lambda p: p.mkdir(), "noise samples file is a directory, not a file"),
+    ("e.npy", lambda p: p.write_bytes(b""), "cannot read noise samples: No data left in file"),
+]
+
+
+@pytest.mark.parametrize("name,make,message", BAD_SAMPLES, ids=[b[0] for b in BAD_SAMPLES])
+def test_bad_samples_files_are_one_line(tmp_path, name, make, message):
+    cfg = _samples_config(tmp_path, name)
+    make(tmp_path / name)
+    res = invoke("build", cfg, "--out", tmp_path / "o")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {tmp_path / name}: {message}\n"
+    assert sorted(q.name for q in tmp_path.iterdir()) == sorted(["di.yaml", name])
+
+
+BAD_CONFIGS = [
+    (b"\x00\x01\xff", "file: expected a UTF-8 text file, got byte 0xff at offset 2"),
+    (b"name: caf\xe9\n", "file: expected a UTF-8 text file, got byte 0xe9 at offset 9"),
+    (b"name: a\x00b\n", "yaml: expected valid YAML (the file), got unacceptable character "
+                        "#x0000: special characters are not allowed"),
+]
+
+
+@pytest.mark.parametrize("data,message", BAD_CONFIGS, ids=["binary", "latin-1", "NUL"])
+def test_undecodable_configs_are_one_line(tmp_path, data, message):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_bytes(data)
+    for cmd in ("build", "run"):
+        res = invoke(cmd, cfg, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert res.output == f"Error: {cfg}: {message}\n"
+    assert list(tmp_path.iterdir()) == [cfg]
+
+
+def test_a_directory_as_the_config_is_one_line(tmp_path):
+    d = tmp_path / "configs"
+    d.mkdir()
+    for cmd in ("build", "run"):
+        res = invoke(cmd, d, "--out", tmp_path / "o")
+        assert res.exit_code == 2
+        assert res.output == (f"Error: {d}: file: expected a readable YAML file, got config "
+                              "file is a directory, not a file\n")
+    assert list(tmp_path.iterdir()) == [d]
+
+
+def test_unwritable_out_and_prism_dir_are_one_line_and_leave_nothing(tmp_path):
+    cfg = small(tmp_path)
+    block = tmp_path / "afile"
+    block.write_text("x")
+    res = invoke("build", cfg, "--out", block / "run")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'run'}: {block} is not a folder\n"
+    res = invoke("build", cfg, "--out", tmp_path / "run", "--prism-dir", block / "pm")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'pm' / 'di-mtp'}: Not a directory\n"
+    long = tmp_path / ("y" * 5000)
+    res = invoke("build", cfg, "--out", long)
+    assert res.exit_code == 2 and res.output.count("\n") == 1
+    assert res.output.endswith(f" ({len(str(long))} characters): File name too long\n")
+    assert len(res.output) < 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "di.yaml"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores file permissions")
+def test_read_only_out_is_one_line(tmp_path):
+    cfg = small(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        res = invoke("build", cfg, "--out", ro / "run")
+        assert res.exit_code == 2 and res.output == f"Error: {ro / 'run'}: Permission denied\n"
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)
+
+
+def test_tra_with_a_negative_successor_names_the_line(tmp_path):
+    tra = _model(tmp_path / "m", "3 1 2\n0 0 -1 [0.3,0.6] a\n0 0 2 [0.4,0.7] a\n")
+    res = invoke("solve", tra, "-K", 2, "--avoid", "none")
+    assert res.exit_code == 2
+    assert res.output == \
+        f"Error: {tra}:2: successor state -1 out of range 0..2 (header: 3 states)\n"
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["m.lab", "m.tra"]
+
+
+def test_plot_into_an_unwritable_folder_is_one_line(tmp_path):
+    pytest.importorskip("matplotlib")
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
+    assert invoke("solve", out, "-q").exit_code == 0
+    block = tmp_path / "afile"
+    block.write_text("x")
+    res = invoke("plot", out, "--out", block / "p")
+    assert res.exit_code == 2
+    assert res.output == f"Error: {block / 'p'}: Not a directory\n"
+    assert not any(p.suffix == ".png" for p in out.iterdir())
+
+
+# --- 9. recorded samples: simulate with held-out noise, or say why not -----------------------
+
+def _recorded(tmp_path: Path, **simulate) -> Path:
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    np.save(tmp_path / "train.npy", rng.normal(0, 0.387, size=(4000, 2)))
+    np.save(tmp_path / "held.npy", rng.normal(0, 0.387, size=(4000, 2)))
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["noise"] = {"samples_file": "train.npy"}
+    raw["unseen"] = {"rule": "window", "window": [[-2, 2], [-2, 2]]}
+    raw["simulate"] = {"runs": 20, **simulate}
+    path = tmp_path / "di.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def test_run_with_recorded_samples_and_no_held_out_noise_builds_solves_and_says_why(tmp_path):
+    cfg = _recorded(tmp_path)
+    out = tmp_path / "run"
+    res = invoke("run", cfg, "--out", out)
+    assert res.exit_code == 0, res.output
+    assert ("simulation: not simulated: the config records its noise as samples "
+            "(noise.samples_file) and names no held-out samples to simulate with; set "
+            "simulate.noise in the config or give --noise file:PATH\n") in res.output
+    assert (out / "solution.json").is_file() and not (out / "simulation.json").exists()
+    res = invoke("batch", cfg, "--out", tmp_path / "b")
+    assert res.exit_code == 0, res.output
+    assert "warning: di: not simulated: the config records its noise as samples" in res.output
+
+
+def test_held_out_noise_from_the_command_line_or_the_config(tmp_path):
+    import json
+
+    cfg = _recorded(tmp_path)
+    out = tmp_path / "run"
+    res = invoke("run", cfg, "--out", out, "--noise", f"file:{tmp_path / 'held.npy'}", "--json")
+    assert res.exit_code == 0, res.output
+    sim = json.loads((out / "simulation.json").read_text())
+    assert sim["noise"] == f"samples {tmp_path / 'held.npy'} (4000, with replacement)"
+    assert json.loads(res.output)["simulation"]["starts"] == sim["starts"] > 0
+    cfg = _recorded(tmp_path, noise="held.npy")  # relative to the config file
+    res = invoke("batch", cfg, "--out", tmp_path / "b", "--json")
+    assert res.exit_code == 0, res.output
+    rec = json.loads(res.output)["runs"][0]
+    assert rec["violations"] == 0 and not any("not simulated" in w for w in rec["warnings"])
+    sim = json.loads((tmp_path / "b" / "di-mtp" / "simulation.json").read_text())
+    assert sim["noise"] == f"samples {tmp_path / 'held.npy'} (4000, with replacement)"
+    res = invoke("run", _recorded(tmp_path, noise="held.bin"), "--out", out)
+    assert res.exit_code == 2
+    assert res.output == (f"Error: {tmp_path / 'di.yaml'}: simulate.noise: expected a samples "
+                          "file (.npy or .csv) or 'config', got 'held.bin'\n")
+
+
+# --- 11. quiet is quiet; the default is short ------------------------------------------------
+
+def test_quiet_prints_nothing_and_the_default_is_a_short_summary(tmp_path):
+    import json
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    for args in (("build", cfg, "--out", out), ("solve", out), ("simulate", out),
+                 ("export", out, "--out", tmp_path / "x"), ("run", cfg, "--out", out)):
+        res = invoke(*args, "-q")
+        assert res.exit_code == 0 and res.output == "", (args, res.output)
+        res = invoke(*args, "-q", "--json")
+        assert isinstance(json.loads(res.output), dict)
+    res = invoke("simulate", out)
+    assert res.exit_code == 0 and res.output.count("\n") == 1  # one summary line
+    assert "starts x 20 runs" in res.output and "no violation" in res.output
+    sim = json.loads((out / "simulation.json").read_text())
+    res = invoke("simulate", out, "--verbose")
+    assert res.output.count("\n") == 1 + sim["starts"] + 1  # header, one row a start, summary
+    assert len(sim["per_start"]) == sim["starts"]
+
+
+# --- 12. shipped configs: CI-sized simulation and expect blocks that catch a regression -------
+
+TOP_CONFIGS = sorted(CONFIGS.glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", TOP_CONFIGS, ids=[p.stem for p in TOP_CONFIGS])
+def test_shipped_configs_have_a_ci_sized_simulation_and_a_full_expect_block(path):
+    from mtimdp_cli.config import load_config
+
+    cfg = load_config(path)
+    assert set(cfg.expect) == {"min_reach_fraction", "min_lower_bound", "at", "max_violations"}
+    assert cfg.expect["max_violations"] == 0
+    assert isinstance(cfg.simulate["starts"], int) and cfg.simulate["starts"] <= 50
+    steps = cfg.horizon if cfg.horizon is not None else cfg.spec.steps  # horizon inf
+    assert cfg.simulate["starts"] * cfg.simulate["runs"] * steps <= 10**7
+    assert cfg.simulate["starts"] * cfg.simulate["delta"] <= 1e-4  # false alarms negligible
+
+
+def test_the_expect_block_fails_when_the_guarantee_regresses(tmp_path, monkeypatch):
+    """example1's gate passes as shipped and fails when the PAC lower bounds get looser."""
+    import numpy as np
+
+    import mtimdp_cli.intervals as intervals
+
+    cfg = CONFIGS / "example1.yaml"
+    res = invoke("batch", cfg, "--out", tmp_path / "ok", "-q")
+    assert res.exit_code == 0 and res.output == ""
+    exact = intervals.pac_bounds
+
+    def looser(k_out, Z, beta):  # a "regression": every upper bound 10 % higher
+        lo, hi = exact(k_out, Z, beta)
+        return lo, np.minimum(hi * 1.1, 1.0)
+
+    monkeypatch.setattr(intervals, "pac_bounds", looser)
+    res = invoke("batch", cfg, "--out", tmp_path / "bad", "-q")
+    assert res.exit_code == 1, res.output
+    assert "example1  FAILED" in res.output and "expect min_lower_bound at [20.5, -11.5]: " \
+        "want 0.839, got 0.826759" in res.output
+
+
+# --- 13. the Python API ----------------------------------------------------------------------
+
+def test_readme_python_build_and_solve_runs_and_agrees_with_the_cli(tmp_path):
+    import json
+    import re
+
+    import numpy as np
+
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"```python\n(from mtimdp_cli.abstraction import.*?)```", readme, re.S)
+    code = block.group(1).replace("configs/", str(CONFIGS) + "/")
+    scope: dict = {}
+    exec(code, scope)  # the README's own lines
+    ab, sol = scope["ab"], scope["sol"]
+    out = tmp_path / "di"
+    assert invoke("run", CONFIGS / "double_integrator.yaml", "--out", out, "-q",
+                  "--no-simulate").exit_code == 0
+    data = json.loads((out / "solution.json").read_text())
+    np.testing.assert_array_equal(sol.lower, data["lower"])
+    assert sol.policy.shape == (ab.config.horizon, ab.imdp.n_states)
+
+
+def test_controller_input_takes_one_state_and_names_statuses(tmp_path):
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller, Status
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q", "--no-simulate").exit_code == 0
+    ctl = Controller.load(out / "controller.json")
+    xs = np.array([[-8.0, 4.0], [0.0, 0.0], [50.0, 0.0]])
+    many = ctl.input(xs, 0)
+    assert many.status_names == ["OK", "GOAL", "OUTSIDE"]
+    assert many.statuses == [Status.OK, Status.GOAL, Status.OUTSIDE]
+    for i, x in enumerate(xs):
+        one = ctl.input(x, 0)  # shape (n,)
+        assert one.u.shape == (2,) and one.statuses is many.statuses[i]
+        assert one.status_names == many.status_names[i] and int(one.status) == many.status[i]
+        np.testing.assert_array_equal(one.u, many.u[i])
+    with pytest.raises(ValueError, match=r"x must have shape \(P, 2\) or \(2,\), got \(3,\)"):
+        ctl.input(np.zeros(3), 0)
+
+
+# --- 14. re-solving an exported .tra --------------------------------------------------------
+
+def test_resolving_an_exported_tra_takes_k_from_the_pctl_and_counts_only_cells(tmp_path):
+    import json
+
+    import numpy as np
+
+    cfg = small(tmp_path)
+    out = tmp_path / "run"
+    assert invoke("build", cfg, "--out", out, "-q").exit_code == 0
+    assert invoke("solve", out, "-q").exit_code == 0
+    pm = out / "prism"
+    sta = (pm / "di-mtp.sta").read_text().splitlines()
+    assert sta[:3] == ["(cell1,cell2)", "0:(0,0)", "1:(0,1)"] and sta[121] == "120:(10,10)"
+    assert sta[122] == "121:(-1,-1)" and sta[-1].endswith(":(-1,-1)")  # sink, intermediates
+    lab = (pm / "di-mtp.lab").read_text().splitlines()
+    ctl = json.loads((out / "controller.json").read_text())
+    goal = np.array(ctl["goal"], bool)
+    init = [int(line.split(":")[0]) for line in lab[1:] if line.split(":")[1].split()[:1] == ["0"]]
+    assert init == [c for c in range(121) if not goal[c]]  # no goal, no sink, no intermediates
+    res = invoke("solve", pm / "di-mtp.tra", "--json")  # no --horizon: U<=10 from the .pctl
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)
+    assert data["horizon"] == 10 and data["horizon_from"] == "di-mtp.pctl"
+    assert data["cells"] == 121 and data["states"] > 122
+    ref = json.loads((out / "solution.json").read_text())
+    np.testing.assert_allclose(json.loads((pm / "di-mtp-solution" / "solution.json")
+                                          .read_text())["lower"][:122], ref["lower"], atol=1e-10)
+    assert abs(data["mean_lower"] - ref["mean_lower"]) < 1e-10
+
+
+# --- 15. plots -------------------------------------------------------------------------------
+
+def test_plots_outline_goal_and_unsafe_name_the_axes_and_follow_the_format(tmp_path):
+    pytest.importorskip("matplotlib")
+    import json
+
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller
+    from mtimdp_cli.plot import View, plane
+
+    raw = yaml.safe_load(small(tmp_path).read_text())
+    raw["unsafe"] = [{"lower": [4, -11], "upper": [6, -5]}]
+    raw["system"]["state_names"] = ["position [m]", "velocity [m/s]"]
+    cfg = tmp_path / "di.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q").exit_code == 0
+    res = invoke("plot", out, "--format", "svg", "--k", 2, "--out", tmp_path / "figs", "--json")
+    assert res.exit_code == 0, res.output
+    names = ["empirical.svg", "gap.svg", "heatmap.svg", "partition.svg", "trajectories.svg"]
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == names
+    heat = (tmp_path / "figs" / "heatmap.svg").read_text()
+    assert heat.startswith("<?xml") and "position [m]" in heat and "velocity [m/s]" in heat
+    assert "#00c853" in heat and "#d50000" in heat  # goal and unsafe outlines
+    assert "step k = 2" in heat and "goal cells (outline)" in heat
+    traj = (tmp_path / "figs" / "trajectories.svg").read_text()
+    for legend in ("start (6, 3 runs each)", "reached the goal", "failed", "unsafe cells"):
+        assert legend in traj
+    emp = (tmp_path / "figs" / "empirical.svg").read_text()
+    assert "violation: whole interval below the bound" in emp and "rate = bound" in emp
+    res = invoke("plot", out, "--format", "pdf", "--out", tmp_path / "pdf", "-q")
+    assert res.exit_code == 0 and res.output == ""
+    assert (tmp_path / "pdf" / "heatmap.pdf").read_bytes()[:5] == b"%PDF-"
+    res = invoke("plot", out, "--k", 6)
+    assert res.exit_code == 2 and res.output == "Error: --k 6: expected a step in 0..5 (the " \
+        "horizon)\n"
+    ctl = Controller.load(out / "controller.json")
+    cells, note = plane(ctl)
+    assert cells.shape == (11, 11) and note == ""
+    sim = json.loads((out / "simulation.json").read_text())
+    assert sim["starts"] > 0 and View(names=("a", "b")).axis(1) == "b"
+    assert np.all(ctl.goal[cells].sum() > 0)
+
+
+def test_slice_of_a_3d_controller_is_chosen_by_value(tmp_path):
+    pytest.importorskip("matplotlib")
+    import numpy as np
+
+    from mtimdp_cli.controller import Controller
+    from mtimdp_cli.plot import plane
+
+    raw = {"name": "cube", "horizon": 3, "method": "stp",
+           "system": {"A": np.eye(3).tolist(), "B": np.eye(3).tolist(),
+                      "state_names": ["p", "v", "a [m/s2]"]},
+           "domain": {"lower": [-3, -3, -3], "upper": [3, 3, 3]},
+           "partition": {"cells": [6, 6, 5]},
+           "inputs": {"lower": [-1.5, -1.5, -1.5], "upper": [1.5, 1.5, 1.5]},
+           "goal": [{"lower": [-1, -1, -0.6], "upper": [1, 1, 0.6]}],
+           "noise": {"generator": "gaussian", "mean": [0, 0, 0],
+                     "cov": (0.05 * np.eye(3)).tolist(), "count": 5000, "seed": 2},
+           "simulate": {"runs": 10}}
+    cfg = tmp_path / "cube.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "-q", "--no-simulate").exit_code == 0
+    ctl = Controller.load(out / "controller.json")
+    cells, note = plane(ctl, np.array([-2.9]), ("p", "v", "a [m/s2]"))
+    assert np.all(ctl.grid.multi_index(cells.ravel())[:, 2] == 0)
+    assert note == " (slice through the cells: a [m/s2] = -2.4)"
+    res = invoke("plot", out, "--slice", "-2.9", "--format", "svg")
+    assert res.exit_code == 0, res.output
+    assert "a [m/s2] = -2.4" in (out / "heatmap.svg").read_text()
+    res = invoke("plot", out, "--slice", "7")
+    assert res.exit_code == 2
+    assert res.output == ("Error: --slice: expected 1 values inside the domain for a [m/s2], "
+                          "got [7.0]\n")

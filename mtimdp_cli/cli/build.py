@@ -7,7 +7,16 @@ from pathlib import Path
 import click
 
 from ..errors import ModelError
-from .main import cli, common_options, emit, force_option, show_progress, warn
+from .main import (
+    budget_of,
+    cli,
+    common_options,
+    emit,
+    force_option,
+    memory_option,
+    show_progress,
+    warn,
+)
 
 #: The PRISM files' folder inside a run folder (unless --prism-dir says otherwise).
 PRISM_SUBDIR = "prism"
@@ -30,10 +39,11 @@ PRISM_SUBDIR = "prism"
               help="Re-decide N enabled and N random (cell, target) pairs with the slow "
                    "reference geometry (shapely / LP) and fail on any disagreement.")
 @force_option
+@memory_option
 @common_options
 def build(config: Path, method: str | None, out: Path | None, prism: bool,
-          prism_dir: Path | None, verify_geometry: int, force: bool, quiet: bool,
-          as_json: bool) -> None:
+          prism_dir: Path | None, verify_geometry: int, force: bool, max_memory: str | None,
+          quiet: bool, as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
 
     Writes OUT/abstraction.npz (the iMDP), OUT/build.json (sizes, confidence, timings), the
@@ -46,11 +56,12 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     from ..runs import save_build
     from ..solvers.prism_export import SCRIPT_NAME, export_build
 
+    budget = budget_of(max_memory)
     cfg = load_config(config)
     prism = prism and cfg.spec.is_default  # other tasks: `solve --backend` exports the product
     out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # before the work, not after it
-    ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json))
+    ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json), budget=budget)
     if verify_geometry:
         from ..geometry_check import verify_sample
 
@@ -60,10 +71,13 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
                              f"first: {problems[0]}")
     inside = prism and prism_dir is None
     K = cfg.lumped_horizon  # the abstraction's steps (lumped steps when system.lump > 1)
-    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
-        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR)) if inside else None)
-    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir) \
+    # --prism-dir first: a folder that cannot be written then leaves no run folder behind.
+    cells = tuple(int(c) for c in ab.grid.cells)
+    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells) \
         if prism and prism_dir is not None else None
+    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
+        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
+        if inside else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
     s = ab.summary()

@@ -44,6 +44,9 @@ def _fmt_state(x: list[float]) -> str:
 @click.option("--x0", "x0", multiple=True, metavar='"x1,x2,..."',
               help="Start state (repeatable). Default: the centre of every cell with an action "
                    "at k = 0.")
+@click.option("--starts", "sample", default=None, metavar="centres|N",
+              help="Cell centres to start from: all ('centres') or a seeded sample of N; "
+                   "default: the config's simulate.starts.")
 @click.option("--all-cells", is_flag=True,
               help="Start from the centre of every cell (goal, unsafe and no-action cells too).")
 @click.option("--runs", type=click.IntRange(min=1), default=None,
@@ -51,28 +54,36 @@ def _fmt_state(x: list[float]) -> str:
 @click.option("--seed", type=int, default=None,
               help="Simulation seed (default: the config's noise seed + 1000003, a stream the "
                    "build did not use).")
-@click.option("--noise", "noise", default="config", show_default=True, metavar="config|file:PATH",
+@click.option("--noise", "noise", default=None, metavar="config|file:PATH",
               help="Noise: the config's generator, or held-out samples (.npy/.csv) drawn with "
-                   "replacement.")
+                   "replacement; default: the config's simulate.noise, else its generator.")
+@click.option("--verbose", "-v", is_flag=True,
+              help="Also print the per-start table (always in simulation.json).")
 @click.option("--delta", type=click.FloatRange(0, 1, min_open=True, max_open=True),
               default=None,
               help="Level of the Clopper-Pearson intervals (1 - delta); default: the config's "
                    "simulate.delta (1e-3).")
 @common_options
-def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int | None,
-                 seed: int | None, noise: str, delta: float | None, quiet: bool,
-                 as_json: bool) -> None:
+def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cells: bool,
+                 runs: int | None,
+                 seed: int | None, noise: str | None, verbose: bool, delta: float | None,
+                 quiet: bool, as_json: bool) -> None:
     """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
 
     Reads FOLDER/controller.json (from `mtimdp solve`) and FOLDER/config.yaml, writes
-    FOLDER/simulation.json. A start VIOLATES its bound when the upper end of its confidence
-    interval lies below the certified lower bound; the exit status is 0 either way.
+    FOLDER/simulation.json (with the per-start table; --verbose prints it, otherwise only the
+    violating starts are listed). A start VIOLATES its bound when the upper end of its
+    confidence interval lies below the certified lower bound; the exit status is 0 either way.
     """
     from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
 
+    if sample is not None and sample != "centres":
+        if not sample.isdigit() or int(sample) < 1:
+            raise MtimdpError(f"--starts {sample!r}: expected 'centres' or a number >= 1")
+    k = None if sample is None else sample if sample == "centres" else int(sample)
     starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
     data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
-                                  noise=noise, delta=delta,
+                                  noise=noise, delta=delta, sample=k,
                                   progress=show_progress(quiet, as_json))
     warn(warnings, quiet or as_json)
     limit = data.get("expect_max_violations")
@@ -81,7 +92,7 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
     rows = [head.rstrip()] + [
         f"{_fmt_state(s['start']):<24} {s['cell']:>7} {s['bound']:>8.4f} {s['rate']:>8.4f}  "
         f"[{s['ci'][0]:.4f}, {s['ci'][1]:.4f}] " + ("VIOLATION" if s["violation"] else "")
-        for s in data["per_start"]]
+        for s in data["per_start"] if verbose or s["violation"]]
     verdict = (f"VIOLATIONS: {v} of {n_starts} starts have an empirical rate significantly "
                f"below the certified bound" if v else "no violation")
     steps = f"{data['steps']} steps" if data.get("steps") else f"K = {data['horizon']}"
@@ -98,7 +109,8 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], all_cells: bool, runs: int |
                     "(simulation only, not certified)")
     if limit is not None and v > limit:
         summary += f"\nexpect.max_violations = {limit} EXCEEDED"
-    emit(data, as_json, "\n".join(r.rstrip() for r in rows) + "\n" + summary)
+    table = "\n".join(r.rstrip() for r in rows) + "\n" if len(rows) > 1 else ""
+    emit(data, as_json, table + summary, quiet)
     if v:
         # Loud on stderr too, whatever --quiet/--json say: this is the result, not chatter.
         click.echo(f"warning: {v} simulation VIOLATIONS of the certified bound in {folder}",
