@@ -7,10 +7,10 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from mtimdp_cli.imdp import from_entries
+from mtimdp_cli.imdp import IMDP, from_entries
 from mtimdp_cli.spec.engine import Layered
 from mtimdp_cli.spec.product import plain_product
 
@@ -144,8 +144,22 @@ def test_graph_precomputation_matches_brute_force(m):
             assert pick[0, s] >= 0
 
 
+#: Found by hypothesis: nature keeps all of cell 2's mass among undecided states, so the guess
+#: ``lo + tol/2`` failed ``F(G) <= G`` there by one rounding error and the upper sequence stayed
+#: at 1 (cell 0 has a self-loop choice): verification must take a few Bellman steps.
+ROUNDING_STUCK = IMDP(
+    state_ptr=np.array([0, 2, 4, 5, 5, 5]), choice_action=np.array([0, 1, 0, 1, 0]),
+    choice_row=np.array([0, 1, 2, 3, 4]), row_ptr=np.array([0, 3, 4, 7, 9, 12]),
+    cols=np.array([1, 2, 3, 0, 0, 2, 4, 0, 3, 0, 1, 2]),
+    lo=np.array([0.5, 0, 0, 0, 0.375, 0.375, 0, 0, 0, 0.25, 0.375, 0]),
+    hi=np.array([0.5, 0.5, 0.125, 1, 0.375, 0.375, 0.25, 0.75, 0.875, 0.5, 0.375, 0.5]),
+    goal=np.array([False, False, False, False, True]),
+    avoid=np.array([False, False, False, True, False]))
+
+
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_imdp())
+@example(ROUNDING_STUCK)
 def test_finite_values_increase_to_the_infinite_value(m):
     prod = plain_product(m, "reach_avoid")
     game = Layered(m, prod)

@@ -47,6 +47,10 @@ NO_ACTION = -1
 SUM_TOL = 1e-9
 #: How often (in steps) optimistic verification may be tried at most.
 OVI_EVERY = 8
+#: Bellman steps of one verification phase: a guess that is exact where nature keeps all mass
+#: among undecided states fails ``F(G) <= G`` by one rounding error, and a few steps let the
+#: states with a real contraction pull it below.
+VERIFY_STEPS = 16
 
 
 class Plan:
@@ -445,13 +449,28 @@ class Layered:
                 break
             if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
                 last_try = it
-                guess = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
-                _, g_hi, _ = self._step(plans, lo, guess, reach, label_worst)
-                if np.all(g_hi[free] <= guess[free]):
+                guess = self._verify(plans, free, lo, hi, reach, label_worst, tolerance)
+                if guess is not None:
                     hi[free], verified = guess[free], True
                     gap = float(np.max((hi - lo)[free], initial=0.0))
                     converged = gap <= tolerance
         return it, gap, converged, verified
+
+    def _verify(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray, reach: bool,
+                label_worst: str, tolerance: float) -> np.ndarray | None:
+        """Optimistic verification phase: from the guess ``G = min(hi, lo + tol/2)`` apply the
+        upper Bellman step up to ``VERIFY_STEPS`` times (never above the known upper bound) and
+        return the first iterate ``U`` with ``F(U) <= U`` on every free state, or None.
+
+        Only that test makes ``U`` an upper bound (a pre-fixed point is above the least fixed
+        point); how ``U`` was reached does not matter."""
+        u = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
+        for _ in range(VERIFY_STEPS):
+            _, f_hi, _ = self._step(plans, lo, u, reach, label_worst)
+            if np.all(f_hi[free] <= u[free]):
+                return u
+            u = np.where(free, np.minimum(f_hi, hi), u)
+        return None
 
     def _step(self, plans: dict, lo: np.ndarray, hi: np.ndarray, reach: bool,
               label_worst: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
