@@ -738,6 +738,22 @@ def _short(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def policy_targets(run: Any, grid: Any, policy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The target sets a policy table uses: their ids (sorted) and member cells ``(R, L)``,
+    numbered as the build numbered them (shapes and lattice from build.json, checked against
+    its count of target sets)."""
+    build = run.build
+    lattice = build.get("target_lattice")
+    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]),
+                         lattice=tuple(lattice) if lattice and max(lattice) > 1 else None)
+    if targets.count != build.get("target_sets"):
+        raise ModelError(f"{run.folder}: build.json lists {build.get('target_sets')} target sets, "
+                         f"its shapes give {targets.count}")
+    ids = np.unique(policy[policy >= 0])
+    members = targets.members(ids) if len(ids) else np.zeros((0, 0), np.int64)
+    return ids, members
+
+
 def build_controller(run: Any, solution: Any) -> Controller:
     """The controller of a solved run.
 
@@ -777,15 +793,8 @@ def build_controller(run: Any, solution: Any) -> Controller:
     if np.shape(solution.policy) != (K, S) or np.shape(solution.lower) != (S,):
         raise ModelError(f"solution shapes policy {np.shape(solution.policy)}, lower "
                          f"{np.shape(solution.lower)} do not fit {K} steps x {S} states")
-    lattice = build.get("target_lattice")
-    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]),
-                         lattice=tuple(lattice) if lattice and max(lattice) > 1 else None)
-    if targets.count != build.get("target_sets"):
-        raise ModelError(f"{run.folder}: build.json lists {build.get('target_sets')} target sets, "
-                         f"its shapes give {targets.count}")
     policy = np.asarray(solution.policy, np.int64)[:, :N]
-    ids = np.unique(policy[policy >= 0])
-    members = targets.members(ids) if len(ids) else np.zeros((0, 0), np.int64)
+    ids, members = policy_targets(run, grid, policy)
     goal = run.imdp.goal[:N]
     # A cell labelled both is absorbing with value 1 in the solver (goal wins there).
     unsafe = run.imdp.avoid[:N] & ~goal

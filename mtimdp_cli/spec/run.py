@@ -21,16 +21,11 @@ def horizon_text(horizon: int | None) -> int | str:
 
 def task_summary(sol: SpecSolution, cells: int) -> dict:
     """Figures over the partition cells (the sink excluded), as ``pipeline.summary``."""
-    lower = sol.lower[:cells]
+    from ..pipeline import summary
+
     return {
-        "backend": sol.backend, "model": sol.model, "horizon": horizon_text(sol.horizon),
+        **summary(sol, cells), "horizon": horizon_text(sol.horizon),
         "task": sol.spec.type, "task_description": sol.spec.describe(),
-        "states": int(len(sol.lower)), "cells": int(cells),
-        "reach_fraction": float(np.mean(lower > 0)) if cells else 0.0,
-        "mean_lower": float(lower.mean()) if cells else 0.0,
-        "min_lower": float(lower.min()) if cells else 0.0,
-        "max_lower": float(lower.max()) if cells else 0.0,
-        "policy_source": sol.policy_source,
         **({"interval_iteration": sol.info} if sol.info else {}),
     }
 
@@ -79,8 +74,7 @@ def task_controller(run: Any, sol: SpecSolution) -> Any:
     """The format-2 controller of a solved task (layers: the automaton's states for temporal
     tasks, else the one running layer)."""
     from ..abstraction import grid_of
-    from ..controller import FORMAT_VERSION_TASK, Controller
-    from ..target_sets import TargetSets
+    from ..controller import FORMAT_VERSION_TASK, Controller, policy_targets
 
     cfg, build = run.config, run.build
     grid = grid_of(cfg)
@@ -106,11 +100,7 @@ def task_controller(run: Any, sol: SpecSolution) -> Any:
         layer_bound = sol.lower[None, :N]
         automaton = None
     policy = pol.reshape(len(pol), -1)
-    lattice = build.get("target_lattice")
-    targets = TargetSets(grid=grid, shapes=tuple(tuple(s) for s in build["target_shapes"]),
-                         lattice=tuple(lattice) if lattice and max(lattice) > 1 else None)
-    ids = np.unique(policy[policy >= 0])
-    members = targets.members(ids) if len(ids) else np.zeros((0, 0), np.int64)
+    ids, members = policy_targets(run, grid, policy)
     goal = run.imdp.goal[:N]
     unsafe = run.imdp.avoid[:N] & ~goal
     return Controller(
