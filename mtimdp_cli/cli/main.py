@@ -140,7 +140,7 @@ def cli() -> None:
       mtimdp solve runs/di                                         # certified bounds, controller
       mtimdp simulate runs/di                                      # closed-loop check
       mtimdp run configs/example1.yaml                             # all three at once
-      mtimdp compare stp mtp configs/double_integrator.yaml        # the paper's Table I
+      mtimdp compare stp mtp configs/double_integrator_paper.yaml  # the paper's Table I
       mtimdp batch configs/*.yaml --junit report.xml               # CI gate on guarantees
 
     Every command has --help, --json (machine-readable result) and --quiet.
