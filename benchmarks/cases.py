@@ -350,7 +350,7 @@ def case_like_for_like() -> dict:
                 np.loadtxt(vec)[: len(lower)] - lower).max())
     else:
         res["prism"] = {"skipped": "PRISM not found: set MTIMDP_PRISM"}
-    res["dynabs"] = {"skipped": "measured by the `peers` helper: see its section"}
+    res["dynabs"] = {"skipped": "a different model: see 'DynAbs side by side' in the README"}
     res["load_after"] = load_note()
     return res
 
