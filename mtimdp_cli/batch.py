@@ -31,7 +31,7 @@ from . import pipeline
 from .budget import Budget
 from .config import load_config
 from .errors import MtimdpError
-from .output import atomic_files, to_jsonable
+from .output import check_reports, to_jsonable, write_reports_marked
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
@@ -164,6 +164,7 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
     t0 = time.perf_counter()
     out = Path(out)
     junit = Path(junit) if junit is not None else out / JUNIT_FILE
+    check_reports([out / SUMMARY_JSON, out / SUMMARY_CSV, junit], force)
     if budget is None:
         whole = Budget.default()
         budget = Budget(whole.memory // max(1, jobs)) if whole.memory else whole
@@ -445,10 +446,7 @@ def write_reports(records: list[dict], out: Path, junit: Path | None = None) -> 
     for path, text in files.items():
         by_dir[path.parent][path.name] = text
     for folder, named in by_dir.items():
-        folder.mkdir(parents=True, exist_ok=True)
-        with atomic_files(folder) as tmp:
-            for name, text in named.items():
-                (tmp / name).write_text(text, encoding="utf-8")
+        write_reports_marked(folder, named)
 
 
 def summary_json(records: list[dict]) -> str:

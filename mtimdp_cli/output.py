@@ -15,7 +15,7 @@ import re
 import shutil
 import socket
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -99,6 +99,38 @@ def resolve_out(path: str | Path) -> Path:
                               "remove it or give another --out")
         return target
     return path
+
+
+#: Left beside the reports (summary, JUnit) that ``batch`` and ``sweep`` write, so that a later
+#: run knows those files are its own to replace.
+REPORTS_MARK = ".mtimdp-reports"
+
+
+def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
+    """Refuse early (before any work) to overwrite report files this tool did not write.
+
+    A report file is ours when :data:`REPORTS_MARK` stands beside it (see
+    :func:`write_reports_marked`).
+
+    Raises
+    ------
+    OutputError
+        A file in ``paths`` exists without the marker beside it (unless ``force``).
+    """
+    for p in map(Path, paths):
+        if force or not (p.exists() or p.is_symlink()) or (p.parent / REPORTS_MARK).is_file():
+            continue
+        raise OutputError(p, "exists and was not written by mtimdp: refusing to overwrite it; "
+                          "choose another --out, or --force to overwrite it")
+
+
+def write_reports_marked(folder: Path, files: dict[str, str]) -> None:
+    """Write the report files ``{name: text}`` into ``folder`` atomically, with the marker."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_files(folder) as tmp:
+        for name, text in files.items():
+            (tmp / name).write_text(text, encoding="utf-8")
+        (tmp / REPORTS_MARK).write_text("report files of mtimdp batch / sweep\n")
 
 
 def check_replaceable(path: str | Path, force: bool = False) -> Path:

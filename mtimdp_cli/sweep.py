@@ -45,7 +45,15 @@ from .config import (
     read_config_file,
 )
 from .errors import ConfigError, Text
-from .output import OutputError, atomic_dir, atomic_files, check_replaceable, to_jsonable
+from .output import (
+    OutputError,
+    atomic_dir,
+    atomic_files,
+    check_replaceable,
+    check_reports,
+    to_jsonable,
+    write_reports_marked,
+)
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
@@ -458,6 +466,8 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
         check_replaceable(t.folder, force)
     if best is not None:
         check_replaceable(out / BEST_DIR, force)
+    check_reports([out / SUMMARY_JSON, out / SUMMARY_CSV,
+                   *(out / f"{m}-vs-{k}.png" for m, k in plots)], force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)
@@ -661,14 +671,12 @@ CSV_COLUMNS = ("status", "message", *(k for k in _RESULT_KEYS), "cells", "sample
 def write_summary(records: list[dict], axes: Sequence[Axis], out: Path, *, best: dict | None,
                   budget: Budget, config: Path) -> list[dict]:
     """Write ``summary.json`` (grid, budget, best, records) and ``summary.csv`` atomically."""
-    out.mkdir(parents=True, exist_ok=True)
     data = {"config": str(config), "axes": [{"key": a.key, "values": list(a.values)}
                                             for a in axes],
             "budget": {"seconds": budget.seconds, "memory_mb": budget.memory_mb},
             "best": best, "tasks": records}
-    with atomic_files(out) as tmp:
-        (tmp / SUMMARY_JSON).write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
-        (tmp / SUMMARY_CSV).write_text(summary_csv(records, axes))
+    write_reports_marked(out, {SUMMARY_JSON: json.dumps(to_jsonable(data), indent=2) + "\n",
+                               SUMMARY_CSV: summary_csv(records, axes)})
     return records
 
 

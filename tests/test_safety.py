@@ -718,3 +718,31 @@ def test_slice_of_a_3d_controller_is_chosen_by_value(tmp_path):
     assert res.exit_code == 2
     assert res.output == ("Error: --slice: expected 1 values inside the domain for a [m/s2], "
                           "got [7.0]\n")
+
+
+@pytest.mark.parametrize("command", ["batch", "sweep"])
+def test_reports_never_overwrite_files_this_tool_did_not_write(tmp_path, command):
+    cfg = small(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.csv").write_text("my own table\n")
+    args = ([command, cfg, "--out", out, "--no-simulate"] if command == "batch" else
+            [command, cfg, "--set", "partition.cells=[6]", "--out", out, "--no-simulate"])
+    res = invoke(*args, "-q")
+    assert res.exit_code == 2, res.output
+    assert res.output.strip().splitlines() == [
+        f"Error: {out / 'summary.csv'}: exists and was not written by mtimdp: refusing to "
+        "overwrite it; choose another --out, or --force to overwrite it"]
+    assert tree(out) == ["summary.csv"]  # nothing ran, the foreign file is intact
+    assert (out / "summary.csv").read_text() == "my own table\n"
+    # a second run replaces the reports of the first (the marker says they are ours)
+    (out / "summary.csv").unlink()
+    assert invoke(*args, "-q").exit_code == 0
+    first = (out / "summary.json").read_text()
+    assert (out / ".mtimdp-reports").is_file()
+    assert invoke(*args, "-q").exit_code == 0
+    assert (out / "summary.json").read_text().splitlines()[:3] == first.splitlines()[:3]
+    # --force overwrites a foreign report too
+    (out / ".mtimdp-reports").unlink()
+    assert invoke(*args, "-q").exit_code == 2
+    assert invoke(*args, "--force", "-q").exit_code == 0
