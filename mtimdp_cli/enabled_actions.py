@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arrays import ranges
+from .pair_cover import GreedyTables, greedy_tables, pair_cover
 from .partition import Grid
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -76,6 +77,61 @@ class EnabledActions:
         return np.diff(self.sub_ptr)
 
 
+@dataclass(frozen=True, eq=False)
+class CellImages:
+    """The active cells in the Pre coordinates z = G x, shared by candidates and decisions.
+
+    Parameters
+    ----------
+    cells : (C,) int64 active cells; centre : (C, n) their centres.
+    z0 : (C, K) images of the centres; radius : (K,) half-size of a shrunk cell's image.
+    tol : float, the numerical zero ``NUM_TOL`` times the coordinates' scale.
+    idx_lo, idx_hi : (C, n) index box of the cells the forward reachable box can reach.
+    """
+
+    cells: np.ndarray
+    centre: np.ndarray
+    z0: np.ndarray
+    radius: np.ndarray
+    tol: float
+    idx_lo: np.ndarray
+    idx_hi: np.ndarray
+
+
+def cell_images(grid: Grid, system: LinearSystem, active: np.ndarray) -> CellImages:
+    """:class:`CellImages` of the active cells (``active``: (N,) bool)."""
+    cells = np.flatnonzero(active)
+    G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
+    half = grid.width / 2
+    half_in = grid.width * (0.5 - SHRINK)
+    centre = grid.centres(cells)
+    z0 = centre @ G.T
+    radius = np.abs(G) @ half_in
+    scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
+    # Candidate reference cells: centres inside the forward reachable box A Q + B U + q.
+    rlo, rhi = system.reach_box(centre, np.broadcast_to(half, centre.shape))
+    slack = 1e-9
+    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
+    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
+    return CellImages(cells=cells, centre=centre, z0=z0, radius=radius, tol=NUM_TOL * scale,
+                      idx_lo=np.maximum(idx_lo, 0), idx_hi=np.minimum(idx_hi, grid.shape - 1))
+
+
+def _all_candidates(grid: Grid, system: LinearSystem, targets: TargetSets, active: np.ndarray,
+                    images: CellImages | None = None):
+    """Yield (family, owner, anchors) chunks of every candidate pair (:func:`candidate_anchors`;
+    single cells within :func:`_single_target_box`)."""
+    im = cell_images(grid, system, active) if images is None else images
+    stp_lo, stp_hi = _single_target_box(grid, system, im.z0, im.radius, im.tol, im.idx_lo,
+                                        im.idx_hi)
+    for f, shape in enumerate(targets.shapes):
+        single = all(v == 1 for v in shape)
+        lo_f, hi_f = (stp_lo, stp_hi) if single else (im.idx_lo, im.idx_hi)
+        for owner, anchors in candidate_anchors(grid, system, targets, f, im.z0, im.radius,
+                                                im.tol, lo_f, hi_f):
+            yield f, owner, anchors
+
+
 def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
                     active: np.ndarray) -> EnabledActions:
     """Decide every enabled action of every active (non-absorbing) cell.
@@ -85,43 +141,23 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     grid, system, targets
     active : (N,) bool, cells that get actions (not goal, not unsafe).
     """
-    cells = np.flatnonzero(active)
+    im = cell_images(grid, system, active)
     n = grid.ndim
-    G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
+    G = system.G
     K = G.shape[0]
-    half = grid.width / 2
     half_in = grid.width * (0.5 - SHRINK)
-    centre = grid.centres(cells)
-    z0 = centre @ G.T
-    radius = np.abs(G) @ half_in
     normals = zonotope_normals(np.hstack([np.eye(K), G * half_in]))
     vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
     support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
-    scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
-    tol = NUM_TOL * scale
-
-    # Candidate reference cells: centres inside the forward reachable box A Q + B U + q.
-    rlo, rhi = system.reach_box(centre, np.broadcast_to(half, centre.shape))
-    slack = 1e-9
-    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
-    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
-    idx_lo = np.maximum(idx_lo, 0)
-    idx_hi = np.minimum(idx_hi, grid.shape - 1)
-    stp_lo, stp_hi = _single_target_box(grid, system, z0, radius, tol, idx_lo, idx_hi)
+    tables = greedy_tables(G * half_in) if _closed_form_pairs(system) else None
 
     parts = []
     n_candidates = 0
-    for f, shape in enumerate(targets.shapes):
-        s = np.asarray(shape, np.int64)
-        t = targets.stride
-        lo_f, hi_f = (stp_lo, stp_hi) if np.all(s == 1) else (idx_lo, idx_hi)
-        a_lo = -(-np.maximum(lo_f - s + 1, 0) // t)  # anchors on the lattice, in lattice units
-        a_hi = np.minimum(hi_f, grid.shape - s) // t
-        for owner, anchors in _candidate_chunks(a_lo, a_hi):
-            anchors = anchors * t
-            n_candidates += len(owner)
-            parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
-                                       z0, radius, vertices, normals, support_q, tol))
+    for f, owner, anchors in _all_candidates(grid, system, targets, active, im):
+        n_candidates += len(owner)
+        parts.extend(_decide_shape(grid, system, targets, f, im.cells, owner, anchors,
+                                   im.centre, im.z0, im.radius, vertices, normals, support_q,
+                                   im.tol, tables))
     if not parts:
         z = np.zeros(0, np.int64)
         return EnabledActions(z, z, np.zeros(1, np.int64), z, n_candidates)
@@ -140,16 +176,20 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
 def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
                   cells: np.ndarray, owner: np.ndarray, anchors: np.ndarray, centre: np.ndarray,
                   z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
-                  normals: np.ndarray, support_q: np.ndarray, tol: float) -> list[tuple]:
+                  normals: np.ndarray, support_q: np.ndarray, tol: float,
+                  tables: GreedyTables | None = None) -> list[tuple]:
     """Decide the candidate pairs (cell ``cells[owner]``, target set of family ``f`` anchored
-    at ``anchors``); returns the enabled ones as (states, target ids, used, member cells)."""
+    at ``anchors``); returns the enabled ones as (states, target ids, used, member cells).
+    ``tables``: the closed-form two-box test's (:mod:`pair_cover`), None to use the
+    elementary-box test for pairs too."""
     parts = []
     G, K = system.G, len(system.G)
     offs = targets.block_offsets(f)
     m = len(offs)
+    closed = m == 2 and tables is not None
     elementary = (2 * m + 1) ** K * max(m, len(normals))
     lp = m > 1 and K > grid.ndim and elementary > MAX_ELEMENTARY  # square systems: never
-    per_pair = 1 if m == 1 or lp else elementary
+    per_pair = 1 if m == 1 or lp else PAIR_ELEMENTS * K * K if closed else elementary
     step = max(1, CHUNK_ELEMENTS // per_pair)
     for start in range(0, len(owner), step):
         own = owner[start:start + step]
@@ -162,6 +202,9 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
             ok = np.all((blo <= q0 - radius + tol) & (q0 + radius <= bhi + tol), axis=-1)
             used = ok
             enabled = ok[:, 0]
+        elif closed:
+            enabled, used = pair_cover(z0[own], radius, blo, bhi, tables, normals, support_q,
+                                       tol)
         elif lp:
             enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
                                       vertices, blo, bhi, tol)
@@ -193,6 +236,112 @@ def _candidate_chunks(a_lo: np.ndarray, a_hi: np.ndarray):
         if len(owner):
             yield owner + start, pts
         start = end
+
+
+#: Greedy-step evaluations of the closed-form pair test per (pair, K^2) (chunk sizing).
+PAIR_ELEMENTS = 8
+
+
+def _closed_form_pairs(system: LinearSystem) -> bool:
+    """Two-cell target sets are decided in closed form (:mod:`pair_cover`) when B is square:
+    the cell's image is then a parallelotope with n generators."""
+    return system.square
+
+
+def _exact_candidates(system: LinearSystem) -> bool:
+    """Candidates from the exact anchor parallelotope (square B); else the reachable box."""
+    return system.square
+
+
+def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                      z0: np.ndarray, radius: np.ndarray, tol: float, idx_lo: np.ndarray,
+                      idx_hi: np.ndarray):
+    """Candidate target sets of family ``f`` for every cell, in chunks.
+
+    Square B: a block can cover a cell only if the cell's image P lies in the bounding box of
+    the union of the members' Pre sets (a necessary condition, and for single cells the exact
+    test). With ``D = B^-1 diag(width)`` that box is ``h(anchor) + [min_j D o_j - z_upper,
+    max_j D o_j - z_lower]`` (o_j the block's offsets), so the condition is
+    ``D a in [lo, hi]`` for a box of the same size for every cell: the anchors a are the
+    integer points of a parallelotope. They are enumerated from one template of offsets
+    (:func:`_anchor_template`) around ``floor(D^-1 centre)`` and filtered exactly per cell,
+    vectorized. Wide B: every anchor whose block meets the forward reachable box.
+
+    Parameters
+    ----------
+    grid, system, targets, f
+    z0 : (C, K) images of the cell centres; radius : (K,) half-size of the cells' images.
+    tol : the numerical zero of the decisions.
+    idx_lo, idx_hi : (C, n) index box of candidate member cells (forward reachable box).
+
+    Yields
+    ------
+    owner : (k,) int64 index into the C cells; anchors : (k, n) int64 anchors (cell units).
+    """
+    s = np.asarray(targets.shapes[f], np.int64)
+    t = targets.stride
+    a_lo = -(-np.maximum(idx_lo - s + 1, 0) // t)  # anchors on the lattice, in lattice units
+    a_hi = np.minimum(idx_hi, grid.shape - s) // t
+    if not _exact_candidates(system):
+        for owner, anchors in _candidate_chunks(a_lo, a_hi):
+            yield owner, anchors * t
+        return
+    Ds = np.linalg.solve(system.B, np.diag(grid.width * t))  # z-step of one lattice step
+    Do = targets.block_offsets(f) @ np.linalg.solve(system.B, np.diag(grid.width)).T
+    zlo, zhi = system.z_box
+    h0 = system.h(grid.lower + grid.width / 2)  # h of the cell with index 0
+    lo = z0 + radius + zlo - h0 - Do.max(axis=0) - tol
+    hi = z0 - radius + zhi - h0 - Do.min(axis=0) + tol
+    mid = (lo + hi) / 2
+    kr = (zhi - zlo - 2 * radius + Do.max(axis=0) - Do.min(axis=0)) / 2 + tol  # every cell's
+    if len(lo) == 0 or np.any(kr < 0):
+        return
+    # Rounding of D a against h(c) of the decisions: a wider box keeps every candidate.
+    kr = kr + 1e-9 * (1.0 + np.abs(mid).max() + np.abs(kr).max())
+    base = np.floor(np.linalg.solve(Ds, mid.T).T).astype(np.int64)
+    resid = mid - base @ Ds.T  # (C, n) centre relative to D base: D times a point of [0, 1)^n
+    tmpl = _anchor_template(Ds, kr)
+    if len(tmpl) == 0:
+        return
+    Dt = tmpl @ Ds.T
+    step = max(1, CHUNK_CANDIDATES // len(tmpl))
+    for start in range(0, len(z0), step):
+        sl = slice(start, start + step)
+        ok = np.all(np.abs(Dt[None] - resid[sl, None]) <= kr, axis=-1)  # (c, T)
+        own, k = np.nonzero(ok)
+        anchors = base[sl][own] + tmpl[k]
+        inside = np.all((anchors >= a_lo[sl][own]) & (anchors <= a_hi[sl][own]), axis=1)
+        if inside.any():
+            yield own[inside] + start, anchors[inside] * t
+
+
+def _anchor_template(Ds: np.ndarray, kr: np.ndarray) -> np.ndarray:
+    """(T, n) integer offsets t with ``|Ds (t - f)| <= kr`` for some f in [0, 1]^n.
+
+    That is ``Ds t`` in the zonotope ``[-kr, kr] ⊕ Ds [0, 1]^n``, tested exactly by its facet
+    normals (:func:`zonotope_normals`) on the integer points of its bounding box in t.
+    """
+    n = len(kr)
+    arad = np.abs(np.linalg.inv(Ds)) @ kr
+    _, pts = box_points(np.ceil(-arad - 1e-9)[None].astype(np.int64),
+                        np.floor(arad + 1 + 1e-9)[None].astype(np.int64))
+    gens = np.hstack([np.diag(np.maximum(kr, 1e-300)), Ds / 2])
+    nu = zonotope_normals(gens)
+    centre = Ds @ np.full(n, 0.5)
+    support = np.abs(nu @ gens).sum(axis=1)
+    slack = 1e-9 * (1.0 + support.max())
+    ok = np.ones(len(pts), bool)
+    for start in range(0, len(pts), 100_000):  # bounded temporaries
+        d = (pts[start:start + 100_000] @ Ds.T - centre) @ nu.T
+        ok[start:start + 100_000] = np.all(np.abs(d) <= support + slack, axis=1)
+    return pts[ok]
+
+
+def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
+                     active: np.ndarray) -> int:
+    """The number of (cell, target set) pairs :func:`enabled_actions` decides (its
+    ``candidates``), without deciding them; memory bounded by the chunks."""
+    return sum(len(owner) for _, owner, _ in _all_candidates(grid, system, targets, active))
 
 
 def _single_target_box(grid: Grid, system: LinearSystem, z0: np.ndarray, radius: np.ndarray,

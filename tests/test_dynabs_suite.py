@@ -198,6 +198,7 @@ def test_candidate_filters_change_no_decision(name, method, monkeypatch):
     fast = ea.enabled_actions(grid, system, targets, active)
     monkeypatch.setattr(ea, "CHUNK_CANDIDATES", 10**12)
     monkeypatch.setattr(ea, "_single_target_box", lambda g, s, z0, r, tol, lo, hi: (lo, hi))
+    monkeypatch.setattr(ea, "_exact_candidates", lambda s: False)
     plain = ea.enabled_actions(grid, system, targets, active)
     for key in ("choice_state", "choice_action", "sub_ptr", "sub_refs"):
         assert np.array_equal(getattr(fast, key), getattr(plain, key)), key
