@@ -83,8 +83,10 @@ class Budget:
         limit = parse_size(max_memory) if isinstance(max_memory, str) else max_memory
         return cls(limit, WORK_LIMIT if limit is not None else float("inf"), given=True)
 
-    def check(self, stage: str, nbytes: float, what: str, ops: float = 0.0) -> None:
-        """Raise :class:`BudgetError` when ``nbytes`` (or ``ops``) exceeds the limit."""
+    def check(self, stage: str, nbytes: float, what: str, ops: float = 0.0,
+              rate: float | None = None) -> None:
+        """Raise :class:`BudgetError` when ``nbytes`` (or ``ops``) exceeds the limit; ``rate``
+        (operations per second) puts the work in minutes."""
         if self.memory is None:
             return
         if nbytes > self.memory:
@@ -94,16 +96,18 @@ class Budget:
                               f"than the limit of {human(self.memory)} ({origin}): make the "
                               "model smaller, or raise --max-memory")
         if ops > self.work:
-            raise BudgetError(f"{stage}: about {ops:.2g} elementary operations ({what}), more "
-                              f"than the limit of {self.work:.2g} (many minutes of work): make the "
+            if rate:
+                took = f", about {_minutes(ops / rate)} at {rate:.2g}/s"
+                limit = f"about {_minutes(self.work / rate)}"
+            else:
+                took, limit = "", "many minutes of work"
+            raise BudgetError(f"{stage}: about {ops:.2g} elementary operations{took} ({what}), "
+                              f"more than the limit of {self.work:.2g} ({limit}): make the "
                               "model smaller, or --max-memory none to run it anyway")
 
 
-def _reach_cells(config) -> np.ndarray:
-    """(n,) cells per axis of the forward reachable box ``A Q + B U + q`` of one cell."""
-    w = (config.domain_upper - config.domain_lower) / np.asarray(config.cells, float)
-    span = np.abs(config.A) @ w + np.abs(config.B) @ (config.u_upper - config.u_lower)
-    return np.minimum(np.floor(span / w) + 1, np.asarray(config.cells, float))
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.2g} min" if seconds < 6000 else f"{seconds / 3600:.2g} h"
 
 
 def check_build(config, method: str, budget: Budget, samples_bytes: int | None = None) -> None:
@@ -126,32 +130,93 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                      "offsets and temporaries")
     elif samples_bytes:
         budget.check(src + "noise", samples_bytes * 6.0, "the samples file and its offsets")
-    reach = _reach_cells(config)
-    if method == "stp":
-        shapes = [(1,) * n]
-    else:
-        shapes = [tuple(s) for s in config.target_shapes] + ([(1,) * n] if config.singletons
-                                                             else [])
-    stride = np.asarray(config.lattice or (1,) * n, float)
-    pairs = 0.0
-    tests = 0.0
-    chunk = 0.0
-    for s in shapes:
-        sh = np.asarray(s, float)
-        per_cell = float(np.prod(np.minimum(np.ceil((reach + sh - 1) / stride),
-                                            np.ceil((cells - sh + 1) / stride))))
-        p = N * max(per_cell, 0.0)
-        pairs += p
-        m = float(np.prod(sh))
-        if m > 1:
-            E = (2 * m + 1) ** n  # elementary boxes of one (cell, target set) pair
-            tests += p * E * m * n
-            chunk = max(chunk, E * m * n * 3 + E * n * 8 * 4)
-    budget.check(src + "target sets", pairs * 8 * (3 + 2 * n) + chunk,
-                 f"{pairs:.4g} candidate (cell, target set) pairs", ops=tests)
+    est = actions_estimate(config, method)
+    budget.check(src + "target sets", est.nbytes,
+                 f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
+                 f"{est.enabled:.4g} enabled", ops=est.ops, rate=OPS_PER_SECOND)
     if config.window is not None:
         W = float(np.prod(config.window[:, 1] - config.window[:, 0] + 1))
         check_rows(N, W, n, budget, src)
+
+
+#: Elementary operations per second of the enabled-action stage, measured on an idle machine
+#: (benchmarks/README.md, "Memory and work estimates"): converts the work estimate to minutes.
+OPS_PER_SECOND = 2e8
+#: Elementary operations charged per single-cell candidate and coordinate (the box test, the
+#: index arithmetic and the chunk bookkeeping), calibrated with OPS_PER_SECOND.
+OPS_PER_STP_COORD = 17.0
+
+
+@dataclass(frozen=True)
+class ActionsEstimate:
+    """What the enabled-action stage of a build holds and does (:func:`actions_estimate`).
+
+    ``pairs``: candidate pairs (exact); ``enabled``: upper bound on the enabled pairs;
+    ``nbytes``: upper bound on the bytes held at once; ``ops``: elementary operations;
+    ``count``: the :class:`~mtimdp_cli.enabled_actions.CandidateCount` it comes from.
+    """
+
+    pairs: int
+    enabled: float
+    nbytes: float
+    ops: float
+    count: object
+
+
+def actions_estimate(config, method: str) -> ActionsEstimate:
+    """Memory and work of :func:`~mtimdp_cli.enabled_actions.enabled_actions` for a config.
+
+    The candidates are counted by the build's own code
+    (:func:`~mtimdp_cli.enabled_actions.count_candidates`) on the model the build abstracts
+    (A^T, B_T, U^T for ``system.lump`` T). The bytes held at once are the per-cell arrays, the
+    enabled pairs kept (bounded by ``enabled_per_cell``) with the final sort, and the largest
+    ONE chunk of temporaries (candidates ``CHUNK_CANDIDATES`` at a time, each decided in pieces
+    of ``CHUNK_ELEMENTS`` elementary tests), never the candidates times their temporaries.
+    """
+    from . import enabled_actions as ea  # noqa: PLC0415 - heavy, and imports back
+    from .abstraction import grid_of, system_of  # noqa: PLC0415 - it imports this module
+    from .partition import label_cells  # noqa: PLC0415
+    from .target_sets import TargetSets  # noqa: PLC0415
+
+    grid, system = grid_of(config), system_of(config)
+    labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
+    targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons,
+                                    config.lattice)
+    count = ea.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
+    n = grid.ndim
+    K = len(system.G)
+    n_normals = len(ea.facet_normals(system.G, grid.width * (0.5 - ea.SHRINK)))
+    m_max = max(int(np.prod(s)) for s in targets.shapes)
+    enabled = float(sum(count.enabled_max))
+    # per-cell arrays: centre, z0, the index boxes and their temporaries, one family's anchors
+    per_cell = count.cells * (16.0 + 16 * K + 128 * n)
+    kept = 0.0
+    chunk = 0.0
+    ops = 0.0
+    for f, shape in enumerate(targets.shapes):
+        m = int(np.prod(shape))
+        pairs = count.pairs[f]
+        kept += count.enabled_max[f] * (16 + 9 * m)
+        lp, step, sub = ea.decision_plan(m, K, n, n_normals)
+        cand = min(pairs, max(ea.CHUNK_CANDIDATES, count.per_cell_max[f]))
+        piece = min(cand, step)
+        pre = piece * m * (56.0 * n + 56 * K + 16)  # members, reference points, Pre boxes
+        if m == 1:
+            ops += pairs * OPS_PER_STP_COORD * (n + K)
+            decide = pre
+        else:
+            E = (2 * m + 1) ** K
+            vert = piece * 2 ** n * (16.0 * K + 4 * m * K + 8)  # the vertex filter
+            # elementary boxes x (their corners, the first cover, the interior test per
+            # normal): per-test bytes fitted to tracemalloc peaks of cover_and_subregions
+            boxes = 0.0 if lp else min(piece, sub) * E * (28.0 * n_normals + 4 * m * K
+                                                          + 24 * K + 32) + E * K * 8
+            decide = pre + vert + boxes
+            ops += pairs * (m * n * 1e5 if lp else E * m * K)
+        chunk = max(chunk, cand * (56.0 + 32 * n) + decide)
+    kept += enabled * (40 + 27 * m_max)  # concatenated, padded, sorted copies
+    return ActionsEstimate(pairs=sum(count.pairs), enabled=enabled,
+                           nbytes=per_cell + kept + chunk, ops=ops, count=count)
 
 
 def check_rows(refs: float, offsets: float, n: int, budget: Budget, where: str = "") -> None:

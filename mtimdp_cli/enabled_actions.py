@@ -43,8 +43,9 @@ NUM_TOL = 1e-12
 #: Elementary-box tests per pair above which a union is decided by LP instead (wide lumped
 #: systems with many facets, where ``(2m+1)^K`` explodes).
 MAX_ELEMENTARY = 200_000
-#: Elementary-box tests processed at once (bounds peak memory, ~100 MB).
-CHUNK_ELEMENTS = 4_000_000
+#: Elementary-box tests (or single-cell pairs) decided at once: bounds the temporaries to about
+#: 200 B per test (budget.actions_estimate), ~200 MB.
+CHUNK_ELEMENTS = 1_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,37 +89,22 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     cells = np.flatnonzero(active)
     n = grid.ndim
     G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
-    K = G.shape[0]
-    half = grid.width / 2
     half_in = grid.width * (0.5 - SHRINK)
     centre = grid.centres(cells)
     z0 = centre @ G.T
     radius = np.abs(G) @ half_in
-    normals = zonotope_normals(np.hstack([np.eye(K), G * half_in]))
+    normals = facet_normals(G, half_in)
     vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
     support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
-    scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
-    tol = NUM_TOL * scale
-
-    # Candidate reference cells: centres inside the forward reachable box A Q + B U + q.
-    rlo, rhi = system.reach_box(centre, np.broadcast_to(half, centre.shape))
-    slack = 1e-9
-    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
-    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
-    idx_lo = np.maximum(idx_lo, 0)
-    idx_hi = np.minimum(idx_hi, grid.shape - 1)
-    stp_lo, stp_hi = _single_target_box(grid, system, z0, radius, tol, idx_lo, idx_hi)
+    tol = numerical_zero(float(np.abs(z0).max(initial=0.0)), radius)
+    boxes = index_boxes(grid, system, centre, z0, radius, tol)
 
     parts = []
     n_candidates = 0
-    for f, shape in enumerate(targets.shapes):
-        s = np.asarray(shape, np.int64)
-        t = targets.stride
-        lo_f, hi_f = (stp_lo, stp_hi) if np.all(s == 1) else (idx_lo, idx_hi)
-        a_lo = -(-np.maximum(lo_f - s + 1, 0) // t)  # anchors on the lattice, in lattice units
-        a_hi = np.minimum(hi_f, grid.shape - s) // t
+    for f in range(len(targets.shapes)):
+        a_lo, a_hi = anchor_box(grid, targets, f, boxes)
         for owner, anchors in _candidate_chunks(a_lo, a_hi):
-            anchors = anchors * t
+            anchors = anchors * targets.stride
             n_candidates += len(owner)
             parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
                                        z0, radius, vertices, normals, support_q, tol))
@@ -147,10 +133,7 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
     G, K = system.G, len(system.G)
     offs = targets.block_offsets(f)
     m = len(offs)
-    elementary = (2 * m + 1) ** K * max(m, len(normals))
-    lp = m > 1 and K > grid.ndim and elementary > MAX_ELEMENTARY  # square systems: never
-    per_pair = 1 if m == 1 or lp else elementary
-    step = max(1, CHUNK_ELEMENTS // per_pair)
+    lp, step, sub = decision_plan(m, K, grid.ndim, len(normals))
     for start in range(0, len(owner), step):
         own = owner[start:start + step]
         anc = anchors[start:start + step]
@@ -167,12 +150,284 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
                                       vertices, blo, bhi, tol)
         else:
             enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
-                                            support_q, tol)
+                                            support_q, tol, sub)
         keep = np.flatnonzero(enabled)
         if len(keep):
             parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
                           flat[keep]))
     return parts
+
+
+def facet_normals(G: np.ndarray, half_in: np.ndarray) -> np.ndarray:
+    """(Kn, K) unit facet normals of ``box ⊕ G Q`` (Q the shrunk cell, half widths ``half_in``)
+    for the interior test of :func:`cover_and_subregions`."""
+    return zonotope_normals(np.hstack([np.eye(len(G)), G * half_in]))
+
+
+def decision_plan(m: int, K: int, ndim: int, n_normals: int) -> tuple[bool, int, int]:
+    """How pairs with an m-cell block are decided: (by LP?, pairs per chunk, pairs per
+    elementary-box call). A chunk holds about ``CHUNK_ELEMENTS`` Pre-box coordinates and vertex
+    tests (``m * 2^ndim`` per pair, one for a single cell); the pairs the vertex filters leave
+    open go to :func:`cover_and_subregions` in pieces of about ``CHUNK_ELEMENTS`` elementary-box
+    tests, ``(2m+1)^K * max(m, n_normals)`` per pair."""
+    elementary = (2 * m + 1) ** K * max(m, n_normals)
+    lp = m > 1 and K > ndim and elementary > MAX_ELEMENTARY  # square systems: never
+    per_pair = 1 if m == 1 else m * 2 ** ndim
+    sub = 1 if m == 1 or lp else max(1, CHUNK_ELEMENTS // elementary)
+    return lp, max(1, CHUNK_ELEMENTS // per_pair), sub
+
+
+def numerical_zero(z0_absmax: float, radius: np.ndarray) -> float:
+    """The numerical zero of the tests: ``NUM_TOL`` times the scale of the z coordinates
+    (``z0_absmax`` = the largest ``|G x|`` over the active cells' centres)."""
+    return NUM_TOL * (1.0 + z0_absmax + float(radius.max(initial=0.0)))
+
+
+def index_boxes(grid: Grid, system: LinearSystem, centre: np.ndarray, z0: np.ndarray,
+                radius: np.ndarray, tol: float) -> tuple[np.ndarray, ...]:
+    """(P, n) int64 index boxes of the candidate targets of each cell: the cells whose centres
+    lie in the forward reachable box ``A Q + B U + q`` (``idx_lo, idx_hi``, for blocks of more
+    than one cell) and the tighter :func:`_single_target_box` (``stp_lo, stp_hi``, for single
+    cells). Shared by the build and the estimate of :mod:`budget`, so both count the same
+    candidates."""
+    rlo, rhi = system.reach_box(centre, grid.width[None] / 2)  # (1, n): the same for all
+    slack = 1e-9
+    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
+    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
+    idx_lo = np.maximum(idx_lo, 0)
+    idx_hi = np.minimum(idx_hi, grid.shape - 1)
+    stp_lo, stp_hi = _single_target_box(grid, system, z0, radius, tol, idx_lo, idx_hi)
+    return idx_lo, idx_hi, stp_lo, stp_hi
+
+
+def anchor_box(grid: Grid, targets: TargetSets, f: int,
+               boxes: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(P, n) inclusive boxes of the candidate anchors of family ``f``, in lattice units (an
+    empty box has ``hi < lo`` on some axis): the blocks of shape s with a member in the index box
+    of :func:`index_boxes` (single cells: the single-target box)."""
+    idx_lo, idx_hi, stp_lo, stp_hi = boxes
+    s = np.asarray(targets.shapes[f], np.int64)
+    t = targets.stride
+    lo_f, hi_f = (stp_lo, stp_hi) if np.all(s == 1) else (idx_lo, idx_hi)
+    a_lo = -(-np.maximum(lo_f - s + 1, 0) // t)  # anchors on the lattice, in lattice units
+    a_hi = np.minimum(hi_f, grid.shape - s) // t
+    return a_lo, a_hi
+
+
+#: Cells whose candidates :func:`count_candidates` counts at once.
+COUNT_CHUNK_CELLS = 1 << 18
+
+
+@dataclass(frozen=True)
+class CandidateCount:
+    """What :func:`enabled_actions` will examine, per target family, without examining it.
+
+    Parameters
+    ----------
+    cells : int, active cells.
+    pairs : (F,) int, candidate (cell, target set) pairs (= ``EnabledActions.candidates`` summed).
+    per_cell_max : (F,) int, the most candidates of one cell.
+    enabled_max : (F,) float, an upper bound on the enabled pairs (:func:`enabled_per_cell`,
+        capped by the candidates of each cell).
+    """
+
+    cells: int
+    pairs: tuple[int, ...]
+    per_cell_max: tuple[int, ...]
+    enabled_max: tuple[float, ...]
+
+
+def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
+                     active: np.ndarray) -> CandidateCount:
+    """Count the candidate pairs :func:`enabled_actions` generates, exactly, in chunks of
+    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk), time O(cells))."""
+    cells = np.flatnonzero(active)
+    G = system.G
+    half_in = grid.width * (0.5 - SHRINK)
+    radius = np.abs(G) @ half_in
+    chunks = [cells[i:i + COUNT_CHUNK_CELLS] for i in range(0, len(cells), COUNT_CHUNK_CELLS)]
+    zmax = 0.0
+    for c in chunks:  # the tolerance needs the scale of all cells first
+        zmax = max(zmax, float(np.abs(grid.centres(c) @ G.T).max(initial=0.0)))
+    tol = numerical_zero(zmax, radius)
+    F = len(targets.shapes)
+    sizes = [int(np.prod(sh)) for sh in targets.shapes]
+    caps = [enabled_per_cell(grid, system, targets, f, radius, tol) for f in range(F)]
+    t = targets.stride
+    # Centre in Pre(c) up to the cover test's tolerances: (2m+2) tol for the elementary boxes
+    # (thin runs of up to 2m cuts are ignored), the LP fallback's relative 1e-9 of a cell.
+    m_max = max(sizes)
+    spread = (2 * m_max + 2) * tol + 1e-8 * (m_max + 1) * (np.abs(G) @ grid.width)
+    pairs, top, kept = [0] * F, [0] * F, [0.0] * F
+    for c in chunks:
+        centre = grid.centres(c)
+        z0 = centre @ G.T
+        boxes = index_boxes(grid, system, centre, z0, radius, tol)
+        held = {}
+        for f in range(F):
+            a_lo, a_hi = anchor_box(grid, targets, f, boxes)
+            counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+            pairs[f] += int(counts.sum())
+            top[f] = max(top[f], int(counts.max(initial=0)))
+            if sizes[f] == 1:  # the whole cell in Pre(c): the exact single-cell test's rows
+                H, lo, hi = _pre_rows(grid, system, z0, radius, 4 * tol)
+                bound = lattice_count(H * t, lo, hi, a_lo, a_hi)
+            else:  # some member's Pre set holds the centre: m anchors per such member
+                if "centres" not in held:
+                    H, lo, hi = _pre_rows(grid, system, z0, np.zeros_like(radius), spread)
+                    held["centres"] = lattice_count(H, lo, hi, boxes[0], boxes[1])
+                bound = sizes[f] * held["centres"]
+            kept[f] += float(np.minimum(np.minimum(counts, bound), caps[f]).sum())
+    return CandidateCount(cells=len(cells), pairs=tuple(pairs), per_cell_max=tuple(top),
+                          enabled_max=tuple(kept))
+
+
+def enabled_per_cell(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                     radius: np.ndarray, tol: float) -> float:
+    """An upper bound on the target sets of family ``f`` enabled in any one cell.
+
+    A pair (cell, block) enabled puts a point of the cell in the Pre set of a member c:
+    single cells of a square B need the whole cell, i.e. c in ``q + A x + B K`` (the
+    parallelotope of :func:`_single_target_box`); otherwise c lies in ``q + A x + B U`` for the
+    cell's centre x. Distinct centres c have disjoint cell boxes inside ``P ⊕ W`` (W the cell
+    box, P that set, enlarged by the tolerance), so there are at most ``vol(P ⊕ W) / vol(W)``
+    of them, and an m-cell block has m members. Returns inf where the volume is not computed.
+    """
+    m = int(np.prod(targets.shapes[f]))
+    zlo, zhi = system.z_box
+    hw = (system.u_upper - system.u_lower) / 2
+    inflate = 1.0 + 1e-6  # rounding of h(c); far above the 1e-12 relative errors
+    if system.square:
+        half = (zhi - zlo) / 2 - (radius if m == 1 else 0.0) + 4 * tol
+        if np.any(half < 0):
+            return 0.0
+        gens = system.B * (half * inflate)
+    else:
+        s = (zhi - zlo) / 2
+        if np.any(s <= 0):
+            return float("inf")
+        gens = system.B * (hw * inflate * (1.0 + 4 * tol / float(s.min())))
+    gens = np.hstack([gens, np.diag(grid.width / 2)])
+    vol = zonotope_volume(gens)
+    return m * vol / float(np.prod(grid.width))
+
+
+#: Prefix points the exact lattice count of :func:`count_candidates` may enumerate per chunk of
+#: cells; a component of more is bounded by its candidate box instead.
+COUNT_MAX_POINTS = 20_000_000
+
+
+def _pre_rows(grid: Grid, system: LinearSystem, z0: np.ndarray, radius: np.ndarray,
+              spread: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The test ``h(c) in [z0 + radius + z_lo - spread, z0 - radius + z_hi + spread]`` as rows
+    on the target index j (c = lower + (j + 1/2) w): ``lo <= H j <= hi``, H (K, n), lo/hi (P, K).
+    ``radius`` = 0 asks for the centre in Pre(c); otherwise the whole cell."""
+    H = system.normals @ np.diag(grid.width)
+    h0 = system.normals @ (grid.lower + grid.width / 2 - system.q)
+    zlo, zhi = system.z_box
+    lo = z0 + radius + zlo - spread - h0
+    hi = z0 - radius + zhi + spread - h0
+    return H, lo, hi
+
+
+def lattice_count(H: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+                  box_hi: np.ndarray) -> np.ndarray:
+    """Upper bound on ``#{j integer in [box_lo_p, box_hi_p] : lo_p <= H j <= hi_p}`` per p.
+
+    The variables split into the connected components of H (coefficients below 1e-3 of their
+    row's largest are moved to the bounds as intervals over the box: a relaxation); the count is
+    the product of the components' counts, each exact: its variables but one are enumerated and
+    the last one's interval is counted (with a 1e-9 slack, so never below the true count).
+
+    Parameters
+    ----------
+    H : (K, n); lo, hi : (P, K); box_lo, box_hi : (P, n) int64 inclusive.
+    Returns (P,) float64.
+    """
+    K, n = H.shape
+    P = len(lo)
+    total = np.prod(np.maximum(box_hi - box_lo + 1, 0).astype(np.float64), axis=1)
+    big = np.abs(H) >= 1e-3 * np.abs(H).max(axis=1, keepdims=True)
+    if not np.all(big | (H == 0)):
+        lo, hi = _relaxed(np.where(big, 0.0, H), lo, hi, box_lo.astype(np.float64),
+                          box_hi.astype(np.float64))
+    Hb = np.where(big, H, 0.0)
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for k in range(K):
+        vs = np.flatnonzero(big[k])
+        for v in vs[1:]:
+            parent[find(int(v))] = find(int(vs[0]))
+    roots = [find(v) for v in range(n)]
+    count = np.ones(P)
+    for r in sorted(set(roots)):
+        V = np.array([v for v in range(n) if roots[v] == r])
+        R = np.flatnonzero(big[:, V].any(axis=1))
+        count *= _component_count(Hb[np.ix_(R, V)], lo[:, R], hi[:, R], box_lo[:, V],
+                                  box_hi[:, V])
+    return np.minimum(count, total)
+
+
+def _relaxed(small: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+             box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``lo <= Hb j + small j <= hi`` implies ``lo - max(small j) <= Hb j <= hi - min(small j)``
+    with the extremes of ``small j`` over the box."""
+    sp, sn = np.maximum(small, 0.0), np.minimum(small, 0.0)
+    top = box_hi @ sp.T + box_lo @ sn.T  # (P, K) the largest small j over the box
+    bottom = box_lo @ sp.T + box_hi @ sn.T
+    return lo - top, hi - bottom
+
+
+def _component_count(H: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+                     box_hi: np.ndarray) -> np.ndarray:
+    """:func:`lattice_count` of one connected component (H (R, d), all its rows)."""
+    P, d = box_lo.shape
+    ext = np.maximum(box_hi - box_lo + 1, 0)
+    line = int(np.argmax(ext.sum(axis=0)))
+    pre = [v for v in range(d) if v != line]
+    if float(np.prod(ext[:, pre].astype(np.float64), axis=1).sum()) > COUNT_MAX_POINTS:
+        return np.prod(ext.astype(np.float64), axis=1)  # too many: the box itself
+    a = H[:, line]
+    eps = 1e-9 * (1.0 + np.abs(lo) + np.abs(hi))
+    lo, hi = lo - eps, hi + eps
+    out = np.zeros(P)
+    for owner, pts in _candidate_chunks(box_lo[:, pre], box_hi[:, pre]):
+        rest = pts @ H[:, pre].T  # (T, R)
+        rlo, rhi = lo[owner] - rest, hi[owner] - rest
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = rlo / a, rhi / a
+        pos, neg = a > 0, a < 0
+        low = np.max(np.where(pos, t1, np.where(neg, t2, -np.inf)), axis=1)
+        up = np.min(np.where(pos, t2, np.where(neg, t1, np.inf)), axis=1)
+        zero = ~(pos | neg)
+        ok = np.all(~zero | ((rlo <= 0) & (rhi >= 0)), axis=1)
+        first = np.maximum(np.ceil(low), box_lo[owner, line])
+        last = np.minimum(np.floor(up), box_hi[owner, line])
+        out += np.bincount(owner, weights=np.where(ok, np.maximum(last - first + 1, 0), 0),
+                           minlength=P)
+    return out
+
+
+#: Generator subsets beyond which :func:`zonotope_volume` gives up (returns inf).
+MAX_VOLUME_TERMS = 200_000
+
+
+def zonotope_volume(gens: np.ndarray) -> float:
+    """Volume of the zonotope ``{gens @ t : |t| <= 1}`` (gens (n, p)): ``2^n`` times the sum of
+    ``|det|`` over every n columns; inf when there are more than ``MAX_VOLUME_TERMS``."""
+    n, p = gens.shape
+    from math import comb  # noqa: PLC0415
+
+    if comb(p, n) > MAX_VOLUME_TERMS:
+        return float("inf")
+    subsets = np.array(list(itertools.combinations(range(p), n)), np.int64)
+    dets = np.linalg.det(np.moveaxis(gens[:, subsets], 1, 0))  # (S, n, n)
+    return float(2.0 ** n * np.abs(dets).sum())
 
 
 #: Candidate (cell, anchor) pairs materialized at once (bounds memory on 6-D grids).
@@ -243,10 +498,11 @@ def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledA
 
 def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, blo: np.ndarray,
                     bhi: np.ndarray, normals: np.ndarray, support_q: np.ndarray,
-                    tol: float) -> tuple[np.ndarray, np.ndarray]:
+                    tol: float, sub: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`cover_and_subregions` behind the two cheap filters of DESIGN.md: a vertex of the
     cell in no Pre set means not covered; the lowest-index Pre set covering the whole cell means
-    covered with L = 1. Only the remaining pairs need the elementary-box test."""
+    covered with L = 1. Only the remaining pairs need the elementary-box test (``sub`` pairs at
+    a time; default all)."""
     P, m, _ = blo.shape
     zv = z0[:, None, :] + vertices[None]  # (P, 2^n, n)
     in_box = np.all((zv[:, :, None] >= blo[:, None] - tol) & (zv[:, :, None] <= bhi[:, None] + tol),
@@ -257,9 +513,11 @@ def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, bl
     used = np.zeros((P, m), bool)
     used[first_full, 0] = True
     rest = np.flatnonzero(~reject & ~first_full)
-    if len(rest):
-        covered[rest], used[rest] = cover_and_subregions(z0[rest], radius, blo[rest], bhi[rest],
-                                                         normals, support_q, tol)
+    sub = sub or max(1, len(rest))
+    for lo in range(0, len(rest), sub):  # pieces bound the elementary-box temporaries
+        r = rest[lo:lo + sub]
+        covered[r], used[r] = cover_and_subregions(z0[r], radius, blo[r], bhi[r], normals,
+                                                   support_q, tol)
     return covered, used
 
 

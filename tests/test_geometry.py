@@ -269,7 +269,7 @@ def test_filters_change_no_decision(name, cells, monkeypatch):
     active = np.ones(grid.n_cells, bool)
     fast = enabled_actions(grid, system, targets, active)
 
-    def unfiltered(z0, radius, vertices, blo, bhi, normals, support_q, tol):
+    def unfiltered(z0, radius, vertices, blo, bhi, normals, support_q, tol, sub=None):
         return ea.cover_and_subregions(z0, radius, blo, bhi, normals, support_q, tol)
 
     monkeypatch.setattr(ea, "_filtered_cover", unfiltered)

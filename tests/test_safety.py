@@ -243,15 +243,16 @@ HUGE = [
     (lambda r: r["partition"].update(cells=[100000, 100000]),
      "partition: " + LIMIT.format("1.46 TB", "1e+10 cells = 100000 x 100000, 160 bytes each")),
     (lambda r: r["partition"].update(cells=[3000, 3000]),
-     "target sets: " + LIMIT.format("310 TB", "6.092e+12 candidate (cell, target set) pairs")),
+     "target sets: " + LIMIT.format("479 TB", "4.113e+12 candidate (cell, target set) pairs in "
+                                    "chunks, up to 4.113e+12 enabled")),
     (_ten_d, "partition: " + LIMIT.format(
         "4.95 TB", "1e+10 cells = " + " x ".join(["10"] * 10) + ", 544 bytes each")),
     (lambda r: r["unseen"].update(window=[[-1000, 1000], [-1000, 1000]]),
      "intervals: " + LIMIT.format("121 GB", "484 reference cells x 4.004e+06 window offsets")),
     (lambda r: r["targets"].update(shapes=[[22, 22]]),
-     "target sets: about 4.4e+11 elementary operations (484 candidate (cell, target set) "
-     "pairs), more than the limit of 1e+11 (many minutes of work): make the model smaller, or "
-     "--max-memory none to run it anyway"),
+     "target sets: about 3.5e+11 elementary operations, about 29 min at 2e+08/s (387 candidate "
+     "(cell, target set) pairs in chunks, up to 368 enabled), more than the limit of 1e+11 "
+     "(about 8.3 min): make the model smaller, or --max-memory none to run it anyway"),
     (lambda r: r["noise"].update(count=10**8),
      "noise: " + LIMIT.format("8.94 GB", "1e+08 samples x 2 dimensions, with the offsets and "
                                          "temporaries")),
@@ -266,7 +267,9 @@ def test_huge_builds_are_refused_from_the_sizes(tmp_path, edit, message):
     res = invoke("build", cfg, "--out", tmp_path / "o", "--max-memory", "4g")
     assert res.exit_code == 2
     assert res.output == f"Error: {cfg}: {message}\n"
-    assert time.perf_counter() - t0 < 30  # refused from the sizes, not after the work
+    # refused from the sizes, not after the work: the candidate count is one O(cells) pass
+    # (9e6 cells: ~5 s idle, up to ~30 s with this machine loaded), the build would take hours
+    assert time.perf_counter() - t0 < 60
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
 
 

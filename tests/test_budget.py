@@ -1,0 +1,154 @@
+"""The build's memory and work estimate (issue 9): it counts exactly the candidates the build
+generates (the same code, on the lumped model), bounds the enabled pairs, and its bytes bound the
+measured peak of the enabled-action stage (tracemalloc) without being absurdly above it."""
+
+from __future__ import annotations
+
+import itertools
+import tracemalloc
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mtimdp_cli.abstraction import grid_of, system_of
+from mtimdp_cli.budget import OPS_PER_SECOND, Budget, BudgetError, actions_estimate, check_build
+from mtimdp_cli.config import load_config
+from mtimdp_cli.enabled_actions import enabled_actions, lattice_count, zonotope_volume
+from mtimdp_cli.partition import label_cells
+from mtimdp_cli.target_sets import TargetSets
+
+from .conftest import CONFIGS
+
+DYN = CONFIGS / "dynabs"
+
+# (config, method, overrides): square and wide B, lumped and not, STP and MTP, a lattice
+CASES = [
+    (CONFIGS / "double_integrator.yaml", "mtp", []),
+    (CONFIGS / "double_integrator.yaml", "stp", [("partition.cells", [44, 44])]),
+    (CONFIGS / "example1.yaml", "mtp", []),
+    (CONFIGS / "double_integrator_1input.yaml", "mtp", []),  # lump 2, square B_2
+    (CONFIGS / "double_integrator_1input.yaml", "mtp",
+     [("system.lump", 3), ("horizon", 15), ("partition.cells", [12, 12])]),  # wide B_3
+    (CONFIGS / "double_integrator_1input.yaml", "stp", [("system.lump", 3), ("horizon", 15)]),
+    (CONFIGS / "double_integrator.yaml", "mtp", [("targets.lattice", [2, 3]),
+                                                  ("targets.singletons", True)]),
+    (DYN / "robot.yaml", "stp", []),
+    (DYN / "robot.yaml", "mtp", []),
+    (DYN / "uav_2d.yaml", "stp", []),
+    (DYN / "spacecraft_2d.yaml", "stp", [("partition.cells", [9, 15, 5, 5])]),
+]
+
+
+def _stage(cfg, method):
+    grid, system = grid_of(cfg), system_of(cfg)
+    labels = label_cells(grid, cfg.goal, cfg.unsafe, cfg.goal_rule)
+    targets = TargetSets.for_method(grid, method, cfg.target_shapes, cfg.singletons, cfg.lattice)
+    return grid, system, targets, ~(labels.goal | labels.unsafe)
+
+
+@pytest.mark.parametrize("path,method,over", CASES,
+                         ids=[f"{p.stem}-{m}-{i}" for i, (p, m, _) in enumerate(CASES)])
+def test_estimate_counts_the_candidates_the_build_generates(path, method, over):
+    cfg = load_config(path, over)
+    est = actions_estimate(cfg, method)
+    actions = enabled_actions(*_stage(cfg, method))
+    assert est.pairs == actions.candidates > 0
+    assert actions.n_choices <= est.enabled <= est.pairs
+
+
+def test_lumped_estimate_uses_the_lumped_model():
+    """lump 2 counts on A^2, B_2, U^2: the same as the equivalent fully actuated config."""
+    cfg = load_config(CONFIGS / "double_integrator_1input.yaml")
+    system = system_of(cfg)
+    direct = cfg.replace(A=system.A, B=system.B, q=system.q, u_lower=system.u_lower,
+                         u_upper=system.u_upper, lump=1)
+    for method in ("stp", "mtp"):
+        a, b = actions_estimate(cfg, method), actions_estimate(direct, method)
+        assert a.pairs == b.pairs and a.enabled == b.enabled
+        assert a.pairs == enabled_actions(*_stage(cfg, method)).candidates
+
+
+MEMORY = [
+    (CONFIGS / "double_integrator.yaml", "mtp", [("partition.cells", [44, 44])]),
+    (DYN / "robot.yaml", "stp", []),
+    (DYN / "robot.yaml", "mtp", []),
+    (DYN / "shuttle.yaml", "stp", []),
+    (DYN / "spacecraft_2d.yaml", "stp", [("partition.cells", [9, 15, 5, 5])]),
+    (CONFIGS / "double_integrator_1input.yaml", "mtp",
+     [("system.lump", 3), ("horizon", 15), ("partition.cells", [12, 12])]),
+]
+
+
+@pytest.mark.parametrize("path,method,over", MEMORY,
+                         ids=[f"{p.stem}-{m}-{i}" for i, (p, m, _) in enumerate(MEMORY)])
+def test_estimate_bounds_the_measured_peak(path, method, over):
+    cfg = load_config(path, over)
+    est = actions_estimate(cfg, method)
+    args = _stage(cfg, method)
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        enabled_actions(*args)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    assert peak <= est.nbytes <= 10 * peak, (peak, est.nbytes)
+
+
+def test_spacecraft_is_refused_on_work_not_memory():
+    """DynAbs's 158,125-cell partition: the memory estimate (2.7 GB; measured 2.4 GB) fits a
+    24 GiB machine; the build's ~12 min of work (measured 12 min 21 s) is over the work limit,
+    and the message says so in minutes."""
+    cfg = load_config(DYN / "spacecraft.yaml")
+    est = actions_estimate(cfg, "stp")
+    assert est.pairs == 717_165_466  # = the build's candidate_pairs (benchmarks/README.md)
+    assert 6_052_073 <= est.enabled < 2e7  # the build's enabled pairs, and a bound
+    assert 2.4e9 < est.nbytes < 4e9
+    assert 10 < est.ops / OPS_PER_SECOND / 60 < 15
+    limit = int(0.75 * 24 * 2**30 * 0.85)  # the default share of what a 24 GiB machine has free
+    with pytest.raises(BudgetError) as err:
+        check_build(cfg, "stp", Budget(limit))
+    assert "elementary operations, about 12 min at 2e+08/s" in str(err.value)
+    assert "--max-memory none to run it anyway" in str(err.value)
+    check_build(cfg, "stp", Budget(None))  # --max-memory none: no check
+
+
+def _brute(H, lo, hi, blo, bhi):
+    pts = np.array(list(itertools.product(*[range(a, b + 1) for a, b in zip(blo, bhi)])))
+    if pts.size == 0:
+        return 0
+    v = pts @ H.T
+    return int(np.all((v >= lo) & (v <= hi), axis=1).sum())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 3), st.booleans())
+def test_lattice_count_against_brute_force(seed, n, sparse):
+    rng = np.random.default_rng(seed)
+    K = n + int(rng.integers(0, 2))
+    H = rng.normal(size=(K, n))
+    if sparse:  # block structure and tiny couplings, as in the decoupled suite models
+        H[rng.random((K, n)) < 0.5] = 0.0
+        H[rng.random((K, n)) < 0.2] *= 1e-5
+        H[np.arange(K), np.arange(K) % n] = rng.normal(size=K) + 2.0
+    P = 5
+    blo = rng.integers(-4, 2, size=(P, n))
+    bhi = blo + rng.integers(-1, 6, size=(P, n))
+    centre = rng.normal(size=(P, K)) * 2
+    half = rng.uniform(0, 3, size=(P, K))
+    got = lattice_count(H, centre - half, centre + half, blo, bhi)
+    want = np.array([_brute(H, centre[p] - half[p], centre[p] + half[p], blo[p], bhi[p])
+                     for p in range(P)])
+    assert np.all(got >= want)
+    if not sparse:  # no relaxation: exact
+        assert np.array_equal(got, want)
+
+
+def test_zonotope_volume_by_hand():
+    assert zonotope_volume(np.eye(2)) == pytest.approx(4.0)  # [-1, 1]^2
+    # the square plus a diagonal generator: a hexagon of area 4 + 2 * 2 * |det| terms
+    g = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
+    assert zonotope_volume(g) == pytest.approx(4 * (1 + 1 + 1))
+    assert zonotope_volume(np.array([[2.0, 0, 0], [0, 3, 0], [0, 0, 0.5]])) == pytest.approx(24)
