@@ -184,8 +184,10 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
                                     config.lattice)
     count = ea.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
     n = grid.ndim
-    K = len(system.G)
-    n_normals = len(ea.facet_normals(system.G, grid.width * (0.5 - ea.SHRINK)))
+    half_in = grid.width * (0.5 - ea.SHRINK)
+    solid = np.abs(system.G) @ half_in > 0  # the build drops the axes of zero rows of G
+    K, Ks = len(system.G), int(solid.sum())
+    n_normals = len(ea.facet_normals(system.G[solid], half_in))
     m_max = max(int(np.prod(s)) for s in targets.shapes)
     enabled = float(sum(count.enabled_max))
     # per-cell arrays: centre, z0, the index boxes and their temporaries, one family's anchors
@@ -197,7 +199,7 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
         m = int(np.prod(shape))
         pairs = count.pairs[f]
         kept += count.enabled_max[f] * (16 + 9 * m)
-        lp, step, sub = ea.decision_plan(m, K, n, n_normals)
+        lp, step, sub = ea.decision_plan(m, Ks, n, n_normals)
         cand = min(pairs, max(ea.CHUNK_CANDIDATES, count.per_cell_max[f]))
         piece = min(cand, step)
         pre = piece * m * (56.0 * n + 56 * K + 16)  # members, reference points, Pre boxes
@@ -205,14 +207,14 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
             ops += pairs * OPS_PER_STP_COORD * (n + K)
             decide = pre
         else:
-            E = (2 * m + 1) ** K
+            E = (2 * m + 1) ** Ks
             vert = piece * 2 ** n * (16.0 * K + 4 * m * K + 8)  # the vertex filter
             # elementary boxes x (their corners, the first cover, the interior test per
             # normal): per-test bytes fitted to tracemalloc peaks of cover_and_subregions
-            boxes = 0.0 if lp else min(piece, sub) * E * (28.0 * n_normals + 4 * m * K
-                                                          + 24 * K + 32) + E * K * 8
+            boxes = 0.0 if lp else min(piece, sub) * E * (28.0 * n_normals + 4 * m * Ks
+                                                          + 24 * Ks + 32) + E * Ks * 8
             decide = pre + vert + boxes
-            ops += pairs * (m * n * 1e5 if lp else E * m * K)
+            ops += pairs * (m * n * 1e5 if lp else E * m * Ks)
         chunk = max(chunk, cand * (56.0 + 32 * n) + decide)
     kept += enabled * (40 + 27 * m_max)  # concatenated, padded, sorted copies
     return ActionsEstimate(pairs=sum(count.pairs), enabled=enabled,

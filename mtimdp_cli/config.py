@@ -499,7 +499,8 @@ def _check_input_box_size(v: _Validator, inputs: dict, m: int) -> None:
 
 def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: bool) -> int:
     """Resolve ``system.lump`` (auto: smallest T <= n with B_T of full row rank) and check that
-    B_T has full row rank and A^T is invertible."""
+    B_T has full row rank. A singular A^T is fine: the cells' images are then flat, which the
+    cover test of :mod:`enabled_actions` decides exactly (``_point_axes_cover``)."""
     from .lumping import auto_lump, lumped_matrices, row_rank
 
     n, m = B.shape
@@ -523,11 +524,6 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
             raise v.error("system.lump" if given else "system.B",
                           f"B_T = [A^(T-1) B, ..., A B, B] of full row rank {n} (needs {fix})",
                           Text(f"rank {rank} with B {n} x {m} and lump {T}"))
-    A_T = np.linalg.matrix_power(A, T)
-    if row_rank(A_T) < n:
-        raise v.error("system.A", f"A^T invertible (T = lump = {T}): with A^T singular a cell's "
-                      "image is flat and the exact cover test does not apply",
-                      Text(f"rank {row_rank(A_T)}"))
     return T
 
 

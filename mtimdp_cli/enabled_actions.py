@@ -14,10 +14,16 @@ by the same arrays at no extra cost).
 
 A wide (lumped) input matrix changes nothing here: its Pre sets are zonotopes, boxes in the
 coordinates z = G x of :mod:`system` with G of shape K x n (K facet normals), the cell's image is
-a flat zonotope in R^K, and the elementary-box argument holds verbatim (no box face contains the
-image's affine hull because A^T is invertible, so every uncovered part of the cell with volume
-meets an open elementary box). Where ``(2m+1)^K`` elementary boxes per pair would be too many
-(``MAX_ELEMENTARY``) the pairs the vertex filters leave open are decided by LP polytope
+a flat zonotope in R^K, and the elementary-box argument holds verbatim as long as no box face
+contains the image's affine hull: then every uncovered part of the cell with volume meets an open
+elementary box. A face ``z_k = const`` contains the hull only where row k of G is zero (a
+singular A or A^T; a singular A with no zero row, e.g. rank one, gives an oblique flat image,
+which needs nothing more). Along such an axis the image is a point, so a Pre box holds part of
+it only if its closed interval holds that point (with the numerical zero): those axes are
+decided first and the union question asked in the others (:func:`_point_axes_cover`). Before
+this, the degenerate axis made every elementary box thin, none counted as solid, and such pairs
+were called covered with no sub-region. Where ``(2m+1)^K`` elementary boxes per pair would be
+too many (``MAX_ELEMENTARY``) the pairs the vertex filters leave open are decided by LP polytope
 difference instead.
 
 Tolerance (documented): a cell counts as covered when the cell shrunk by ``SHRINK`` (1e-9) of its
@@ -93,10 +99,11 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     centre = grid.centres(cells)
     z0 = centre @ G.T
     radius = np.abs(G) @ half_in
-    normals = facet_normals(G, half_in)
     vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
-    support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
     tol = numerical_zero(float(np.abs(z0).max(initial=0.0)), radius)
+    point = point_axes(radius, tol)
+    normals = facet_normals(G[~point], half_in)
+    support_q = np.abs(normals @ (G[~point] * half_in)).sum(axis=1)
     boxes = index_boxes(grid, system, centre, z0, radius, tol)
 
     parts = []
@@ -107,7 +114,7 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
             anchors = anchors * targets.stride
             n_candidates += len(owner)
             parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
-                                       z0, radius, vertices, normals, support_q, tol))
+                                       z0, radius, vertices, normals, support_q, tol, point))
     if not parts:
         z = np.zeros(0, np.int64)
         return EnabledActions(z, z, np.zeros(1, np.int64), z, n_candidates)
@@ -126,14 +133,17 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
 def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
                   cells: np.ndarray, owner: np.ndarray, anchors: np.ndarray, centre: np.ndarray,
                   z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
-                  normals: np.ndarray, support_q: np.ndarray, tol: float) -> list[tuple]:
+                  normals: np.ndarray, support_q: np.ndarray, tol: float,
+                  point: np.ndarray) -> list[tuple]:
     """Decide the candidate pairs (cell ``cells[owner]``, target set of family ``f`` anchored
-    at ``anchors``); returns the enabled ones as (states, target ids, used, member cells)."""
+    at ``anchors``); returns the enabled ones as (states, target ids, used, member cells).
+    ``point`` (K,) bool: the axes along which the cells' images are points
+    (:func:`point_axes`); ``normals`` and ``support_q`` live in the other axes."""
     parts = []
     G, K = system.G, len(system.G)
     offs = targets.block_offsets(f)
     m = len(offs)
-    lp, step, sub = decision_plan(m, K, grid.ndim, len(normals))
+    lp, step, sub = decision_plan(m, K - int(point.sum()), grid.ndim, len(normals))
     for start in range(0, len(owner), step):
         own = owner[start:start + step]
         anc = anchors[start:start + step]
@@ -148,6 +158,9 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
         elif lp:
             enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
                                       vertices, blo, bhi, tol)
+        elif point.any():
+            enabled, used = _point_axes_cover(z0[own], radius, vertices, blo, bhi, normals,
+                                              support_q, tol, sub, point)
         else:
             enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
                                             support_q, tol, sub)
@@ -158,9 +171,44 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
     return parts
 
 
+def point_axes(radius: np.ndarray, tol: float) -> np.ndarray:
+    """(K,) bool: the z axes along which a cell's image ``G Q`` is a point (to the numerical
+    zero): the zero rows of G, which a singular A (or A^T) gives."""
+    return radius <= tol
+
+
+def _point_axes_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
+                      blo: np.ndarray, bhi: np.ndarray, normals: np.ndarray,
+                      support_q: np.ndarray, tol: float, sub: int,
+                      point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_filtered_cover` for images that are points along the ``point`` axes.
+
+    Along such an axis every point of the image has the same coordinate, so a Pre box holds
+    part of the image only if it holds that coordinate: the closed test (with the numerical
+    zero), as for single cells. Boxes that fail it are emptied, and the union question is asked
+    in the other axes, where no box face contains the image's affine hull (a hull inside
+    ``z_k = const`` needs row k of G to be zero), so the elementary-box argument holds there.
+    With no other axis the image is one point: covered iff some box holds it.
+    """
+    zp, rp = z0[:, None, point], radius[point]
+    holds = np.all((blo[..., point] <= zp - rp + tol) & (zp + rp <= bhi[..., point] + tol),
+                   axis=-1)  # (P, m)
+    keep = ~point
+    if not keep.any():
+        first = np.argmax(holds, axis=1)
+        used = holds & (np.arange(holds.shape[1]) == first[:, None])
+        return holds.any(axis=1), used
+    blo = np.where(holds[..., None], blo[..., keep], np.inf)
+    bhi = np.where(holds[..., None], bhi[..., keep], -np.inf)
+    return _filtered_cover(z0[:, keep], radius[keep], vertices[:, keep], blo, bhi, normals,
+                           support_q, tol, sub)
+
+
 def facet_normals(G: np.ndarray, half_in: np.ndarray) -> np.ndarray:
     """(Kn, K) unit facet normals of ``box ⊕ G Q`` (Q the shrunk cell, half widths ``half_in``)
     for the interior test of :func:`cover_and_subregions`."""
+    if len(G) == 0:  # the image is a point (A = 0): no interior test
+        return np.zeros((0, 0))
     return zonotope_normals(np.hstack([np.eye(len(G)), G * half_in]))
 
 

@@ -82,9 +82,14 @@ def reference_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray,
     """
     w = cell_hi - cell_lo
     lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
-    if len(lo) == 2:
+    if len(lo) == 2 and _invertible(G):
         return _shapely_cover(lo, hi, G, zlo, zhi)
     return lp_cover(cell_lo, cell_hi, G, zlo, zhi)
+
+
+def _invertible(M: np.ndarray) -> bool:
+    s = np.linalg.svd(M, compute_uv=False)
+    return M.shape[0] == M.shape[1] and s.min() > 1e-12 * s.max()
 
 
 def lp_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray, zlo: np.ndarray,
@@ -93,8 +98,21 @@ def lp_cover(cell_lo: np.ndarray, cell_hi: np.ndarray, G: np.ndarray, zlo: np.nd
     ``{x : zlo_j <= G x <= zhi_j}`` with G of shape (K, n), K >= n (wide systems too)."""
     w = cell_hi - cell_lo
     lo, hi = cell_lo + SHRINK * w, cell_hi - SHRINK * w
-    pres = [pre_halfspaces(G, a, b) for a, b in zip(zlo, zhi)]
+    pres = [_constant_rows(*pre_halfspaces(G, a, b)) for a, b in zip(zlo, zhi)]
     return _lp_pieces(lo, hi, pres, RADIUS_TOL * float(w.min()))
+
+
+def _constant_rows(H: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half-spaces ``H x <= r`` with the zero rows of H (a singular A) decided: ``0 <= r`` holds
+    everywhere or nowhere (closed, to 1e-9 relative), so such a row is dropped, or the set is
+    empty (returned as one infeasible row). Splitting on a zero row would call the whole piece
+    uncovered when ``r = 0`` (the set's face contains the flat image)."""
+    zero = np.abs(H).max(axis=1) <= 1e-12 * max(1.0, float(np.abs(H).max(initial=0.0)))
+    if not zero.any():
+        return H, r
+    if np.any(r[zero] < -1e-9 * (1.0 + np.abs(r[zero]))):
+        return np.zeros((1, H.shape[1])), np.array([-1.0])
+    return H[~zero], r[~zero]
 
 
 def reference_cover_vertices(cell_lo: np.ndarray, cell_hi: np.ndarray,
@@ -188,7 +206,7 @@ def verify_actions(grid, system, targets, actions, cells: np.ndarray,
         mem = mem[mem >= 0]
         centre = grid.centres(np.array([cell]))[0]
         lo, hi = centre - grid.width / 2, centre + grid.width / 2
-        if system.square:
+        if system.square or not _invertible(system.A):  # no vertex images without A^-1
             zlo, zhi = system.pre_box(grid.centres(mem))
             covered, used = reference_cover(lo, hi, G, zlo, zhi)
         else:  # wide (lumped) B: Pre sets from the images of U's vertices, no facet normals

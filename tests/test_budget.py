@@ -34,6 +34,7 @@ CASES = [
     (CONFIGS / "double_integrator_1input.yaml", "stp", [("system.lump", 3), ("horizon", 15)]),
     (CONFIGS / "double_integrator.yaml", "mtp", [("targets.lattice", [2, 3]),
                                                   ("targets.singletons", True)]),
+    (CONFIGS / "double_integrator_1input.yaml", "mtp", [("system.A", [[0, 1], [0, 0]])]),  # A^2 = 0
     (DYN / "robot.yaml", "stp", []),
     (DYN / "robot.yaml", "mtp", []),
     (DYN / "uav_2d.yaml", "stp", []),

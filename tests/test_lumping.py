@@ -185,9 +185,6 @@ BAD = [
                                                       lump="auto"),
      "system.lump: expected a lump T <= n = 2 with B_T = [A^(T-1) B, ..., A B, B] of full row "
      "rank 2, got auto, but rank B_T = 1 at T = 2: (A, B) is not controllable"),
-    ("singular A^T", lambda r: r["system"].update(A=[[0, 1], [0, 0]], B=[[0], [1]]),
-     "system.A: expected A^T invertible (T = lump = 2): with A^T singular a cell's image is "
-     "flat and the exact cover test does not apply, got rank 0"),
 ]
 
 
