@@ -139,6 +139,7 @@ class _Tra:
     label: np.ndarray  # (T,) code into label_names
     label_names: list[str]  # "" = unlabelled
     line: np.ndarray  # (T,) 1-based line number
+    compiled: bool = False  # read by the compiled pass (then checked and pooled by it too)
 
 
 _LINES_PER_CHUNK = 1 << 19
@@ -151,11 +152,10 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     if len(raw) >= prism_fast.MIN_BYTES and prism_fast.usable():
         fast = prism_fast.parse(buf)
         if fast is not None:
-            names: dict[bytes, int] = {}
-            labels = _label_codes(buf, fast["label_start"], fast["label_len"], names)
             S, C, T, hline = fast["header"]
+            names = [text.decode("utf-8", "replace") for text in fast["label_names"]]
             return _Tra(S, C, T, hline, fast["src"], fast["choice"], fast["dst"], fast["lo"],
-                        fast["hi"], labels, _label_names(names), fast["line"])
+                        fast["hi"], fast["label"], names, fast["line"], compiled=True)
     nl = np.flatnonzero(buf == 10)
     line_start = np.concatenate([[0], nl + 1])
     line_end = np.concatenate([nl, [len(buf)]])
@@ -436,6 +436,8 @@ def _parse_lab(path: Path, n_states: int) -> tuple[dict[str, np.ndarray], int]:
             raise InputError(path, f"label {name!r} / index {idx} declared twice", line=head_no)
         by_index[int(idx)] = name
     masks = {name: np.zeros(n_states, bool) for name in by_index.values()}
+    if _lab_body_fast(lines[1:], n_states, by_index, masks):
+        return masks, head_no
     for no, text in lines[1:]:
         if not text.strip():
             continue
@@ -458,7 +460,90 @@ def _parse_lab(path: Path, n_states: int) -> tuple[dict[str, np.ndarray], int]:
     return masks, head_no
 
 
+_LAB_BODY = re.compile(rb"(?:[ \t\r]*\d{1,18}:(?:[ \t\r]+\d{1,18})*[ \t\r]*\n)*")
+
+
+def _lab_body_fast(lines: list[tuple[int, str]], n_states: int, by_index: dict[int, str],
+                   masks: dict[str, np.ndarray]) -> bool:
+    """The ``state: idx ...`` lines of a well-formed ``.lab``, with numpy: fills ``masks`` and
+    returns True, or returns False (masks untouched) when any line is blank, malformed or out of
+    range, for the line-by-line reader to report."""
+    body = "".join(text + "\n" for _, text in lines).encode()
+    if not _LAB_BODY.fullmatch(body):
+        return False
+    if not body:
+        return True
+    buf = np.frombuffer(body, np.uint8)
+    digit = (buf >= 48) & (buf <= 57)
+    run_start = digit.copy()
+    run_start[1:] &= ~digit[:-1]
+    n_before = np.cumsum(run_start)  # integers started up to each byte
+    values = _fromstring(np.where(buf == ord(":"), 32, buf).astype(np.uint8), np.int64)
+    if len(values) != int(n_before[-1]):  # pragma: no cover - the regex vouches for it
+        return False
+    state_at = n_before[np.flatnonzero(buf == ord(":"))] - 1  # index of each line's state
+    is_state = np.zeros(len(values), bool)
+    is_state[state_at] = True
+    owner = values[state_at][np.cumsum(is_state) - 1]  # the state of every integer
+    idx, state = values[~is_state], owner[~is_state]
+    declared = np.array(sorted(by_index), np.int64)
+    if len(state_at) and values[state_at].max() >= n_states or not np.isin(idx, declared).all():
+        return False
+    for index, name in by_index.items():
+        masks[name][state[idx == index]] = True
+    return True
+
+
 _OWN_LABEL = re.compile(r"a(0|[1-9][0-9]{0,17})")
+
+
+def _group_checks(d: _Tra, S: int) -> tuple:
+    """Per-line checks of the columns and the choices (groups of lines with one source and
+    choice index), with numpy.
+
+    Returns
+    -------
+    first : (6,) int64
+        Index of the first line failing each check (T if none): source out of range, successor
+        out of range, not sorted, choice index gap, label differing from the choice's first
+        line, bounds not an interval inside [0, 1].
+    n_groups : int
+    g_start : (n_groups,) int64
+        First line of each choice.
+    slo, shi : (n_groups,) float64
+        Sums of the lower and upper bounds of each choice (in line order).
+    dst_sorted : bool
+        Successors strictly increasing within every choice.
+    """
+    src, ch, dst, lo, hi, T = d.src, d.choice, d.dst, d.lo, d.hi, len(d.src)
+
+    def at(mask: np.ndarray) -> int:
+        return int(np.argmax(mask)) if mask.any() else T
+
+    new_src = np.ones(T, bool)
+    new_src[1:] = src[1:] != src[:-1]
+    down = np.zeros(T, bool)
+    down[1:] = (src[1:] < src[:-1]) | (~new_src[1:] & (ch[1:] < ch[:-1]))
+    new_group = new_src.copy()
+    new_group[1:] |= ch[1:] != ch[:-1]
+    g_start = np.flatnonzero(new_group)
+    group = np.cumsum(new_group) - 1
+    n_groups = len(g_start)
+    g_src, g_ch = src[g_start], ch[g_start]
+    expect = np.zeros(n_groups, np.int64)
+    if n_groups > 1:
+        expect[1:] = np.where(g_src[1:] == g_src[:-1], g_ch[:-1] + 1, 0)
+    gap = (g_ch != expect) & ~down[g_start]
+    rising = np.ones(T, bool)
+    rising[1:] = new_group[1:] | (dst[1:] > dst[:-1])
+    first = np.array([
+        at((src >= S) | (src < 0)), at((dst >= S) | (dst < 0)), at(down),
+        int(g_start[np.argmax(gap)]) if gap.any() else T,
+        at(d.label != d.label[g_start][group]),
+        at(~np.isfinite(lo) | ~np.isfinite(hi) | (lo < 0) | (hi > 1) | (lo > hi))], np.int64)
+    slo = np.bincount(group, lo, minlength=n_groups)
+    shi = np.bincount(group, hi, minlength=n_groups)
+    return first, n_groups, g_start, slo, shi, bool(rising.all())
 
 
 def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
@@ -466,70 +551,59 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
     """Validate the parsed columns and turn them into an IMDP."""
     S, T = d.n_states, len(d.src)
     src, ch, dst, lo, hi, line = d.src, d.choice, d.dst, d.lo, d.hi, d.line
+    compiled = d.compiled
+    first_at, n_groups, g_start, slo, shi, dst_sorted = (
+        prism_fast.group_check(d, S) if compiled else _group_checks(d, S))
+    g_src, g_ch = src[g_start], ch[g_start]
+
+    def group_of(i: int) -> int:
+        return int(np.searchsorted(g_start, i, side="right")) - 1
+
     errors: list[tuple[int, str]] = []
 
-    def first(mask: np.ndarray, message) -> None:
-        if mask.any():
-            i = int(np.flatnonzero(mask)[0])
-            errors.append((int(line[i]), message(i)))
+    def first(i: int, message) -> None:
+        if i < T:
+            errors.append((int(line[i]), message(int(i))))
 
     if T != d.n_transitions:
         errors.append((d.header_line, f"header says {d.n_transitions} transitions, the file "
                        f"has {T} transition lines"))
-    first((src >= S) | (src < 0), lambda i: f"source state {src[i]} out of range 0..{S - 1} "
+    f_src, f_dst, f_down, f_gap, f_label, f_bound = first_at.tolist()
+    first(f_src, lambda i: f"source state {src[i]} out of range 0..{S - 1} "
           f"(header: {S} states)")
-    first((dst >= S) | (dst < 0), lambda i: f"successor state {dst[i]} out of range 0..{S - 1} "
+    first(f_dst, lambda i: f"successor state {dst[i]} out of range 0..{S - 1} "
           f"(header: {S} states)")
-    new_src = np.ones(T, bool)
-    new_src[1:] = src[1:] != src[:-1]
-    same_src = ~new_src
-    down = np.zeros(T, bool)
-    down[1:] = (src[1:] < src[:-1]) | (same_src[1:] & (ch[1:] < ch[:-1]))
-    first(down, lambda i: f"lines are not sorted by source state then choice: '{src[i]} "
+    first(f_down, lambda i: f"lines are not sorted by source state then choice: '{src[i]} "
           f"{ch[i]} ...' after '{src[i - 1]} {ch[i - 1]} ...'")
-    new_group = new_src.copy()
-    new_group[1:] |= ch[1:] != ch[:-1]
-    g_start = np.flatnonzero(new_group)
-    group = np.cumsum(new_group) - 1
-    n_groups = len(g_start)
     if n_groups != d.n_choices:
         errors.append((d.header_line, f"header says {d.n_choices} choices, the file has "
                        f"{n_groups}"))
-    g_src, g_ch = src[g_start], ch[g_start]
-    expect = np.zeros(n_groups, np.int64)
-    if n_groups > 1:
-        cont = g_src[1:] == g_src[:-1]
-        expect[1:] = np.where(cont, g_ch[:-1] + 1, 0)
-    gap = np.zeros(T, bool)
-    gap[g_start] = (g_ch != expect) & ~down[g_start]
-    first(gap, lambda i: f"choice index gap: state {src[i]} has choice {ch[i]}, expected "
-          f"{expect[group[i]]}")
-    g_label = d.label[g_start]
-    first(d.label != g_label[group], lambda i: f"action label {d.label_names[d.label[i]]!r} "
-          f"differs from the choice's first line ({d.label_names[g_label[group[i]]]!r})")
-    # Successors are usually listed in increasing order; sort only when they are not.
-    rising = np.ones(T, bool)
-    rising[1:] = new_group[1:] | (dst[1:] > dst[:-1])
-    dst_sorted = bool(rising.all())
-    dup = np.zeros(T, bool)
-    if not dst_sorted:
+
+    def expected(i: int) -> int:
+        g = group_of(i)
+        return int(g_ch[g - 1]) + 1 if g > 0 and g_src[g - 1] == g_src[g] else 0
+
+    first(f_gap, lambda i: f"choice index gap: state {src[i]} has choice {ch[i]}, expected "
+          f"{expected(i)}")
+    first(f_label, lambda i: f"action label {d.label_names[d.label[i]]!r} differs from the "
+          f"choice's first line ({d.label_names[d.label[g_start[group_of(i)]]]!r})")
+    group = None
+    if not dst_sorted:  # successors are usually listed in increasing order: sort only if not
+        group = np.repeat(np.arange(n_groups), np.diff(np.append(g_start, T)))
         order = np.lexsort((dst, group))
         same = (group[order][1:] == group[order][:-1]) & (dst[order][1:] == dst[order][:-1])
+        dup = np.zeros(T, bool)
         dup[order[1:][same]] = True
-    first(dup, lambda i: f"successor {dst[i]} listed twice in choice {ch[i]} of state {src[i]}")
-    first(~np.isfinite(lo) | ~np.isfinite(hi) | (lo < 0) | (hi > 1) | (lo > hi),
-          lambda i: f"bounds [{float(lo[i])!r},{float(hi[i])!r}] are not an interval inside [0, 1] "
-          + ("(lower bound > upper bound)" if lo[i] > hi[i] else
-             "(negative bound)" if min(lo[i], hi[i]) < 0 else "(bound > 1)"))
+        first(int(np.argmax(dup)) if dup.any() else T, lambda i: f"successor {dst[i]} listed "
+              f"twice in choice {ch[i]} of state {src[i]}")
+    first(f_bound, lambda i: f"bounds [{float(lo[i])!r},{float(hi[i])!r}] are not an interval "
+          "inside [0, 1] " + ("(lower bound > upper bound)" if lo[i] > hi[i] else
+                              "(negative bound)" if min(lo[i], hi[i]) < 0 else "(bound > 1)"))
     if not errors:
-        slo = np.bincount(group, lo, minlength=n_groups)
-        shi = np.bincount(group, hi, minlength=n_groups)
         bad = (slo > 1 + FEASIBILITY_TOL) | (shi < 1 - FEASIBILITY_TOL)
-        fmask = np.zeros(T, bool)
-        fmask[g_start[bad]] = True
-        first(fmask, lambda i: f"choice {ch[i]} of state {src[i]} is infeasible: sum of lower "
-              f"bounds {slo[group[i]]:.12g}, sum of upper bounds {shi[group[i]]:.12g} (need "
-              "sum lo <= 1 <= sum hi)")
+        first(int(g_start[np.argmax(bad)]) if bad.any() else T, lambda i: f"choice {ch[i]} of "
+              f"state {src[i]} is infeasible: sum of lower bounds {slo[group_of(i)]:.12g}, "
+              f"sum of upper bounds {shi[group_of(i)]:.12g} (need sum lo <= 1 <= sum hi)")
     if errors:
         at, message = min(errors, key=lambda e: e[0])
         raise InputError(path, message, line=at)
@@ -542,24 +616,39 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
     only &= g_ch == 0
     e0 = g_start
     loop = only & (g_len == 1) & (dst[e0] == g_src) & (lo[e0] == 1.0) & (hi[e0] == 1.0)
-    keep = np.flatnonzero(~loop)
-    names, ids = _action_ids(d, g_src[keep], g_ch[keep], g_label[keep])
-    k_src = g_src[keep]
-    corder = np.lexsort((ids, k_src))  # choices of a state sorted by action id
-    pos = np.full(n_groups, -1, np.int64)
-    pos[keep[corder]] = np.arange(len(keep))
-    e_choice = pos[group]
-    e_keep = np.flatnonzero(e_choice >= 0)
-    if dst_sorted and np.all(corder[1:] > corder[:-1]):
-        e_idx = e_keep  # already in (choice, successor) order
+    g_label = d.label[g_start]
+    if loop.any():
+        keep = np.flatnonzero(~loop)
+        k_src, k_ch, k_label, k_len = g_src[keep], g_ch[keep], g_label[keep], g_len[keep]
     else:
-        e_idx = e_keep[np.lexsort((dst[e_keep], e_choice[e_keep]))]
-    C = len(keep)
+        keep = None
+        k_src, k_ch, k_label, k_len = g_src, g_ch, g_label, g_len
+    names, ids = _action_ids(d, k_src, k_ch, k_label)
+    corder = np.lexsort((ids, k_src))  # choices of a state sorted by action id
+    C = len(k_src)
+    in_order = bool(np.all(corder[1:] > corder[:-1]))
+    if keep is None and in_order and dst_sorted:
+        e_dst, e_lo, e_hi = dst, lo, hi  # already in (choice, successor) order
+        row_len = g_len
+    else:
+        if group is None:
+            group = np.repeat(np.arange(n_groups), g_len)
+        pos = np.full(n_groups, -1, np.int64)
+        pos[(keep if keep is not None else np.arange(n_groups))[corder]] = np.arange(C)
+        e_choice = pos[group]
+        e_keep = np.flatnonzero(e_choice >= 0)
+        if dst_sorted and in_order:
+            e_idx = e_keep
+        else:
+            e_idx = e_keep[np.lexsort((dst[e_keep], e_choice[e_keep]))]
+        e_dst, e_lo, e_hi = dst[e_idx], lo[e_idx], hi[e_idx]
+        row_len = k_len[corder]
     state_ptr = np.zeros(S + 1, np.int64)
     np.cumsum(np.bincount(k_src, minlength=S), out=state_ptr[1:])
     row_ptr = np.zeros(C + 1, np.int64)
-    np.cumsum(np.bincount(e_choice[e_idx], minlength=C), out=row_ptr[1:])
-    choice_row, row_ptr, cols, plo, phi = pool_rows(row_ptr, dst[e_idx], lo[e_idx], hi[e_idx])
+    np.cumsum(row_len, out=row_ptr[1:])
+    choice_row, row_ptr, cols, plo, phi = pool_rows(row_ptr, e_dst, e_lo, e_hi,
+                                                    compiled=compiled)
     try:
         imdp = IMDP(state_ptr=state_ptr, choice_action=ids[corder], choice_row=choice_row,
                     row_ptr=row_ptr, cols=cols, lo=plo, hi=phi, goal=goal, avoid=avoid)
@@ -571,23 +660,38 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
 def _action_ids(d: _Tra, k_src: np.ndarray, k_ch: np.ndarray, k_label: np.ndarray
                 ) -> tuple[dict[int, str], np.ndarray]:
     """Action id of each kept choice and the id -> label map (see :class:`PrismModel`)."""
-    texts = np.array(d.label_names + [""], dtype=object)
-    name = texts[k_label].astype(object)
-    # Disambiguate unlabelled choices and labels repeated within a state (rare: Python is fine).
-    unl = np.flatnonzero(name == "")
-    for i in unl.tolist():
-        name[i] = f"#{k_ch[i]}"
+    rep = np.zeros(len(k_src), bool)  # a label already used by an earlier choice of the state
     if len(k_src):
         key = np.lexsort((np.arange(len(k_src)), k_label, k_src))
-        rep = np.zeros(len(k_src), bool)
         rep[key[1:]] = (k_src[key][1:] == k_src[key][:-1]) & (k_label[key][1:] ==
                                                              k_label[key][:-1])
+    unlabelled = d.label_names.index("") if "" in d.label_names else -1
+    fast = None
+    if not rep.any() and not np.any(k_label == unlabelled):
+        # Every choice named by its label: work on the label codes, not on strings.
+        codes, first_at, inverse = np.unique(k_label, return_index=True, return_inverse=True)
+        texts = [d.label_names[c] for c in codes.tolist()]
+        if len(set(texts)) == len(texts):  # (two byte strings may decode alike)
+            order = np.array(sorted(range(len(texts)), key=texts.__getitem__), np.int64)
+            rank = np.empty(len(order), np.int64)
+            rank[order] = np.arange(len(order))
+            uniq = np.array([texts[o] for o in order.tolist()], dtype=str)
+            fast = uniq, first_at[order], rank[inverse.ravel()]
+    if fast is not None:
+        uniq, first_at, inverse = fast
+    else:
+        texts = np.array(d.label_names + [""], dtype=object)
+        name = texts[k_label].astype(object)
+        # Disambiguate unlabelled choices and labels repeated within a state (rare: Python).
+        unl = np.flatnonzero(name == "")
+        for i in unl.tolist():
+            name[i] = f"#{k_ch[i]}"
         rep[unl] = False
         for i in np.flatnonzero(rep).tolist():
             name[i] = f"{name[i]}#{k_ch[i]}"
-    uniq, first_at, inverse = np.unique(name.astype(str), return_index=True,
-                                        return_inverse=True)
-    inverse = inverse.ravel()
+        uniq, first_at, inverse = np.unique(name.astype(str), return_index=True,
+                                            return_inverse=True)
+        inverse = inverse.ravel()
     own = [_OWN_LABEL.fullmatch(u) for u in uniq.tolist()]
     if len(uniq) and all(own):
         id_of = np.array([int(m.group(1)) for m in own], np.int64)
@@ -598,33 +702,38 @@ def _action_ids(d: _Tra, k_src: np.ndarray, k_ch: np.ndarray, k_label: np.ndarra
     return names, id_of[inverse]
 
 
-def pool_rows(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray
-              ) -> tuple[np.ndarray, ...]:
+def pool_rows(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndarray, *,
+              compiled: bool = False) -> tuple[np.ndarray, ...]:
     """Share identical rows (same successors and bounds, bit for bit).
 
     Parameters
     ----------
     row_ptr : (R+1,), cols, lo, hi : (T,)
         One row per choice.
+    compiled : bool
+        Hash the rows with the compiled kernel (:func:`.prism_fast.row_hashes`; numba).
 
     Returns
     -------
     choice_row : (R,) int64
         Pooled row of each input row.
     row_ptr, cols, lo, hi
-        The pool, rows in order of first use.
+        The pool, rows in order of first use (the inputs themselves when no row repeats).
     """
     R = len(row_ptr) - 1
     if R == 0:
         return np.zeros(0, np.int64), row_ptr, cols, lo, hi
     lens = np.diff(row_ptr)
-    pos = np.arange(len(cols), dtype=np.int64) - np.repeat(row_ptr[:-1], lens)
-    with np.errstate(over="ignore"):
-        h = _mix(cols.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
-                 + lo.view(np.uint64) * np.uint64(0x243F6A8885A308D3)
-                 + (hi.view(np.uint64) ^ np.uint64(0x13198A2E03707344))
-                 + pos.astype(np.uint64) * np.uint64(0xA4093822299F31D0))
-        row_hash = np.add.reduceat(h, row_ptr[:-1]) ^ _mix(lens.astype(np.uint64))
+    if compiled:
+        row_hash = prism_fast.row_hashes(row_ptr, cols, lo, hi)
+    else:
+        pos = np.arange(len(cols), dtype=np.int64) - np.repeat(row_ptr[:-1], lens)
+        with np.errstate(over="ignore"):
+            h = _mix(cols.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+                     + lo.view(np.uint64) * np.uint64(0x243F6A8885A308D3)
+                     + (hi.view(np.uint64) ^ np.uint64(0x13198A2E03707344))
+                     + pos.astype(np.uint64) * np.uint64(0xA4093822299F31D0))
+            row_hash = np.add.reduceat(h, row_ptr[:-1]) ^ _mix(lens.astype(np.uint64))
     _, first_at, inverse = np.unique(row_hash, return_index=True, return_inverse=True)
     rep = first_at[inverse.ravel()]
     # Confirm each row equals its representative (a hash collision keeps the row separate).
@@ -640,6 +749,8 @@ def pool_rows(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndar
         mismatch = np.concatenate([check[~same_len], check_ok[~row_eq]])
         rep[mismatch] = mismatch
     reps = np.flatnonzero(rep == np.arange(R))
+    if len(reps) == R:  # nothing shared
+        return np.arange(R, dtype=np.int64), row_ptr, cols, lo, hi
     new_index = np.full(R, -1, np.int64)
     new_index[reps] = np.arange(len(reps))
     choice_row = new_index[rep]
