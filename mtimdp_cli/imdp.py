@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import imdp_check
 from .arrays import ranges
 from .errors import ModelError
 
@@ -35,6 +36,9 @@ from .errors import ModelError
 FEASIBILITY_TOL = 1e-9
 
 FORMAT_VERSION = 1
+
+#: Member of ``abstraction.npz`` with the checksum of every other member (sorted by name).
+CHECKSUM = "checksum"
 
 #: Entries checked at once by the hull invariant (bounds its temporaries).
 CHECK_CHUNK = 4_000_000
@@ -156,26 +160,39 @@ class IMDP:
                 raise ModelError(f"{name} has shape {arr.shape}, expected ({size},)")
         if C and (self.choice_row.min() < 0 or self.choice_row.max() >= R):
             raise ModelError("choice_row points outside the row pool")
-        if T and (self.cols.min() < 0 or self.cols.max() >= S):
+        if imdp_check.usable(T):  # one compiled pass, no temporaries
+            first, slo, shi = imdp_check.rows(self.row_ptr, self.cols, self.lo, self.hi, S)
+            out_of_range, infinite, not_interval, not_increasing = first.tolist()
+        else:
+            out_of_range = T if not T or (self.cols.min() >= 0 and self.cols.max() < S) else 0
+            infinite = T if np.all(np.isfinite(self.lo)) and np.all(np.isfinite(self.hi)) else 0
+            not_interval = T
+            if infinite == T and T and (self.lo.min() < 0 or self.hi.max() > 1
+                                        or np.any(self.lo > self.hi)):
+                not_interval = int(np.flatnonzero((self.lo < 0) | (self.hi > 1)
+                                                  | (self.lo > self.hi))[0])
+            row_of_entry = np.repeat(np.arange(R), self.row_lengths)
+            not_increasing = T
+            if T > 1 and np.any((row_of_entry[1:] == row_of_entry[:-1])
+                                & (self.cols[1:] <= self.cols[:-1])):
+                not_increasing = 0
+            slo = np.bincount(row_of_entry, self.lo, minlength=R)
+            shi = np.bincount(row_of_entry, self.hi, minlength=R)
+        if out_of_range < T:
             raise ModelError("a successor index lies outside 0..n_states-1")
-        if not (np.all(np.isfinite(self.lo)) and np.all(np.isfinite(self.hi))):
+        if infinite < T:
             raise ModelError("interval bounds must be finite")
-        if T and (self.lo.min() < 0 or self.hi.max() > 1 or np.any(self.lo > self.hi)):
-            bad = int(np.flatnonzero((self.lo < 0) | (self.hi > 1) | (self.lo > self.hi))[0])
+        if not_interval < T:
+            bad = not_interval
             raise ModelError(f"entry {bad}: bounds [{self.lo[bad]}, {self.hi[bad]}] are not "
                              "an interval inside [0, 1]")
-        row_of_entry = np.repeat(np.arange(R), self.row_lengths)
-        if T > 1:
-            same_row = row_of_entry[1:] == row_of_entry[:-1]
-            if np.any(same_row & (self.cols[1:] <= self.cols[:-1])):
-                raise ModelError("successors of a row must be strictly increasing")
+        if not_increasing < T:
+            raise ModelError("successors of a row must be strictly increasing")
         # Feasibility: a row is a non-empty set of distributions iff sum lo <= 1 <= sum hi.
         used = np.zeros(R, bool)
         used[self.choice_row] = True
         if self.sub_rows is not None:
             used[self.sub_rows] = True
-        slo = np.bincount(row_of_entry, self.lo, minlength=R)
-        shi = np.bincount(row_of_entry, self.hi, minlength=R)
         bad = used & ((slo > 1 + FEASIBILITY_TOL) | (shi < 1 - FEASIBILITY_TOL))
         if np.any(bad):
             r = int(np.flatnonzero(bad)[0])
@@ -198,34 +215,57 @@ class IMDP:
 
     def _check_hulls(self) -> None:
         """Every sub-region set must lie inside its choice's row: then the hull ("imdp") model
-        contains the exact ("rmdp") one, and its value is never above it (soundness of both)."""
-        hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
-        pairs = np.unique(np.stack([hull, self.sub_rows], 1)[hull != self.sub_rows], axis=0)
-        lens = self.row_lengths
-        size = np.cumsum(lens[pairs[:, 0]] + lens[pairs[:, 1]])
-        cuts = np.searchsorted(size, np.arange(CHECK_CHUNK, size[-1] + CHECK_CHUNK, CHECK_CHUNK),
-                               side="right") if len(pairs) else []
-        for a, b in zip(np.r_[0, cuts[:-1]] if len(pairs) else [], cuts):
-            if b > a:  # chunks of pairs bound the temporaries on fine grids
-                self._check_hull_pairs(pairs[a:b])
+        contains the exact ("rmdp") one, and its value is never above it (soundness of both).
 
-    def _check_hull_pairs(self, pairs: np.ndarray) -> None:
+        Row ``s`` lies inside hull row ``h`` iff every successor of ``s`` is a successor of
+        ``h`` with ``lo_h <= lo_s`` and ``hi_s <= hi_h``, and every successor of ``h`` that
+        ``s`` does not list has ``lo_h = 0``. Checked once per distinct pair; the first failing
+        pair (in ``(h, s)`` order) is reported."""
+        R = self.n_rows
+        hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
+        keep = hull != self.sub_rows
+        if R < 1 << 31:  # one int64 key per pair sorts faster than rows of two
+            key = np.unique(hull[keep] * R + self.sub_rows[keep])
+            pairs = np.ascontiguousarray(np.stack([key // R, key % R], 1))
+        else:  # pragma: no cover - beyond 2**31 pooled rows
+            pairs = np.unique(np.stack([hull[keep], self.sub_rows[keep]], 1), axis=0)
+        if imdp_check.usable(len(self.cols)):
+            bad = imdp_check.first_bad_pair(self.row_ptr, self.cols, self.lo, self.hi, pairs)
+        else:
+            lens = self.row_lengths
+            size = np.cumsum(lens[pairs[:, 0]] + lens[pairs[:, 1]])
+            cuts = np.searchsorted(size, np.arange(CHECK_CHUNK, size[-1] + CHECK_CHUNK,
+                                                   CHECK_CHUNK), side="right") \
+                if len(pairs) else []
+            bad = -1
+            for a, b in zip(np.r_[0, cuts[:-1]] if len(pairs) else [], cuts):
+                if b > a:  # chunks of pairs bound the temporaries on fine grids
+                    bad = self._first_bad_pair(pairs[a:b])
+                    if bad >= 0:
+                        bad += int(a)
+                        break
+        if bad >= 0:
+            h, s = pairs[bad].tolist()
+            raise ModelError(f"row {h} does not contain its sub-region row {s} "
+                             "(the choice's row must be the interval hull of its sub-regions)")
+
+    def _first_bad_pair(self, pairs: np.ndarray) -> int:
+        """Index in ``pairs`` of the first failing pair (-1 if none), with numpy."""
         S, lens = self.n_states, self.row_lengths
         h_idx = ranges(self.row_ptr[pairs[:, 0]], lens[pairs[:, 0]])
         s_idx = ranges(self.row_ptr[pairs[:, 1]], lens[pairs[:, 1]])
-        h_key = np.repeat(np.arange(len(pairs)), lens[pairs[:, 0]]) * S + self.cols[h_idx]
-        s_key = np.repeat(np.arange(len(pairs)), lens[pairs[:, 1]]) * S + self.cols[s_idx]
+        h_pair = np.repeat(np.arange(len(pairs)), lens[pairs[:, 0]])
+        s_pair = np.repeat(np.arange(len(pairs)), lens[pairs[:, 1]])
+        h_key = h_pair * S + self.cols[h_idx]
+        s_key = s_pair * S + self.cols[s_idx]
         pos = np.minimum(np.searchsorted(h_key, s_key), len(h_key) - 1)
         found = h_key[pos] == s_key
         inside = found & (self.lo[h_idx[pos]] <= self.lo[s_idx]) & \
             (self.hi[h_idx[pos]] >= self.hi[s_idx])
         listed = np.zeros(len(h_key), bool)
         listed[pos[found]] = True
-        if not inside.all() or np.any(~listed & (self.lo[h_idx] > 0)):
-            bad = pairs[int(s_key[~inside][0] // S) if not inside.all() else
-                        int(h_key[~listed & (self.lo[h_idx] > 0)][0] // S)]
-            raise ModelError(f"row {bad[0]} does not contain its sub-region row {bad[1]} "
-                             "(the choice's row must be the interval hull of its sub-regions)")
+        failing = np.concatenate([s_pair[~inside], h_pair[~listed & (self.lo[h_idx] > 0)]])
+        return int(failing.min()) if len(failing) else -1
 
     # -- persistence ----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
@@ -235,19 +275,24 @@ class IMDP:
             arrays["sub_ptr"] = self.sub_ptr
             arrays["sub_rows"] = self.sub_rows
         arrays["format_version"] = np.array(FORMAT_VERSION)
+        names = sorted(arrays)
+        arrays[CHECKSUM] = np.array([imdp_check.checksum(n, arrays[n]) for n in names],
+                                    np.uint64)
         save_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> IMDP:
-        with np.load(path, allow_pickle=False) as data:
-            version = int(data["format_version"]) if "format_version" in data else None
-            if version != FORMAT_VERSION:
-                raise ModelError(f"{path}: model format version {version}, "
-                                 f"this mtimdp reads version {FORMAT_VERSION}")
-            kwargs = {name: data[name] for name in _ARRAYS}
-            if "sub_ptr" in data:
-                kwargs["sub_ptr"] = data["sub_ptr"]
-                kwargs["sub_rows"] = data["sub_rows"]
+        """Read a model written by :meth:`save` (or any ``.npz`` with its arrays); every
+        invariant is checked again, as for any model."""
+        data = read_npz(path)
+        version = int(data["format_version"]) if "format_version" in data else None
+        if version != FORMAT_VERSION:
+            raise ModelError(f"{path}: model format version {version}, "
+                             f"this mtimdp reads version {FORMAT_VERSION}")
+        kwargs = {name: data[name] for name in _ARRAYS}
+        if "sub_ptr" in data:
+            kwargs["sub_ptr"] = data["sub_ptr"]
+            kwargs["sub_rows"] = data["sub_rows"]
         return cls(**kwargs)
 
     def same_as(self, other: IMDP) -> bool:
@@ -283,6 +328,90 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
             # Members over 2 GiB need zip64 headers, which zipfile must know of beforehand.
             with zf.open(info, "w", force_zip64=arr.nbytes > (1 << 30)) as fh:
                 np.lib.format.write_array(fh, arr, allow_pickle=False)
+
+
+def read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file, each read straight into an array of its own.
+
+    Stored (uncompressed) members of plain dtype, as :func:`save_npz` writes them, are read
+    with one ``np.fromfile`` each at their offset in the file (``np.load`` copies every array
+    twice through the zip reader, and hands out views that the model would copy once more).
+    A damaged file is refused: the arrays must match the ``checksum`` member that
+    :meth:`IMDP.save` writes (:func:`.imdp_check.checksum`), or, in files without it, each
+    member's CRC-32 in the zip directory. Anything else (compressed members of earlier
+    versions, object or Fortran-order arrays) goes through ``np.load``, which checks the
+    CRC-32.
+    """
+    import zipfile
+    import zlib
+
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise ModelError(f"{path}: not a model file ({exc})") from None
+    out: dict[str, np.ndarray] = {}
+    crc: dict[str, tuple[int, int]] = {}  # name -> (computed, recorded), checked if needed
+    with open(path, "rb") as fh:
+        for info in infos:
+            member = _read_member(fh, info) if info.compress_type == zipfile.ZIP_STORED \
+                else None
+            if member is None:
+                break
+            body, header = member
+            name = info.filename.removesuffix(".npy")
+            out[name] = body
+            crc[name] = (info.CRC, header)
+        else:
+            if "format_version" in out and out["format_version"].tolist() != FORMAT_VERSION:
+                out.pop(CHECKSUM, None)
+                return out  # refused by the caller, whatever else it holds
+            if CHECKSUM in out and out[CHECKSUM].dtype == np.uint64:
+                names = sorted(n for n in out if n != CHECKSUM)
+                want = out.pop(CHECKSUM).tolist()
+                got = [imdp_check.checksum(n, out[n]) for n in names]
+                if len(want) != len(got) or want != got:
+                    bad = next((n for n, a, b in zip(names, got, want) if a != b), CHECKSUM)
+                    raise ModelError(f"{path}: {bad} is damaged (checksum mismatch)")
+                return out
+            for name, (recorded, header) in crc.items():  # files without the checksum
+                if zlib.crc32(memoryview(out[name]).cast("B"), zlib.crc32(header)) != recorded:
+                    raise ModelError(f"{path}: {name} is damaged (CRC-32 mismatch)")
+            return out
+    with np.load(path, allow_pickle=False) as data:
+        return {name: data[name] for name in data.files if name != CHECKSUM}
+
+
+def _read_member(fh, info) -> tuple[np.ndarray, bytes] | None:
+    """``(array, npy header bytes)`` of a stored ``.npy`` member, or None if it is not a plain
+    C-order array."""
+    fh.seek(info.header_offset)
+    local = fh.read(30)
+    if len(local) < 30 or local[:4] != b"PK\x03\x04":
+        return None
+    start = info.header_offset + 30 + int.from_bytes(local[26:28], "little") \
+        + int.from_bytes(local[28:30], "little")
+    fh.seek(start)
+    try:
+        version = np.lib.format.read_magic(fh)
+        read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                       else np.lib.format.read_array_header_2_0)
+        shape, fortran, dtype = read_header(fh)
+    except ValueError:
+        return None
+    if dtype.hasobject or fortran or len(shape) > 1:
+        return None
+    end = fh.tell()
+    count = int(np.prod(shape))
+    if end - start + count * dtype.itemsize != info.file_size:
+        return None
+    body = np.fromfile(fh, dtype=dtype, count=count)
+    if len(body) != count:
+        return None
+    fh.seek(start)
+    header = fh.read(end - start)
+    return (body if shape else body.reshape(())), header
 
 
 def _monotone(name: str, ptr: np.ndarray, total: int) -> None:
