@@ -56,3 +56,22 @@ def test_clopper_pearson_equals_scipy_stats_beta_quantiles():
                                    1.0)
             assert np.allclose(lo, want_lo, rtol=1e-12, atol=1e-300), (n, delta)
             assert np.allclose(hi, want_hi, rtol=1e-12, atol=1e-300), (n, delta)
+
+
+def test_command_turns_numpy_huge_page_advice_off_unless_set():
+    """mtimdp_cli/cli/environment.py: set before numpy loads; a user's own value is kept."""
+    import os
+
+    import pytest
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("numpy advises huge pages on Linux only")
+
+    code = ("import mtimdp_cli.cli.main, numpy\n"
+            "print(int(numpy._core.multiarray._get_madvise_hugepage()))")
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    for value, want in ((None, "0"), ("1", "1")):
+        run_env = env if value is None else {**env, "NUMPY_MADVISE_HUGEPAGE": value}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True, env=run_env).stdout
+        assert out.strip() == want, value

@@ -10,6 +10,7 @@ from collections.abc import Callable
 import click
 
 from ..errors import MtimdpError
+from . import environment  # noqa: F401  (process settings, read when numpy loads)
 
 
 class UserError(click.ClickException):
