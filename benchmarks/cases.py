@@ -354,11 +354,66 @@ def case_like_for_like() -> dict:
     res["load_after"] = load_note()
     return res
 
+def case_npz_200() -> dict:
+    """abstraction.npz at 200x200: build, save, load (read + verify + checks), each in one
+    fresh process with numpy's huge-page advice off (as the mtimdp command sets it) and on."""
+    from benchmarks.whole import child_env, load_note, timed
+
+    d = _out_dir("npz_200")
+    res: dict = {"load_before": load_note()}
+    for key, value in (("advice_off", "0"), ("advice_on", "1")):
+        r = timed([sys.executable, "-m", "benchmarks.npz_io", str(d / "abstraction.npz")],
+                  env=child_env(NUMPY_MADVISE_HUGEPAGE=value))
+        res[key] = json.loads(r["stdout"].strip().splitlines()[-1]) if r["rc"] == 0 else \
+            {"error": r["stderr"].strip().splitlines()[-3:]}
+    (d / "abstraction.npz").unlink(missing_ok=True)
+    res["load_after"] = load_note()
+    return res
+
+
+def case_parse_sizes() -> dict:
+    """Reading a .tra (read_prism, whole process) by the compiled pass and by the numpy
+    tokenizer at four sizes, and the compiled pass's first process (empty numba cache)."""
+    import tempfile
+
+    from benchmarks.bench_solver import random_model
+    from benchmarks.whole import best_of, child_env, load_note
+    from mtimdp_cli.solvers.prism_export import export_prism
+
+    d = _out_dir("parse_sizes")
+    code = ("import json, sys, time\nt0 = time.perf_counter()\n"
+            "from mtimdp_cli.solvers import prism_fast, prism_read\n"
+            "prism_fast.MIN_BYTES = int(sys.argv[2])\n"
+            "m = prism_read.read_prism(sys.argv[1])\n"
+            "print(json.dumps({'in_process_s': time.perf_counter() - t0, **m.timings}))")
+    res: dict = {"load_before": load_note(), "min_bytes": None, "rows": []}
+    from mtimdp_cli.solvers import prism_fast
+
+    res["min_bytes"] = prism_fast.MIN_BYTES
+    for states in (200, 800, 3200, 12800):
+        exp = export_prism(random_model(states=states, choices=10, successors=10, seed=0), d,
+                           f"m{states}", 10)
+        row = {"transitions": exp.transitions, "tra_mb": round(exp.tra.stat().st_size / 1e6, 2)}
+        for key, size in (("compiled", 0), ("numpy", 1 << 62)):
+            r = best_of(2, [sys.executable, "-c", code, str(exp.tra), str(size)],
+                        env=child_env())
+            t = json.loads(r["stdout"].strip().splitlines()[-1])
+            row[key] = {"whole_s": r["wall_s"], "parse_s": round(t["parse"], 3),
+                        "model_s": round(t["model"], 3)}
+        res["rows"].append(row)
+    with tempfile.TemporaryDirectory() as cache:
+        r = best_of(1, [sys.executable, "-c", code, str(exp.tra), "0"],
+                    env=child_env(NUMBA_CACHE_DIR=cache))
+        res["compiled_first_process_s"] = r["wall_s"]
+    res["load_after"] = load_note()
+    return res
+
+
 from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered below)
 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 #: Cases that time child processes (no in-process warm-up of their own).
-WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like"}
+WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like", "npz_200", "parse_sizes"}
 
 
 def main(argv: list[str]) -> None:

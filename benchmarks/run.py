@@ -140,6 +140,31 @@ def whole_process_lines(res: dict) -> list[str]:
             sv = "n/a" if t.get("solver_s") is None else f"{t['solver_s']:.2f}"
             lines.append(f"{name:<28} {t['whole_s']:>8.2f} {r:>8} {sv:>9} {t['peak_mb']:>8.0f}  "
                          f"{t.get('what', '')}")
+    ps = res.get("parse_sizes", {})
+    if "rows" in ps:
+        lines += ["", f"reading a .tra (read_prism, whole process, best of 2; compiled pass from "
+                  f"{ps['min_bytes'] >> 20} MB); {ps.get('load_before', '')}",
+                  f"{'transitions':>12} {'MB':>7} {'compiled s':>11} {'(parse+model)':>14} "
+                  f"{'numpy s':>8} {'(parse+model)':>14}"]
+        for r in ps["rows"]:
+            c, n = r["compiled"], r["numpy"]
+            lines.append(f"{r['transitions']:>12} {r['tra_mb']:>7} {c['whole_s']:>11.3f} "
+                         f"{c['parse_s'] + c['model_s']:>14.3f} {n['whole_s']:>8.3f} "
+                         f"{n['parse_s'] + n['model_s']:>14.3f}")
+        lines.append(f"{'compiled pass, first process (empty numba cache)':<52} "
+                     f"{ps.get('compiled_first_process_s')} s")
+    nz = res.get("npz_200", {})
+    if "advice_off" in nz:
+        lines += ["", f"abstraction.npz at 200x200, one process each; {nz.get('load_before', '')}",
+                  f"{'numpy huge-page advice':<24} {'build s':>8} {'save s':>7} {'load s':>7} "
+                  f"{'(read+verify)':>14} {'save %':>7} {'load %':>7} {'MB':>6}"]
+        for key, what in (("advice_off", "off (the mtimdp command)"), ("advice_on", "on")):
+            z = nz[key]
+            if "build_s" in z:
+                lines.append(f"{what:<24} {z['build_s']:>8.2f} {z['save_s']:>7.2f} "
+                             f"{z['load_s']:>7.2f} {z['read_verify_s']:>14.2f} "
+                             f"{z['save_percent_of_build']:>7} {z['load_percent_of_build']:>7} "
+                             f"{z['file_mb']:>6}")
     return lines
 
 
