@@ -14,10 +14,16 @@ by the same arrays at no extra cost).
 
 A wide (lumped) input matrix changes nothing here: its Pre sets are zonotopes, boxes in the
 coordinates z = G x of :mod:`system` with G of shape K x n (K facet normals), the cell's image is
-a flat zonotope in R^K, and the elementary-box argument holds verbatim (no box face contains the
-image's affine hull because A^T is invertible, so every uncovered part of the cell with volume
-meets an open elementary box). Where ``(2m+1)^K`` elementary boxes per pair would be too many
-(``MAX_ELEMENTARY``) the pairs the vertex filters leave open are decided by LP polytope
+a flat zonotope in R^K, and the elementary-box argument holds verbatim as long as no box face
+contains the image's affine hull: then every uncovered part of the cell with volume meets an open
+elementary box. A face ``z_k = const`` contains the hull only where row k of G is zero (a
+singular A or A^T; a singular A with no zero row, e.g. rank one, gives an oblique flat image,
+which needs nothing more). Along such an axis the image is a point, so a Pre box holds part of
+it only if its closed interval holds that point (with the numerical zero): those axes are
+decided first and the union question asked in the others (:func:`_point_axes_cover`). Before
+this, the degenerate axis made every elementary box thin, none counted as solid, and such pairs
+were called covered with no sub-region. Where ``(2m+1)^K`` elementary boxes per pair would be
+too many (``MAX_ELEMENTARY``) the pairs the vertex filters leave open are decided by LP polytope
 difference instead.
 
 Tolerance (documented): a cell counts as covered when the cell shrunk by ``SHRINK`` (1e-9) of its
@@ -44,8 +50,9 @@ NUM_TOL = 1e-12
 #: Elementary-box tests per pair above which a union is decided by LP instead (wide lumped
 #: systems with many facets, where ``(2m+1)^K`` explodes).
 MAX_ELEMENTARY = 200_000
-#: Elementary-box tests processed at once (bounds peak memory, ~100 MB).
-CHUNK_ELEMENTS = 4_000_000
+#: Elementary-box tests (or single-cell pairs) decided at once: bounds the temporaries to about
+#: 200 B per test (budget.actions_estimate), ~200 MB.
+CHUNK_ELEMENTS = 1_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,61 +84,6 @@ class EnabledActions:
         return np.diff(self.sub_ptr)
 
 
-@dataclass(frozen=True, eq=False)
-class CellImages:
-    """The active cells in the Pre coordinates z = G x, shared by candidates and decisions.
-
-    Parameters
-    ----------
-    cells : (C,) int64 active cells; centre : (C, n) their centres.
-    z0 : (C, K) images of the centres; radius : (K,) half-size of a shrunk cell's image.
-    tol : float, the numerical zero ``NUM_TOL`` times the coordinates' scale.
-    idx_lo, idx_hi : (C, n) index box of the cells the forward reachable box can reach.
-    """
-
-    cells: np.ndarray
-    centre: np.ndarray
-    z0: np.ndarray
-    radius: np.ndarray
-    tol: float
-    idx_lo: np.ndarray
-    idx_hi: np.ndarray
-
-
-def cell_images(grid: Grid, system: LinearSystem, active: np.ndarray) -> CellImages:
-    """:class:`CellImages` of the active cells (``active``: (N,) bool)."""
-    cells = np.flatnonzero(active)
-    G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
-    half = grid.width / 2
-    half_in = grid.width * (0.5 - SHRINK)
-    centre = grid.centres(cells)
-    z0 = centre @ G.T
-    radius = np.abs(G) @ half_in
-    scale = 1.0 + float(np.abs(z0).max(initial=0.0)) + float(radius.max())
-    # Candidate reference cells: centres inside the forward reachable box A Q + B U + q.
-    rlo, rhi = system.reach_box(centre, np.broadcast_to(half, centre.shape))
-    slack = 1e-9
-    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
-    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
-    return CellImages(cells=cells, centre=centre, z0=z0, radius=radius, tol=NUM_TOL * scale,
-                      idx_lo=np.maximum(idx_lo, 0), idx_hi=np.minimum(idx_hi, grid.shape - 1))
-
-
-def _all_candidates(grid: Grid, system: LinearSystem, targets: TargetSets, active: np.ndarray,
-                    images: CellImages | None = None):
-    """Yield (family, owner, anchors) chunks of every candidate pair (:func:`candidate_anchors`;
-    single cells within :func:`_single_target_box`)."""
-    im = cell_images(grid, system, active) if images is None else images
-    stp_lo, stp_hi = _single_target_box(grid, system, im.z0, im.radius, im.tol, im.idx_lo,
-                                        im.idx_hi)
-    for f, shape in enumerate(targets.shapes):
-        single = all(v == 1 for v in shape)
-        lo_f, hi_f = (stp_lo, stp_hi) if single else (im.idx_lo, im.idx_hi)
-        for owner, anchors in candidate_anchors(grid, system, targets, f, im.z0, im.radius,
-                                                im.tol, lo_f, hi_f):
-            yield f, owner, anchors
-
-
 def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
                     active: np.ndarray) -> EnabledActions:
     """Decide every enabled action of every active (non-absorbing) cell.
@@ -141,23 +93,31 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     grid, system, targets
     active : (N,) bool, cells that get actions (not goal, not unsafe).
     """
-    im = cell_images(grid, system, active)
+    cells = np.flatnonzero(active)
     n = grid.ndim
-    G = system.G
-    K = G.shape[0]
+    G = system.G  # (K, n): K = n for a square B, the facet count of B U for a wide one
     half_in = grid.width * (0.5 - SHRINK)
-    normals = zonotope_normals(np.hstack([np.eye(K), G * half_in]))
+    centre = grid.centres(cells)
+    z0 = centre @ G.T
+    radius = np.abs(G) @ half_in
     vertices = np.array(list(itertools.product([-1.0, 1.0], repeat=n))) * half_in @ G.T
-    support_q = np.abs(normals @ (G * half_in)).sum(axis=1)
+    tol = numerical_zero(float(np.abs(z0).max(initial=0.0)), radius)
+    point = point_axes(radius, tol)
+    normals = facet_normals(G[~point], half_in)
+    support_q = np.abs(normals @ (G[~point] * half_in)).sum(axis=1)
+    boxes = index_boxes(grid, system, centre, z0, radius, tol)
     tables = greedy_tables(G * half_in) if _closed_form_pairs(system) else None
 
     parts = []
     n_candidates = 0
-    for f, owner, anchors in _all_candidates(grid, system, targets, active, im):
-        n_candidates += len(owner)
-        parts.extend(_decide_shape(grid, system, targets, f, im.cells, owner, anchors,
-                                   im.centre, im.z0, im.radius, vertices, normals, support_q,
-                                   im.tol, tables))
+    for f in range(len(targets.shapes)):
+        a_lo, a_hi = anchor_box(grid, targets, f, boxes)
+        for owner, anchors in candidate_anchors(grid, system, targets, f, z0, radius, tol,
+                                                a_lo, a_hi):
+            n_candidates += len(owner)
+            parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
+                                       z0, radius, vertices, normals, support_q, tol, point,
+                                       tables))
     if not parts:
         z = np.zeros(0, np.int64)
         return EnabledActions(z, z, np.zeros(1, np.int64), z, n_candidates)
@@ -177,20 +137,21 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
                   cells: np.ndarray, owner: np.ndarray, anchors: np.ndarray, centre: np.ndarray,
                   z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
                   normals: np.ndarray, support_q: np.ndarray, tol: float,
-                  tables: GreedyTables | None = None) -> list[tuple]:
+                  point: np.ndarray, tables: GreedyTables | None = None) -> list[tuple]:
     """Decide the candidate pairs (cell ``cells[owner]``, target set of family ``f`` anchored
     at ``anchors``); returns the enabled ones as (states, target ids, used, member cells).
-    ``tables``: the closed-form two-box test's (:mod:`pair_cover`), None to use the
-    elementary-box test for pairs too."""
+    ``point`` (K,) bool: the axes along which the cells' images are points
+    (:func:`point_axes`); ``normals`` and ``support_q`` live in the other axes. ``tables``:
+    two-cell blocks are decided by the closed-form test of :mod:`pair_cover` (None: by the
+    elementary-box test)."""
     parts = []
     G, K = system.G, len(system.G)
     offs = targets.block_offsets(f)
     m = len(offs)
-    closed = m == 2 and tables is not None
-    elementary = (2 * m + 1) ** K * max(m, len(normals))
-    lp = m > 1 and K > grid.ndim and elementary > MAX_ELEMENTARY  # square systems: never
-    per_pair = 1 if m == 1 or lp else PAIR_ELEMENTS * K * K if closed else elementary
-    step = max(1, CHUNK_ELEMENTS // per_pair)
+    closed = m == 2 and tables is not None and not point.any()
+    lp, step, sub = decision_plan(m, K - int(point.sum()), grid.ndim, len(normals))
+    if closed:
+        step = closed_form_step(K)
     for start in range(0, len(owner), step):
         own = owner[start:start + step]
         anc = anchors[start:start + step]
@@ -208,38 +169,17 @@ def _decide_shape(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
         elif lp:
             enabled, used = _lp_cover(centre[own], grid.width, G, z0[own], radius,
                                       vertices, blo, bhi, tol)
+        elif point.any():
+            enabled, used = _point_axes_cover(z0[own], radius, vertices, blo, bhi, normals,
+                                              support_q, tol, sub, point)
         else:
             enabled, used = _filtered_cover(z0[own], radius, vertices, blo, bhi, normals,
-                                            support_q, tol)
+                                            support_q, tol, sub)
         keep = np.flatnonzero(enabled)
         if len(keep):
             parts.append((cells[own[keep]], targets.ids(f, anc[keep]), used[keep],
                           flat[keep]))
     return parts
-
-
-#: Candidate (cell, anchor) pairs materialized at once (bounds memory on 6-D grids).
-CHUNK_CANDIDATES = 4_000_000
-
-
-def _candidate_chunks(a_lo: np.ndarray, a_hi: np.ndarray):
-    """:func:`box_points` of the per-cell anchor boxes, in chunks of consecutive cells with at
-    most ``CHUNK_CANDIDATES`` points each (or one cell, if it alone has more). Owners index the
-    full cell list, so the chunks concatenate to ``box_points(a_lo, a_hi)``."""
-    counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
-    cum = np.concatenate([[0], np.cumsum(counts)])
-    start, N = 0, len(counts)
-    while start < N:
-        end = int(np.searchsorted(cum, cum[start] + CHUNK_CANDIDATES, side="right")) - 1
-        end = min(max(end, start + 1), N)
-        owner, pts = box_points(a_lo[start:end], a_hi[start:end])
-        if len(owner):
-            yield owner + start, pts
-        start = end
-
-
-#: Greedy-step evaluations of the closed-form pair test per (pair, K^2) (chunk sizing).
-PAIR_ELEMENTS = 8
 
 
 def _closed_form_pairs(system: LinearSystem) -> bool:
@@ -254,40 +194,41 @@ def _exact_candidates(system: LinearSystem) -> bool:
 
 
 def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
-                      z0: np.ndarray, radius: np.ndarray, tol: float, idx_lo: np.ndarray,
-                      idx_hi: np.ndarray):
-    """Candidate target sets of family ``f`` for every cell, in chunks.
+                      z0: np.ndarray, radius: np.ndarray, tol: float, a_lo: np.ndarray,
+                      a_hi: np.ndarray):
+    """Candidate target sets of family ``f`` for every cell, in chunks: the anchors of
+    :func:`anchor_box` (lattice units ``a_lo``, ``a_hi``), and for blocks of a square B only
+    those that pass the exact necessary condition below.
 
-    Square B: a block can cover a cell only if the cell's image P lies in the bounding box of
-    the union of the members' Pre sets (a necessary condition, and for single cells the exact
-    test). With ``D = B^-1 diag(width)`` that box is ``h(anchor) + [min_j D o_j - z_upper,
-    max_j D o_j - z_lower]`` (o_j the block's offsets), so the condition is
-    ``D a in [lo, hi]`` for a box of the same size for every cell: the anchors a are the
-    integer points of a parallelotope. They are enumerated from one template of offsets
+    A block can cover a cell only if the cell's image P lies in the bounding box of the union
+    of the members' Pre sets. With ``D = B^-1 diag(width)`` that box is ``h(anchor) +
+    [min_j D o_j - z_upper, max_j D o_j - z_lower]`` (o_j the block's offsets), so the
+    condition is ``D a in [lo, hi]`` for a box of the same size for every cell: the anchors a
+    are the integer points of a parallelotope. They are enumerated from one template of offsets
     (:func:`_anchor_template`) around ``floor(D^-1 centre)`` and filtered exactly per cell,
-    vectorized. Wide B: every anchor whose block meets the forward reachable box.
+    vectorized, instead of enumerating the parallelotope's bounding box (30x more on UAV 3D).
+    Single cells keep :func:`_single_target_box` (the same box test decides them).
 
     Parameters
     ----------
     grid, system, targets, f
     z0 : (C, K) images of the cell centres; radius : (K,) half-size of the cells' images.
     tol : the numerical zero of the decisions.
-    idx_lo, idx_hi : (C, n) index box of candidate member cells (forward reachable box).
+    a_lo, a_hi : (C, n) int64 anchor boxes in lattice units.
 
     Yields
     ------
     owner : (k,) int64 index into the C cells; anchors : (k, n) int64 anchors (cell units).
     """
-    s = np.asarray(targets.shapes[f], np.int64)
     t = targets.stride
-    a_lo = -(-np.maximum(idx_lo - s + 1, 0) // t)  # anchors on the lattice, in lattice units
-    a_hi = np.minimum(idx_hi, grid.shape - s) // t
-    if not _exact_candidates(system):
+    offs = targets.block_offsets(f)
+    if len(offs) == 1 or not _exact_candidates(system):
         for owner, anchors in _candidate_chunks(a_lo, a_hi):
             yield owner, anchors * t
         return
-    Ds = np.linalg.solve(system.B, np.diag(grid.width * t))  # z-step of one lattice step
-    Do = targets.block_offsets(f) @ np.linalg.solve(system.B, np.diag(grid.width)).T
+    D = np.linalg.solve(system.B, np.diag(grid.width))
+    Ds = D * t  # z-step of one lattice step
+    Do = offs @ D.T
     zlo, zhi = system.z_box
     h0 = system.h(grid.lower + grid.width / 2)  # h of the cell with index 0
     lo = z0 + radius + zlo - h0 - Do.max(axis=0) - tol
@@ -337,11 +278,350 @@ def _anchor_template(Ds: np.ndarray, kr: np.ndarray) -> np.ndarray:
     return pts[ok]
 
 
+def closed_form_step(K: int) -> int:
+    """Pairs per chunk of the closed-form test: a pair crosses at most 2K facets of K1, each
+    with ``2K (K + 1)`` greedy steps, so a chunk holds about ``CHUNK_ELEMENTS`` of them at
+    worst (8 bytes and three temporaries each)."""
+    return max(1, CHUNK_ELEMENTS // (4 * K * (K + 1)))
+
+
+def closed_form_ops(K: int) -> float:
+    """Elementary operations per pair of the closed-form test (for :mod:`budget`): the box
+    tests plus, per crossed facet (at most 2K), ``2K (K + 1)`` greedy steps of 4 operations."""
+    return 24.0 * K + 2 * K * 2 * K * (K + 1) * 4.0
+
+
+def point_axes(radius: np.ndarray, tol: float) -> np.ndarray:
+    """(K,) bool: the z axes along which a cell's image ``G Q`` is a point (to the numerical
+    zero): the zero rows of G, which a singular A (or A^T) gives."""
+    return radius <= tol
+
+
+def _point_axes_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
+                      blo: np.ndarray, bhi: np.ndarray, normals: np.ndarray,
+                      support_q: np.ndarray, tol: float, sub: int,
+                      point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_filtered_cover` for images that are points along the ``point`` axes.
+
+    Along such an axis every point of the image has the same coordinate, so a Pre box holds
+    part of the image only if it holds that coordinate: the closed test (with the numerical
+    zero), as for single cells. Boxes that fail it are emptied, and the union question is asked
+    in the other axes, where no box face contains the image's affine hull (a hull inside
+    ``z_k = const`` needs row k of G to be zero), so the elementary-box argument holds there.
+    With no other axis the image is one point: covered iff some box holds it.
+    """
+    zp, rp = z0[:, None, point], radius[point]
+    holds = np.all((blo[..., point] <= zp - rp + tol) & (zp + rp <= bhi[..., point] + tol),
+                   axis=-1)  # (P, m)
+    keep = ~point
+    if not keep.any():
+        first = np.argmax(holds, axis=1)
+        used = holds & (np.arange(holds.shape[1]) == first[:, None])
+        return holds.any(axis=1), used
+    blo = np.where(holds[..., None], blo[..., keep], np.inf)
+    bhi = np.where(holds[..., None], bhi[..., keep], -np.inf)
+    return _filtered_cover(z0[:, keep], radius[keep], vertices[:, keep], blo, bhi, normals,
+                           support_q, tol, sub)
+
+
+def facet_normals(G: np.ndarray, half_in: np.ndarray) -> np.ndarray:
+    """(Kn, K) unit facet normals of ``box ⊕ G Q`` (Q the shrunk cell, half widths ``half_in``)
+    for the interior test of :func:`cover_and_subregions`."""
+    if len(G) == 0:  # the image is a point (A = 0): no interior test
+        return np.zeros((0, 0))
+    return zonotope_normals(np.hstack([np.eye(len(G)), G * half_in]))
+
+
+def decision_plan(m: int, K: int, ndim: int, n_normals: int) -> tuple[bool, int, int]:
+    """How pairs with an m-cell block are decided: (by LP?, pairs per chunk, pairs per
+    elementary-box call). A chunk holds about ``CHUNK_ELEMENTS`` Pre-box coordinates and vertex
+    tests (``m * 2^ndim`` per pair, one for a single cell); the pairs the vertex filters leave
+    open go to :func:`cover_and_subregions` in pieces of about ``CHUNK_ELEMENTS`` elementary-box
+    tests, ``(2m+1)^K * max(m, n_normals)`` per pair."""
+    elementary = (2 * m + 1) ** K * max(m, n_normals)
+    lp = m > 1 and K > ndim and elementary > MAX_ELEMENTARY  # square systems: never
+    per_pair = 1 if m == 1 else m * 2 ** ndim
+    sub = 1 if m == 1 or lp else max(1, CHUNK_ELEMENTS // elementary)
+    return lp, max(1, CHUNK_ELEMENTS // per_pair), sub
+
+
+def numerical_zero(z0_absmax: float, radius: np.ndarray) -> float:
+    """The numerical zero of the tests: ``NUM_TOL`` times the scale of the z coordinates
+    (``z0_absmax`` = the largest ``|G x|`` over the active cells' centres)."""
+    return NUM_TOL * (1.0 + z0_absmax + float(radius.max(initial=0.0)))
+
+
+def index_boxes(grid: Grid, system: LinearSystem, centre: np.ndarray, z0: np.ndarray,
+                radius: np.ndarray, tol: float) -> tuple[np.ndarray, ...]:
+    """(P, n) int64 index boxes of the candidate targets of each cell: the cells whose centres
+    lie in the forward reachable box ``A Q + B U + q`` (``idx_lo, idx_hi``, for blocks of more
+    than one cell) and the tighter :func:`_single_target_box` (``stp_lo, stp_hi``, for single
+    cells). Shared by the build and the estimate of :mod:`budget`, so both count the same
+    candidates."""
+    rlo, rhi = system.reach_box(centre, grid.width[None] / 2)  # (1, n): the same for all
+    slack = 1e-9
+    idx_lo = np.ceil((rlo - grid.lower) / grid.width - 0.5 - slack).astype(np.int64)
+    idx_hi = np.floor((rhi - grid.lower) / grid.width - 0.5 + slack).astype(np.int64)
+    idx_lo = np.maximum(idx_lo, 0)
+    idx_hi = np.minimum(idx_hi, grid.shape - 1)
+    stp_lo, stp_hi = _single_target_box(grid, system, z0, radius, tol, idx_lo, idx_hi)
+    return idx_lo, idx_hi, stp_lo, stp_hi
+
+
+def anchor_box(grid: Grid, targets: TargetSets, f: int,
+               boxes: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(P, n) inclusive boxes of the candidate anchors of family ``f``, in lattice units (an
+    empty box has ``hi < lo`` on some axis): the blocks of shape s with a member in the index box
+    of :func:`index_boxes` (single cells: the single-target box)."""
+    idx_lo, idx_hi, stp_lo, stp_hi = boxes
+    s = np.asarray(targets.shapes[f], np.int64)
+    t = targets.stride
+    lo_f, hi_f = (stp_lo, stp_hi) if np.all(s == 1) else (idx_lo, idx_hi)
+    a_lo = -(-np.maximum(lo_f - s + 1, 0) // t)  # anchors on the lattice, in lattice units
+    a_hi = np.minimum(hi_f, grid.shape - s) // t
+    return a_lo, a_hi
+
+
+#: Cells whose candidates :func:`count_candidates` counts at once.
+COUNT_CHUNK_CELLS = 1 << 18
+
+
+@dataclass(frozen=True)
+class CandidateCount:
+    """What :func:`enabled_actions` will examine, per target family, without examining it.
+
+    Parameters
+    ----------
+    cells : int, active cells.
+    pairs : (F,) int, candidate (cell, target set) pairs (= ``EnabledActions.candidates`` summed).
+    per_cell_max : (F,) int, the most candidates of one cell.
+    enabled_max : (F,) float, an upper bound on the enabled pairs (:func:`enabled_per_cell`,
+        capped by the candidates of each cell).
+    """
+
+    cells: int
+    pairs: tuple[int, ...]
+    per_cell_max: tuple[int, ...]
+    enabled_max: tuple[float, ...]
+
+
 def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
-                     active: np.ndarray) -> int:
-    """The number of (cell, target set) pairs :func:`enabled_actions` decides (its
-    ``candidates``), without deciding them; memory bounded by the chunks."""
-    return sum(len(owner) for _, owner, _ in _all_candidates(grid, system, targets, active))
+                     active: np.ndarray) -> CandidateCount:
+    """Count the candidate pairs :func:`enabled_actions` generates, exactly, in chunks of
+    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk), time O(cells))."""
+    cells = np.flatnonzero(active)
+    G = system.G
+    half_in = grid.width * (0.5 - SHRINK)
+    radius = np.abs(G) @ half_in
+    chunks = [cells[i:i + COUNT_CHUNK_CELLS] for i in range(0, len(cells), COUNT_CHUNK_CELLS)]
+    zmax = 0.0
+    for c in chunks:  # the tolerance needs the scale of all cells first
+        zmax = max(zmax, float(np.abs(grid.centres(c) @ G.T).max(initial=0.0)))
+    tol = numerical_zero(zmax, radius)
+    F = len(targets.shapes)
+    sizes = [int(np.prod(sh)) for sh in targets.shapes]
+    caps = [enabled_per_cell(grid, system, targets, f, radius, tol) for f in range(F)]
+    t = targets.stride
+    # Centre in Pre(c) up to the cover test's tolerances: (2m+2) tol for the elementary boxes
+    # (thin runs of up to 2m cuts are ignored), the LP fallback's relative 1e-9 of a cell.
+    m_max = max(sizes)
+    spread = (2 * m_max + 2) * tol + 1e-8 * (m_max + 1) * (np.abs(G) @ grid.width)
+    pairs, top, kept = [0] * F, [0] * F, [0.0] * F
+    for c in chunks:
+        centre = grid.centres(c)
+        z0 = centre @ G.T
+        boxes = index_boxes(grid, system, centre, z0, radius, tol)
+        held = {}
+        for f in range(F):
+            a_lo, a_hi = anchor_box(grid, targets, f, boxes)
+            if sizes[f] > 1 and _exact_candidates(system):  # the parallelotope's anchors
+                counts = np.zeros(len(c), np.int64)
+                for owner, _ in candidate_anchors(grid, system, targets, f, z0, radius, tol,
+                                                  a_lo, a_hi):
+                    counts += np.bincount(owner, minlength=len(c))
+            else:
+                counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+            pairs[f] += int(counts.sum())
+            top[f] = max(top[f], int(counts.max(initial=0)))
+            if sizes[f] == 1:  # the whole cell in Pre(c): the exact single-cell test's rows
+                H, lo, hi = _pre_rows(grid, system, z0, radius, 4 * tol)
+                bound = lattice_count(H * t, lo, hi, a_lo, a_hi)
+            else:  # some member's Pre set holds the centre: m anchors per such member
+                if "centres" not in held:
+                    H, lo, hi = _pre_rows(grid, system, z0, np.zeros_like(radius), spread)
+                    held["centres"] = lattice_count(H, lo, hi, boxes[0], boxes[1])
+                bound = sizes[f] * held["centres"]
+            kept[f] += float(np.minimum(np.minimum(counts, bound), caps[f]).sum())
+    return CandidateCount(cells=len(cells), pairs=tuple(pairs), per_cell_max=tuple(top),
+                          enabled_max=tuple(kept))
+
+
+def enabled_per_cell(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                     radius: np.ndarray, tol: float) -> float:
+    """An upper bound on the target sets of family ``f`` enabled in any one cell.
+
+    A pair (cell, block) enabled puts a point of the cell in the Pre set of a member c:
+    single cells of a square B need the whole cell, i.e. c in ``q + A x + B K`` (the
+    parallelotope of :func:`_single_target_box`); otherwise c lies in ``q + A x + B U`` for the
+    cell's centre x. Distinct centres c have disjoint cell boxes inside ``P ⊕ W`` (W the cell
+    box, P that set, enlarged by the tolerance), so there are at most ``vol(P ⊕ W) / vol(W)``
+    of them, and an m-cell block has m members. Returns inf where the volume is not computed.
+    """
+    m = int(np.prod(targets.shapes[f]))
+    zlo, zhi = system.z_box
+    hw = (system.u_upper - system.u_lower) / 2
+    inflate = 1.0 + 1e-6  # rounding of h(c); far above the 1e-12 relative errors
+    if system.square:
+        half = (zhi - zlo) / 2 - (radius if m == 1 else 0.0) + 4 * tol
+        if np.any(half < 0):
+            return 0.0
+        gens = system.B * (half * inflate)
+    else:
+        s = (zhi - zlo) / 2
+        if np.any(s <= 0):
+            return float("inf")
+        gens = system.B * (hw * inflate * (1.0 + 4 * tol / float(s.min())))
+    gens = np.hstack([gens, np.diag(grid.width / 2)])
+    vol = zonotope_volume(gens)
+    return m * vol / float(np.prod(grid.width))
+
+
+#: Prefix points the exact lattice count of :func:`count_candidates` may enumerate per chunk of
+#: cells; a component of more is bounded by its candidate box instead.
+COUNT_MAX_POINTS = 20_000_000
+
+
+def _pre_rows(grid: Grid, system: LinearSystem, z0: np.ndarray, radius: np.ndarray,
+              spread: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The test ``h(c) in [z0 + radius + z_lo - spread, z0 - radius + z_hi + spread]`` as rows
+    on the target index j (c = lower + (j + 1/2) w): ``lo <= H j <= hi``, H (K, n), lo/hi (P, K).
+    ``radius`` = 0 asks for the centre in Pre(c); otherwise the whole cell."""
+    H = system.normals @ np.diag(grid.width)
+    h0 = system.normals @ (grid.lower + grid.width / 2 - system.q)
+    zlo, zhi = system.z_box
+    lo = z0 + radius + zlo - spread - h0
+    hi = z0 - radius + zhi + spread - h0
+    return H, lo, hi
+
+
+def lattice_count(H: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+                  box_hi: np.ndarray) -> np.ndarray:
+    """Upper bound on ``#{j integer in [box_lo_p, box_hi_p] : lo_p <= H j <= hi_p}`` per p.
+
+    The variables split into the connected components of H (coefficients below 1e-3 of their
+    row's largest are moved to the bounds as intervals over the box: a relaxation); the count is
+    the product of the components' counts, each exact: its variables but one are enumerated and
+    the last one's interval is counted (with a 1e-9 slack, so never below the true count).
+
+    Parameters
+    ----------
+    H : (K, n); lo, hi : (P, K); box_lo, box_hi : (P, n) int64 inclusive.
+    Returns (P,) float64.
+    """
+    K, n = H.shape
+    P = len(lo)
+    total = np.prod(np.maximum(box_hi - box_lo + 1, 0).astype(np.float64), axis=1)
+    big = np.abs(H) >= 1e-3 * np.abs(H).max(axis=1, keepdims=True)
+    if not np.all(big | (H == 0)):
+        lo, hi = _relaxed(np.where(big, 0.0, H), lo, hi, box_lo.astype(np.float64),
+                          box_hi.astype(np.float64))
+    Hb = np.where(big, H, 0.0)
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for k in range(K):
+        vs = np.flatnonzero(big[k])
+        for v in vs[1:]:
+            parent[find(int(v))] = find(int(vs[0]))
+    roots = [find(v) for v in range(n)]
+    count = np.ones(P)
+    for r in sorted(set(roots)):
+        V = np.array([v for v in range(n) if roots[v] == r])
+        R = np.flatnonzero(big[:, V].any(axis=1))
+        count *= _component_count(Hb[np.ix_(R, V)], lo[:, R], hi[:, R], box_lo[:, V],
+                                  box_hi[:, V])
+    return np.minimum(count, total)
+
+
+def _relaxed(small: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+             box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``lo <= Hb j + small j <= hi`` implies ``lo - max(small j) <= Hb j <= hi - min(small j)``
+    with the extremes of ``small j`` over the box."""
+    sp, sn = np.maximum(small, 0.0), np.minimum(small, 0.0)
+    top = box_hi @ sp.T + box_lo @ sn.T  # (P, K) the largest small j over the box
+    bottom = box_lo @ sp.T + box_hi @ sn.T
+    return lo - top, hi - bottom
+
+
+def _component_count(H: np.ndarray, lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray,
+                     box_hi: np.ndarray) -> np.ndarray:
+    """:func:`lattice_count` of one connected component (H (R, d), all its rows)."""
+    P, d = box_lo.shape
+    ext = np.maximum(box_hi - box_lo + 1, 0)
+    line = int(np.argmax(ext.sum(axis=0)))
+    pre = [v for v in range(d) if v != line]
+    if float(np.prod(ext[:, pre].astype(np.float64), axis=1).sum()) > COUNT_MAX_POINTS:
+        return np.prod(ext.astype(np.float64), axis=1)  # too many: the box itself
+    a = H[:, line]
+    eps = 1e-9 * (1.0 + np.abs(lo) + np.abs(hi))
+    lo, hi = lo - eps, hi + eps
+    out = np.zeros(P)
+    for owner, pts in _candidate_chunks(box_lo[:, pre], box_hi[:, pre]):
+        rest = pts @ H[:, pre].T  # (T, R)
+        rlo, rhi = lo[owner] - rest, hi[owner] - rest
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = rlo / a, rhi / a
+        pos, neg = a > 0, a < 0
+        low = np.max(np.where(pos, t1, np.where(neg, t2, -np.inf)), axis=1)
+        up = np.min(np.where(pos, t2, np.where(neg, t1, np.inf)), axis=1)
+        zero = ~(pos | neg)
+        ok = np.all(~zero | ((rlo <= 0) & (rhi >= 0)), axis=1)
+        first = np.maximum(np.ceil(low), box_lo[owner, line])
+        last = np.minimum(np.floor(up), box_hi[owner, line])
+        out += np.bincount(owner, weights=np.where(ok, np.maximum(last - first + 1, 0), 0),
+                           minlength=P)
+    return out
+
+
+#: Generator subsets beyond which :func:`zonotope_volume` gives up (returns inf).
+MAX_VOLUME_TERMS = 200_000
+
+
+def zonotope_volume(gens: np.ndarray) -> float:
+    """Volume of the zonotope ``{gens @ t : |t| <= 1}`` (gens (n, p)): ``2^n`` times the sum of
+    ``|det|`` over every n columns; inf when there are more than ``MAX_VOLUME_TERMS``."""
+    n, p = gens.shape
+    from math import comb  # noqa: PLC0415
+
+    if comb(p, n) > MAX_VOLUME_TERMS:
+        return float("inf")
+    subsets = np.array(list(itertools.combinations(range(p), n)), np.int64)
+    dets = np.linalg.det(np.moveaxis(gens[:, subsets], 1, 0))  # (S, n, n)
+    return float(2.0 ** n * np.abs(dets).sum())
+
+
+#: Candidate (cell, anchor) pairs materialized at once (bounds memory on 6-D grids).
+CHUNK_CANDIDATES = 4_000_000
+
+
+def _candidate_chunks(a_lo: np.ndarray, a_hi: np.ndarray):
+    """:func:`box_points` of the per-cell anchor boxes, in chunks of consecutive cells with at
+    most ``CHUNK_CANDIDATES`` points each (or one cell, if it alone has more). Owners index the
+    full cell list, so the chunks concatenate to ``box_points(a_lo, a_hi)``."""
+    counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+    cum = np.concatenate([[0], np.cumsum(counts)])
+    start, N = 0, len(counts)
+    while start < N:
+        end = int(np.searchsorted(cum, cum[start] + CHUNK_CANDIDATES, side="right")) - 1
+        end = min(max(end, start + 1), N)
+        owner, pts = box_points(a_lo[start:end], a_hi[start:end])
+        if len(owner):
+            yield owner + start, pts
+        start = end
 
 
 def _single_target_box(grid: Grid, system: LinearSystem, z0: np.ndarray, radius: np.ndarray,
@@ -392,10 +672,11 @@ def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledA
 
 def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, blo: np.ndarray,
                     bhi: np.ndarray, normals: np.ndarray, support_q: np.ndarray,
-                    tol: float) -> tuple[np.ndarray, np.ndarray]:
+                    tol: float, sub: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`cover_and_subregions` behind the two cheap filters of DESIGN.md: a vertex of the
     cell in no Pre set means not covered; the lowest-index Pre set covering the whole cell means
-    covered with L = 1. Only the remaining pairs need the elementary-box test."""
+    covered with L = 1. Only the remaining pairs need the elementary-box test (``sub`` pairs at
+    a time; default all)."""
     P, m, _ = blo.shape
     zv = z0[:, None, :] + vertices[None]  # (P, 2^n, n)
     in_box = np.all((zv[:, :, None] >= blo[:, None] - tol) & (zv[:, :, None] <= bhi[:, None] + tol),
@@ -406,9 +687,11 @@ def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, bl
     used = np.zeros((P, m), bool)
     used[first_full, 0] = True
     rest = np.flatnonzero(~reject & ~first_full)
-    if len(rest):
-        covered[rest], used[rest] = cover_and_subregions(z0[rest], radius, blo[rest], bhi[rest],
-                                                         normals, support_q, tol)
+    sub = sub or max(1, len(rest))
+    for lo in range(0, len(rest), sub):  # pieces bound the elementary-box temporaries
+        r = rest[lo:lo + sub]
+        covered[r], used[r] = cover_and_subregions(z0[r], radius, blo[r], bhi[r], normals,
+                                                   support_q, tol)
     return covered, used
 
 

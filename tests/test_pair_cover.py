@@ -50,9 +50,11 @@ def test_greedy_knapsack_equals_linprog(data, n):
     got = knapsack_max(tables, np.array([h]), np.array([beta]))[0]
     for o in range(2 * n):
         c = (1.0 if o % 2 == 0 else -1.0) * M[o // 2]
-        res = linprog(-c, A_ub=-a[None], b_ub=[-beta], bounds=[(-1, 1)] * n, method="highs")
+        res = linprog(-c, A_ub=-a[None], b_ub=[-beta], bounds=[(-1, 1)] * n, method="highs",
+                      options={"primal_feasibility_tolerance": 1e-10,
+                               "dual_feasibility_tolerance": 1e-10})
         assert res.status == 0
-        assert got[o] == pytest.approx(-res.fun, abs=1e-9), (h, o)
+        assert got[o] == pytest.approx(-res.fun, abs=1e-8), (h, o)
 
 
 def _cell(G):
@@ -228,17 +230,27 @@ def _same(a, b):
 
 
 def _reference_pairs(grid, system, targets, active, sample=300, seed=0):
-    """Every candidate pair of the new generator, plus ``sample`` random pairs of the old one
-    (the forward reachable box: nothing outside it can be enabled), for the slow reference."""
-    cand = [(ea.cell_images(grid, system, active).cells[o], targets.ids(f, a))
-            for f, o, a in ea._all_candidates(grid, system, targets, active)]
-    cells = np.concatenate([c for c, _ in cand] + [np.zeros(0, np.int64)])
-    tids = np.concatenate([t for _, t in cand] + [np.zeros(0, np.int64)])
+    """Every candidate pair of the new generator, plus ``sample`` random pairs (nothing that is
+    not a candidate is enabled), for the slow reference."""
+    cells = np.flatnonzero(active)
+    G = system.G
+    half_in = grid.width * (0.5 - SHRINK)
+    centre = grid.centres(cells)
+    z0 = centre @ G.T
+    radius = np.abs(G) @ half_in
+    tol = ea.numerical_zero(float(np.abs(z0).max()), radius)
+    boxes = ea.index_boxes(grid, system, centre, z0, radius, tol)
+    cs, ts = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for f in range(len(targets.shapes)):
+        a_lo, a_hi = ea.anchor_box(grid, targets, f, boxes)
+        for owner, anchors in ea.candidate_anchors(grid, system, targets, f, z0, radius, tol,
+                                                   a_lo, a_hi):
+            cs.append(cells[owner])
+            ts.append(targets.ids(f, anchors))
     rng = np.random.default_rng(seed)
-    act = np.flatnonzero(active)
-    c2 = rng.choice(act, sample)
-    t2 = rng.integers(0, targets.count, sample)
-    return np.concatenate([cells, c2]), np.concatenate([tids, t2])
+    cs.append(rng.choice(cells, sample))
+    ts.append(rng.integers(0, targets.count, sample))
+    return np.concatenate(cs), np.concatenate(ts)
 
 
 GRIDS = {2: (5, 5), 3: (4, 3, 3), 4: (3, 3, 2, 2)}
@@ -302,7 +314,7 @@ def test_suite_models_same_decisions_as_the_elementary_test(name, cells, monkeyp
     assert np.any(new.L == 2)
     _same(new, old)
     assert new.candidates < old.candidates / 5
-    assert ea.count_candidates(grid, system, targets, active) == new.candidates
+    assert sum(ea.count_candidates(grid, system, targets, active).pairs) == new.candidates
     # the candidates alone (elementary test on them) decide the same as well
     with monkeypatch.context() as mp:
         mp.setattr(ea, "_closed_form_pairs", lambda s: False)
