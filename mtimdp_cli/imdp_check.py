@@ -17,9 +17,10 @@ import importlib.util
 
 import numpy as np
 
-#: Models with at least this many pooled entries are checked by the compiled passes (below,
-#: loading numba's machine code costs more than the numpy passes).
-MIN_ENTRIES = 1 << 21
+#: Models with at least this many pooled entries are checked by the compiled passes. Below,
+#: the numpy passes (~0.2 us per entry) cost less than numba's start-up (~0.8 s) in a process
+#: that has not loaded it yet.
+MIN_ENTRIES = 1 << 22
 
 
 def usable(n_entries: int) -> bool:

@@ -36,7 +36,7 @@ import numpy as np
 
 #: Files below this size are read by the numpy tokenizer (where loading the compiled pass from
 #: numba's disk cache costs more than it saves; benchmarks/README.md "Parsing").
-MIN_BYTES = 4 << 20
+MIN_BYTES = 16 << 20
 
 #: Decimal exponents of the 128-bit table (outside: ``float()``).
 E_MIN, E_MAX = -342, 308
