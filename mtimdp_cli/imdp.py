@@ -23,6 +23,7 @@ without a choice keep value 0 unless they are goal states.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -160,6 +161,15 @@ class IMDP:
                 raise ModelError(f"{name} has shape {arr.shape}, expected ({size},)")
         if C and (self.choice_row.min() < 0 or self.choice_row.max() >= R):
             raise ModelError("choice_row points outside the row pool")
+        with ThreadPoolExecutor(1) as pool:
+            # Compiled (large models): the hull pass runs beside the entry pass when the
+            # sub-region structure it indexes with is sound; errors are raised in order below.
+            hulls = pool.submit(self._first_bad_hull) if (
+                self.sub_ptr is not None and imdp_check.usable(T)
+                and self._sub_structure_error() is None) else None
+            self._check_entries(S, C, R, T, hulls)
+
+    def _check_entries(self, S: int, C: int, R: int, T: int, hulls: Future | None) -> None:
         if imdp_check.usable(T):  # one compiled pass, no temporaries
             first, slo, shi = imdp_check.rows(self.row_ptr, self.cols, self.lo, self.hi, S)
             out_of_range, infinite, not_interval, not_increasing = first.tolist()
@@ -204,23 +214,38 @@ class IMDP:
             if np.any(same & (self.choice_action[1:] <= self.choice_action[:-1])):
                 raise ModelError("action labels must be strictly increasing within a state")
         if self.sub_ptr is not None:
-            _monotone("sub_ptr", self.sub_ptr, len(self.sub_rows))
-            if len(self.sub_ptr) != C + 1:
-                raise ModelError("sub_ptr must have one entry per choice plus one")
-            if np.any(np.diff(self.sub_ptr) < 1):
-                raise ModelError("every choice needs at least one sub-region row")
-            if len(self.sub_rows) and (self.sub_rows.min() < 0 or self.sub_rows.max() >= R):
-                raise ModelError("sub_rows points outside the row pool")
-            self._check_hulls()
+            problem = self._sub_structure_error()
+            if problem is not None:
+                raise ModelError(problem)
+            bad = hulls.result() if hulls is not None else self._first_bad_hull()
+            if bad is not None:
+                raise ModelError(f"row {bad[0]} does not contain its sub-region row {bad[1]} "
+                                 "(the choice's row must be the interval hull of its "
+                                 "sub-regions)")
 
-    def _check_hulls(self) -> None:
+    def _sub_structure_error(self) -> str | None:
+        """The first problem of ``sub_ptr`` / ``sub_rows`` as pointers, or None."""
+        ptr, C, R = self.sub_ptr, self.n_choices, self.n_rows
+        if ptr.ndim != 1 or len(ptr) < 1 or ptr[0] != 0 or ptr[-1] != len(self.sub_rows) \
+                or np.any(np.diff(ptr) < 0):
+            return f"sub_ptr must start at 0, never decrease and end at {len(self.sub_rows)}"
+        if len(ptr) != C + 1:
+            return "sub_ptr must have one entry per choice plus one"
+        if np.any(np.diff(ptr) < 1):
+            return "every choice needs at least one sub-region row"
+        if len(self.sub_rows) and (self.sub_rows.min() < 0 or self.sub_rows.max() >= R):
+            return "sub_rows points outside the row pool"
+        return None
+
+    def _first_bad_hull(self) -> tuple[int, int] | None:
         """Every sub-region set must lie inside its choice's row: then the hull ("imdp") model
         contains the exact ("rmdp") one, and its value is never above it (soundness of both).
 
         Row ``s`` lies inside hull row ``h`` iff every successor of ``s`` is a successor of
         ``h`` with ``lo_h <= lo_s`` and ``hi_s <= hi_h``, and every successor of ``h`` that
-        ``s`` does not list has ``lo_h = 0``. Checked once per distinct pair; the first failing
-        pair (in ``(h, s)`` order) is reported."""
+        ``s`` does not list has ``lo_h = 0``. Checked once per distinct pair; returns the first
+        failing pair ``(h, s)`` in that order, or None. Needs sound pointers only (any bounds:
+        it runs beside the entry checks)."""
         R = self.n_rows
         hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
         keep = hull != self.sub_rows
@@ -244,10 +269,7 @@ class IMDP:
                     if bad >= 0:
                         bad += int(a)
                         break
-        if bad >= 0:
-            h, s = pairs[bad].tolist()
-            raise ModelError(f"row {h} does not contain its sub-region row {s} "
-                             "(the choice's row must be the interval hull of its sub-regions)")
+        return tuple(pairs[bad].tolist()) if bad >= 0 else None
 
     def _first_bad_pair(self, pairs: np.ndarray) -> int:
         """Index in ``pairs`` of the first failing pair (-1 if none), with numpy."""
@@ -353,7 +375,9 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
         raise ModelError(f"{path}: not a model file ({exc})") from None
     out: dict[str, np.ndarray] = {}
     crc: dict[str, tuple[int, int]] = {}  # name -> (computed, recorded), checked if needed
-    with open(path, "rb") as fh:
+    sums: dict[str, Future] = {}  # each member's checksum, computed while the next is read
+    has_sum = any(info.filename == f"{CHECKSUM}.npy" for info in infos)
+    with open(path, "rb") as fh, ThreadPoolExecutor(1) as pool:
         for info in infos:
             member = _read_member(fh, info) if info.compress_type == zipfile.ZIP_STORED \
                 else None
@@ -363,6 +387,8 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             name = info.filename.removesuffix(".npy")
             out[name] = body
             crc[name] = (info.CRC, header)
+            if has_sum and name != CHECKSUM:
+                sums[name] = pool.submit(imdp_check.checksum, name, body)  # numba: no GIL
         else:
             if "format_version" in out and out["format_version"].tolist() != FORMAT_VERSION:
                 out.pop(CHECKSUM, None)
@@ -370,7 +396,7 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             if CHECKSUM in out and out[CHECKSUM].dtype == np.uint64:
                 names = sorted(n for n in out if n != CHECKSUM)
                 want = out.pop(CHECKSUM).tolist()
-                got = [imdp_check.checksum(n, out[n]) for n in names]
+                got = [sums[n].result() for n in names]
                 if len(want) != len(got) or want != got:
                     bad = next((n for n, a, b in zip(names, got, want) if a != b), CHECKSUM)
                     raise ModelError(f"{path}: {bad} is damaged (checksum mismatch)")
