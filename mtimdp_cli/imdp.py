@@ -298,9 +298,10 @@ class IMDP:
             arrays["sub_rows"] = self.sub_rows
         arrays["format_version"] = np.array(FORMAT_VERSION)
         names = sorted(arrays)
-        arrays[CHECKSUM] = np.array([imdp_check.checksum(n, arrays[n]) for n in names],
-                                    np.uint64)
-        save_npz(path, arrays)
+        with ThreadPoolExecutor(1) as pool:  # the checksums while the arrays are written
+            sums = [pool.submit(imdp_check.checksum, n, arrays[n]) for n in names]
+            save_npz(path, arrays, last=(CHECKSUM, lambda: np.array(
+                [f.result() for f in sums], np.uint64)))
 
     @classmethod
     def load(cls, path: str | Path) -> IMDP:
@@ -333,9 +334,13 @@ _ARRAYS = ("state_ptr", "choice_action", "choice_row", "row_ptr", "cols", "lo", 
            "goal", "avoid")
 
 
-def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+def save_npz(path: str | Path, arrays: dict[str, np.ndarray], last: tuple | None = None
+             ) -> None:
     """``np.savez`` (uncompressed) with fixed zip timestamps, so equal inputs give equal bytes.
 
+    Members in name order, then ``last = (name, make)`` if given (``make()`` gives the array,
+    called once the others are written). Each array's bytes go to the zip as they are, with no
+    intermediate copy (``np.lib.format.write_array`` copies a zip member through 16 MB chunks).
     Uncompressed by measurement (benchmarks/README.md): at 200x200 zlib took about a third of
     the build, storing is several times faster to write and to read; ``np.load`` reads both.
     """
@@ -343,13 +348,19 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 
     path = Path(path)
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
-        for name in sorted(arrays):
-            arr = np.asanyarray(arrays[name])
+        items = [(name, lambda name=name: arrays[name]) for name in sorted(arrays)]
+        for name, make in items + ([last] if last is not None else []):
+            arr = np.asanyarray(make())
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_STORED
             # Members over 2 GiB need zip64 headers, which zipfile must know of beforehand.
             with zf.open(info, "w", force_zip64=arr.nbytes > (1 << 30)) as fh:
-                np.lib.format.write_array(fh, arr, allow_pickle=False)
+                if arr.dtype.hasobject or not arr.flags.c_contiguous:
+                    np.lib.format.write_array(fh, arr, allow_pickle=False)
+                    continue
+                np.lib.format.write_array_header_1_0(
+                    fh, np.lib.format.header_data_from_array_1_0(arr))
+                fh.write(memoryview(arr.reshape(-1)).cast("B"))
 
 
 def read_npz(path: str | Path) -> dict[str, np.ndarray]:
