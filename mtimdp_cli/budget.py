@@ -140,7 +140,7 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
 
 
 #: Elementary operations per second of the enabled-action stage, measured on an idle machine
-#: (benchmarks/README.md, "Memory and work estimates"): converts the work estimate to minutes.
+#: (benchmarks/README.md, "Build estimate"): converts the work estimate to minutes.
 OPS_PER_SECOND = 2e8
 #: Elementary operations charged per single-cell candidate and coordinate (the box test, the
 #: index arithmetic and the chunk bookkeeping), calibrated with OPS_PER_SECOND.
