@@ -13,10 +13,14 @@ from __future__ import annotations
 import os
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import MtimdpError
+
+if TYPE_CHECKING:
+    from .enabled_actions import CandidateCount
 
 #: Share of the available RAM a command may plan to use by default.
 DEFAULT_SHARE = 0.75
@@ -160,7 +164,7 @@ class ActionsEstimate:
     enabled: float
     nbytes: float
     ops: float
-    count: object
+    count: CandidateCount
 
 
 def actions_estimate(config, method: str) -> ActionsEstimate:

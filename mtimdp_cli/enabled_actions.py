@@ -300,12 +300,13 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
     tol = numerical_zero(zmax, radius)
     F = len(targets.shapes)
     sizes = [int(np.prod(sh)) for sh in targets.shapes]
-    caps = [enabled_per_cell(grid, system, targets, f, radius, tol) for f in range(F)]
     t = targets.stride
     # Centre in Pre(c) up to the cover test's tolerances: (2m+2) tol for the elementary boxes
     # (thin runs of up to 2m cuts are ignored), the LP fallback's relative 1e-9 of a cell.
     m_max = max(sizes)
     spread = (2 * m_max + 2) * tol + 1e-8 * (m_max + 1) * (np.abs(G) @ grid.width)
+    caps = [enabled_per_cell(grid, system, targets, f, radius, 4 * tol if sizes[f] == 1
+                             else spread) for f in range(F)]
     pairs, top, kept = [0] * F, [0] * F, [0.0] * F
     for c in chunks:
         centre = grid.centres(c)
@@ -331,22 +332,23 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
 
 
 def enabled_per_cell(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
-                     radius: np.ndarray, tol: float) -> float:
+                     radius: np.ndarray, spread: np.ndarray | float) -> float:
     """An upper bound on the target sets of family ``f`` enabled in any one cell.
 
     A pair (cell, block) enabled puts a point of the cell in the Pre set of a member c:
     single cells of a square B need the whole cell, i.e. c in ``q + A x + B K`` (the
     parallelotope of :func:`_single_target_box`); otherwise c lies in ``q + A x + B U`` for the
     cell's centre x. Distinct centres c have disjoint cell boxes inside ``P ⊕ W`` (W the cell
-    box, P that set, enlarged by the tolerance), so there are at most ``vol(P ⊕ W) / vol(W)``
-    of them, and an m-cell block has m members. Returns inf where the volume is not computed.
+    box, P that set, enlarged by ``spread`` (K,) in the Pre coordinates), so there are at most
+    ``vol(P ⊕ W) / vol(W)`` of them, and an m-cell block has m members. Returns inf where the
+    volume is not computed.
     """
     m = int(np.prod(targets.shapes[f]))
     zlo, zhi = system.z_box
     hw = (system.u_upper - system.u_lower) / 2
     inflate = 1.0 + 1e-6  # rounding of h(c); far above the 1e-12 relative errors
     if system.square:
-        half = (zhi - zlo) / 2 - (radius if m == 1 else 0.0) + 4 * tol
+        half = (zhi - zlo) / 2 - (radius if m == 1 else 0.0) + spread
         if np.any(half < 0):
             return 0.0
         gens = system.B * (half * inflate)
@@ -354,7 +356,7 @@ def enabled_per_cell(grid: Grid, system: LinearSystem, targets: TargetSets, f: i
         s = (zhi - zlo) / 2
         if np.any(s <= 0):
             return float("inf")
-        gens = system.B * (hw * inflate * (1.0 + 4 * tol / float(s.min())))
+        gens = system.B * (hw * inflate * (1.0 + float(np.max(spread)) / float(s.min())))
     gens = np.hstack([gens, np.diag(grid.width / 2)])
     vol = zonotope_volume(gens)
     return m * vol / float(np.prod(grid.width))
