@@ -9,6 +9,15 @@ fresh process each (so peak memory is the run's own):
 * whole-process: ``mtimdp build CONFIG --no-prism`` then ``mtimdp solve DIR`` as a user times
   them (wall seconds of the two commands, their CPU seconds, and the larger peak RSS).
 
+``--simulate``: after the in-process build and solve (whose figures, peak RSS included, are
+taken first), the closed loop of the solution at that partition, as ``mtimdp simulate`` runs it
+(``SIM_STARTS`` seeded starts among the cells with an action, ``SIM_RUNS`` trajectories each,
+the config's noise with a fresh seed): violated bounds, mean certified bound, mean simulated
+rate of the certified event and of the every-step event, and a pooled check over all
+trajectories; for MTP also of the exact sub-region (rmdp) solution. ``--only in_process`` or
+``--only whole_process`` runs one of the two measurements (the other's figures are kept).
+Every measurement records its UTC start time and the 1-minute load average then.
+
 DynAbs's figures (its whole-process wall time and its STP enabled pairs on the same model and
 partition) are not produced here: DynAbs and PRISM are built outside the repository; the
 figures measured on this machine are recorded in ``benchmarks/dynabs_measured.json`` with the
@@ -17,7 +26,8 @@ command that produced each, and printed beside ours. Results merge into
 
 ``MODEL`` may name the methods and carry overrides: ``uav_3d@stp``,
 ``spacecraft@stp:cells=11,23,5,5,3,3`` (a smaller partition), ``shuttle:shapes=0,1`` (MTP pairs
-along axes 0 and 1 only).
+along axes 0 and 1 only). A row may also hold ``recorded`` figures (a run timed by hand, with
+its ``source``), shown when it has no in-process measurement.
 """
 
 from __future__ import annotations
@@ -70,31 +80,78 @@ def effective_config(spec: str, tmp: Path):
     return load_config(path), path
 
 
-def in_process(spec: str, method: str) -> dict:
-    """One build + solve inside this process (run as ``python -m benchmarks.suite --one``)."""
+def in_process(spec: str, method: str, simulate: bool = False) -> dict:
+    """One build + solve inside this process (run as ``python -m benchmarks.suite --one``);
+    with ``simulate``, then the closed loop of the solution (and, for MTP, of the exact
+    sub-region model), after the build and solve figures (peak RSS included) are taken."""
 
     from benchmarks.cases import warm
     from mtimdp_cli.abstraction import build_abstraction
+    from mtimdp_cli.budget import Budget
     from mtimdp_cli.solvers.bundled import solve
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg, _ = effective_config(spec, Path(tmp))
     warm()  # compile/load the numba kernels first: in-process figures are steady-state work
     t0 = time.perf_counter()
-    ab = build_abstraction(cfg, method)
+    # the suite measures DynAbs's partitions: the estimate's refusal is reported, not obeyed
+    ab = build_abstraction(cfg, method, budget=Budget(None))
     t1 = time.perf_counter()
     sol = solve(ab.imdp, cfg.lumped_horizon, model="imdp")
     t2 = time.perf_counter()
     lower = sol.lower[: ab.grid.n_cells]
-    return {"cells": ab.grid.n_cells, "enabled_pairs": ab.actions.n_choices,
-            "candidate_pairs": ab.actions.candidates, "transitions": ab.imdp.n_transitions,
-            "pooled_entries": int(len(ab.imdp.cols)), "reach_percent":
-            round(100 * float((lower > 0).mean()), 2), "mean_bound": round(float(lower.mean()), 4),
-            "build_s": round(t1 - t0, 3), "solve_s": round(t2 - t1, 3),
-            "stages": ab.timings, "peak_mb": round(_self_peak_mb(), 1),
-            "bytes_per_pooled_entry": round(_self_peak_mb() * 2**20 / max(len(ab.imdp.cols), 1),
-                                            1),
-            "horizon_lumped": cfg.lumped_horizon, "dimension": ab.grid.ndim}
+    peak = _self_peak_mb()
+    res = {"cells": ab.grid.n_cells, "enabled_pairs": ab.actions.n_choices,
+           "candidate_pairs": ab.actions.candidates, "transitions": ab.imdp.n_transitions,
+           "pooled_entries": int(len(ab.imdp.cols)), "reach_percent":
+           round(100 * float((lower > 0).mean()), 2), "mean_bound": round(float(lower.mean()), 4),
+           "build_s": round(t1 - t0, 3), "solve_s": round(t2 - t1, 3),
+           "stages": ab.timings, "peak_mb": round(peak, 1),
+           "bytes_per_pooled_entry": round(peak * 2**20 / max(len(ab.imdp.cols), 1), 1),
+           "horizon_lumped": cfg.lumped_horizon, "dimension": ab.grid.ndim}
+    if simulate:
+        res["simulation"] = {"imdp": closed_loop(ab, cfg, sol, spec)}
+        if method == "mtp" and ab.imdp.has_subregions:
+            t3 = time.perf_counter()
+            exact = solve(ab.imdp, cfg.lumped_horizon, model="rmdp")
+            res["simulation"]["rmdp"] = {"solve_s": round(time.perf_counter() - t3, 3),
+                                         **closed_loop(ab, cfg, exact, spec)}
+    return res
+
+
+#: Closed loop at DynAbs's partition (``--simulate``): a seeded sample of the cells with an
+#: action at k = 0 (their centres), trajectories per start, as ``mtimdp simulate`` runs them.
+SIM_STARTS, SIM_RUNS = 500, 1000
+#: Pooled check: P(mean rate < mean bound - t) <= exp(-2 t^2 R S) when every bound holds
+#: (Hoeffding over the R S independent trajectories).
+POOLED_DELTA = 1e-6
+
+
+def closed_loop(ab, cfg, sol, spec: str) -> dict:
+    """Simulate the controller of ``sol`` (no run folder: the spacecraft's would hold 1.8e9
+    transitions) with the config's noise generator and a fresh seed."""
+    import numpy as np
+
+    from mtimdp_cli.controller import build_controller
+    from mtimdp_cli.pipeline import sample_starts
+    from mtimdp_cli.runs import Run
+    from mtimdp_cli.simulation import default_starts, fresh_seed, noise_source, simulate
+
+    run = Run(folder=Path(spec), imdp=ab.imdp, build=ab.summary(), config=cfg)
+    ctl = build_controller(run, sol)
+    seed = fresh_seed(cfg)
+    starts = sample_starts(default_starts(ctl), SIM_STARTS, seed)
+    r = simulate(ctl, noise_source(cfg), starts, SIM_RUNS, seed, float(cfg.simulate["delta"]))
+    every = r.every_step_successes / r.runs
+    slack = float(np.sqrt(np.log(1 / POOLED_DELTA) / (2 * r.runs * max(r.n_starts, 1))))
+    return {"starts": r.n_starts, "runs": r.runs, "delta": r.delta,
+            "violations": r.n_violations, "mean_bound": round(float(r.bound.mean()), 4),
+            "mean_rate": round(float(r.rate.mean()), 4),
+            "every_step_rate": round(float(every.mean()), 4),
+            "min_rate_minus_bound": round(float((r.rate - r.bound).min()), 4),
+            "pooled_slack": round(slack, 4),
+            "pooled_ok": bool(r.rate.mean() >= r.bound.mean() - slack),
+            "seconds": round(r.seconds, 2)}
 
 
 def whole_process(spec: str, method: str) -> dict:
@@ -132,27 +189,37 @@ def _self_peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def run_one(spec: str, method: str) -> dict:
-    """Both measurements of one (model, method), each in a fresh process."""
+KINDS = ("in_process", "whole_process")
+
+
+def run_one(spec: str, method: str, kinds: tuple[str, ...] = KINDS,
+            simulate: bool = False) -> dict:
+    """The measurements of one (model, method), each in a fresh process, with the UTC time
+    and the 1-minute load average when each started (the machine is shared)."""
     res = {}
-    for kind in ("in_process", "whole_process"):
+    for kind in kinds:
+        args = [sys.executable, "-m", "benchmarks.suite", "--one", kind, spec, method]
+        when = {"utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+                "load_1min": round(os.getloadavg()[0], 2)}
         try:
-            proc = subprocess.run([sys.executable, "-m", "benchmarks.suite", "--one", kind, spec,
-                                   method], cwd=HERE.parent, capture_output=True, text=True,
-                                  timeout=TIMEOUT_S + 60,
+            proc = subprocess.run(args + (["--simulate"] if simulate else []), cwd=HERE.parent,
+                                  capture_output=True, text=True, timeout=TIMEOUT_S + 60,
                                   env={**os.environ, "PYTHONPATH": str(HERE.parent)})
         except subprocess.TimeoutExpired:
-            res[kind] = {"error": f"not finished within {TIMEOUT_S} s"}
+            res[kind] = {"error": f"not finished within {TIMEOUT_S} s", "measured": when}
             continue
         if proc.returncode:
             res[kind] = {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
         else:
             res[kind] = json.loads(proc.stdout.strip().splitlines()[-1])
+        res[kind]["measured"] = when
     return res
 
 
 def table(results: dict, dynabs: dict) -> list[str]:
-    """Markdown table: one row per (model, method), DynAbs's figures beside the STP row."""
+    """Markdown table: one row per (model, method), DynAbs's figures beside the STP row. A row
+    without an in-process measurement shows its ``recorded`` figures (a whole command timed by
+    hand, see its ``source``), marked *."""
     head = ("| model | method | cells | enabled pairs (DynAbs) | transitions | reach % | "
             "mean bound | build s | solve s | whole process: wall / CPU s (DynAbs) | peak MB |")
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
@@ -163,8 +230,12 @@ def table(results: dict, dynabs: dict) -> list[str]:
             if r is None:
                 continue
             ip, wp = r.get("in_process", {}), r.get("whole_process", {})
-            if "error" in ip:
-                lines.append(f"| {spec} | {method} | | | | | | | | | {ip['error']} |")
+            mark = ""
+            if "recorded" in r and ("error" in ip or not ip):
+                ip, mark = r["recorded"], " *"
+            if "error" in ip or not ip:
+                lines.append(f"| {spec} | {method} | | | | | | | | | "
+                             f"{ip.get('error', 'not measured')} |")
                 continue
             pairs = f"{ip['enabled_pairs']:,}"
             whole = f"{wp['total_s']:.1f} / {wp.get('cpu_s', float('nan')):.1f}" \
@@ -175,19 +246,47 @@ def table(results: dict, dynabs: dict) -> list[str]:
                 if "wall_s" in d:
                     whole += f" ({d['wall_s']:.1f} / {d.get('cpu_s', float('nan')):.1f})"
             peak = max(ip.get("peak_mb", 0), wp.get("peak_mb", 0))
-            lines.append(f"| {spec} | {method} | {ip['cells']:,} | {pairs} | "
+            lines.append(f"| {spec} | {method}{mark} | {ip['cells']:,} | {pairs} | "
                          f"{ip['transitions']:,} | {ip['reach_percent']} | {ip['mean_bound']} | "
                          f"{ip['build_s']} | {ip['solve_s']} | {whole} | {peak:.0f} |")
+    return lines
+
+
+def simulation_table(results: dict) -> list[str]:
+    """Markdown table of the closed-loop checks (``--simulate``): per (model, method, model
+    of the solve) the starts x runs, violated bounds, and the means over the starts of the
+    certified bound, the simulated rate of the certified event and of the every-step event."""
+    head = ("| model | method | solved as | starts x runs | violations | mean certified bound "
+            "| mean simulated rate (every step) | pooled check | simulate s |")
+    lines = [head, "|---" * (head.count("|") - 1) + "|"]
+    for spec, per in results.items():
+        for method in ("stp", "mtp"):
+            sims = per.get(method, {}).get("in_process", {}).get("simulation", {})
+            for model, r in sims.items():
+                solved = "interval hull" if model == "imdp" else "exact sub-regions"
+                pooled = ("ok" if r["pooled_ok"] else "FAILED") + f" (t = {r['pooled_slack']})"
+                lines.append(f"| {spec} | {method} | {solved} | {r['starts']} x {r['runs']} | "
+                             f"{r['violations']} | {r['mean_bound']} | {r['mean_rate']} "
+                             f"({r['every_step_rate']}) | {pooled} | {r['seconds']} |")
     return lines
 
 
 def main(argv: list[str]) -> None:
     if argv[:1] == ["--one"]:
         kind, spec, method = argv[1:4]
-        fn = in_process if kind == "in_process" else whole_process
-        print(json.dumps(fn(spec, method)))
+        if kind == "in_process":
+            print(json.dumps(in_process(spec, method, simulate="--simulate" in argv[4:])))
+        else:
+            print(json.dumps(whole_process(spec, method)))
         return
-    specs = argv or list(MODELS)
+    simulate = "--simulate" in argv
+    kinds = KINDS
+    if "--only" in argv:
+        kinds = (argv[argv.index("--only") + 1],)
+        argv = argv[:argv.index("--only")] + argv[argv.index("--only") + 2:]
+        if kinds[0] not in KINDS:
+            raise SystemExit(f"--only: expected one of {', '.join(KINDS)}, got {kinds[0]}")
+    specs = [a for a in argv if a != "--simulate"] or list(MODELS)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     for spec in specs:
         head, _, rest = spec.partition(":")
@@ -195,11 +294,14 @@ def main(argv: list[str]) -> None:
         spec = name + (":" + rest if rest else "")
         results.setdefault(spec, {})
         for method in methods.split(",") if methods else ("stp", "mtp"):
-            print(f"suite: {spec} {method} ...", file=sys.stderr, flush=True)
-            results[spec][method] = run_one(spec, method)
+            print(f"suite: {spec} {method} {' '.join(kinds)}{' (simulate)' * simulate} ...",
+                  file=sys.stderr, flush=True)
+            results[spec].setdefault(method, {}).update(run_one(spec, method, kinds, simulate))
             RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     dynabs = json.loads(DYNABS.read_text()) if DYNABS.exists() else {}
     print("\n".join(table(results, dynabs)))
+    print()
+    print("\n".join(simulation_table(results)))
 
 
 if __name__ == "__main__":
