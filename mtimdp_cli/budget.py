@@ -13,10 +13,14 @@ from __future__ import annotations
 import os
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import MtimdpError
+
+if TYPE_CHECKING:
+    from .enabled_actions import CandidateCount
 
 #: Share of the available RAM a command may plan to use by default.
 DEFAULT_SHARE = 0.75
@@ -140,7 +144,7 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
 
 
 #: Elementary operations per second of the enabled-action stage, measured on an idle machine
-#: (benchmarks/README.md, "Memory and work estimates"): converts the work estimate to minutes.
+#: (benchmarks/README.md, "Build estimate"): converts the work estimate to minutes.
 OPS_PER_SECOND = 2e8
 #: Elementary operations charged per single-cell candidate and coordinate (the box test, the
 #: index arithmetic and the chunk bookkeeping), calibrated with OPS_PER_SECOND.
@@ -160,7 +164,7 @@ class ActionsEstimate:
     enabled: float
     nbytes: float
     ops: float
-    count: object
+    count: CandidateCount
 
 
 def actions_estimate(config, method: str) -> ActionsEstimate:

@@ -23,6 +23,7 @@ without a choice keep value 0 unless they are goal states.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -160,6 +161,15 @@ class IMDP:
                 raise ModelError(f"{name} has shape {arr.shape}, expected ({size},)")
         if C and (self.choice_row.min() < 0 or self.choice_row.max() >= R):
             raise ModelError("choice_row points outside the row pool")
+        with ThreadPoolExecutor(1) as pool:
+            # Compiled (large models): the hull pass runs beside the entry pass when the
+            # sub-region structure it indexes with is sound; errors are raised in order below.
+            hulls = pool.submit(self._first_bad_hull) if (
+                self.sub_ptr is not None and imdp_check.usable(T)
+                and self._sub_structure_error() is None) else None
+            self._check_entries(S, C, R, T, hulls)
+
+    def _check_entries(self, S: int, C: int, R: int, T: int, hulls: Future | None) -> None:
         if imdp_check.usable(T):  # one compiled pass, no temporaries
             first, slo, shi = imdp_check.rows(self.row_ptr, self.cols, self.lo, self.hi, S)
             out_of_range, infinite, not_interval, not_increasing = first.tolist()
@@ -204,23 +214,38 @@ class IMDP:
             if np.any(same & (self.choice_action[1:] <= self.choice_action[:-1])):
                 raise ModelError("action labels must be strictly increasing within a state")
         if self.sub_ptr is not None:
-            _monotone("sub_ptr", self.sub_ptr, len(self.sub_rows))
-            if len(self.sub_ptr) != C + 1:
-                raise ModelError("sub_ptr must have one entry per choice plus one")
-            if np.any(np.diff(self.sub_ptr) < 1):
-                raise ModelError("every choice needs at least one sub-region row")
-            if len(self.sub_rows) and (self.sub_rows.min() < 0 or self.sub_rows.max() >= R):
-                raise ModelError("sub_rows points outside the row pool")
-            self._check_hulls()
+            problem = self._sub_structure_error()
+            if problem is not None:
+                raise ModelError(problem)
+            bad = hulls.result() if hulls is not None else self._first_bad_hull()
+            if bad is not None:
+                raise ModelError(f"row {bad[0]} does not contain its sub-region row {bad[1]} "
+                                 "(the choice's row must be the interval hull of its "
+                                 "sub-regions)")
 
-    def _check_hulls(self) -> None:
+    def _sub_structure_error(self) -> str | None:
+        """The first problem of ``sub_ptr`` / ``sub_rows`` as pointers, or None."""
+        ptr, C, R = self.sub_ptr, self.n_choices, self.n_rows
+        if ptr.ndim != 1 or len(ptr) < 1 or ptr[0] != 0 or ptr[-1] != len(self.sub_rows) \
+                or np.any(np.diff(ptr) < 0):
+            return f"sub_ptr must start at 0, never decrease and end at {len(self.sub_rows)}"
+        if len(ptr) != C + 1:
+            return "sub_ptr must have one entry per choice plus one"
+        if np.any(np.diff(ptr) < 1):
+            return "every choice needs at least one sub-region row"
+        if len(self.sub_rows) and (self.sub_rows.min() < 0 or self.sub_rows.max() >= R):
+            return "sub_rows points outside the row pool"
+        return None
+
+    def _first_bad_hull(self) -> tuple[int, int] | None:
         """Every sub-region set must lie inside its choice's row: then the hull ("imdp") model
         contains the exact ("rmdp") one, and its value is never above it (soundness of both).
 
         Row ``s`` lies inside hull row ``h`` iff every successor of ``s`` is a successor of
         ``h`` with ``lo_h <= lo_s`` and ``hi_s <= hi_h``, and every successor of ``h`` that
-        ``s`` does not list has ``lo_h = 0``. Checked once per distinct pair; the first failing
-        pair (in ``(h, s)`` order) is reported."""
+        ``s`` does not list has ``lo_h = 0``. Checked once per distinct pair; returns the first
+        failing pair ``(h, s)`` in that order, or None. Needs sound pointers only (any bounds:
+        it runs beside the entry checks)."""
         R = self.n_rows
         hull = np.repeat(self.choice_row, np.diff(self.sub_ptr))
         keep = hull != self.sub_rows
@@ -244,10 +269,7 @@ class IMDP:
                     if bad >= 0:
                         bad += int(a)
                         break
-        if bad >= 0:
-            h, s = pairs[bad].tolist()
-            raise ModelError(f"row {h} does not contain its sub-region row {s} "
-                             "(the choice's row must be the interval hull of its sub-regions)")
+        return tuple(pairs[bad].tolist()) if bad >= 0 else None
 
     def _first_bad_pair(self, pairs: np.ndarray) -> int:
         """Index in ``pairs`` of the first failing pair (-1 if none), with numpy."""
@@ -276,9 +298,10 @@ class IMDP:
             arrays["sub_rows"] = self.sub_rows
         arrays["format_version"] = np.array(FORMAT_VERSION)
         names = sorted(arrays)
-        arrays[CHECKSUM] = np.array([imdp_check.checksum(n, arrays[n]) for n in names],
-                                    np.uint64)
-        save_npz(path, arrays)
+        with ThreadPoolExecutor(1) as pool:  # the checksums while the arrays are written
+            sums = [pool.submit(imdp_check.checksum, n, arrays[n]) for n in names]
+            save_npz(path, arrays, last=(CHECKSUM, lambda: np.array(
+                [f.result() for f in sums], np.uint64)))
 
     @classmethod
     def load(cls, path: str | Path) -> IMDP:
@@ -311,9 +334,13 @@ _ARRAYS = ("state_ptr", "choice_action", "choice_row", "row_ptr", "cols", "lo", 
            "goal", "avoid")
 
 
-def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+def save_npz(path: str | Path, arrays: dict[str, np.ndarray], last: tuple | None = None
+             ) -> None:
     """``np.savez`` (uncompressed) with fixed zip timestamps, so equal inputs give equal bytes.
 
+    Members in name order, then ``last = (name, make)`` if given (``make()`` gives the array,
+    called once the others are written). Each array's bytes go to the zip as they are, with no
+    intermediate copy (``np.lib.format.write_array`` copies a zip member through 16 MB chunks).
     Uncompressed by measurement (benchmarks/README.md): at 200x200 zlib took about a third of
     the build, storing is several times faster to write and to read; ``np.load`` reads both.
     """
@@ -321,13 +348,19 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 
     path = Path(path)
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
-        for name in sorted(arrays):
-            arr = np.asanyarray(arrays[name])
+        items = [(name, lambda name=name: arrays[name]) for name in sorted(arrays)]
+        for name, make in items + ([last] if last is not None else []):
+            arr = np.asanyarray(make())
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_STORED
             # Members over 2 GiB need zip64 headers, which zipfile must know of beforehand.
             with zf.open(info, "w", force_zip64=arr.nbytes > (1 << 30)) as fh:
-                np.lib.format.write_array(fh, arr, allow_pickle=False)
+                if arr.dtype.hasobject or not arr.flags.c_contiguous:
+                    np.lib.format.write_array(fh, arr, allow_pickle=False)
+                    continue
+                np.lib.format.write_array_header_1_0(
+                    fh, np.lib.format.header_data_from_array_1_0(arr))
+                fh.write(memoryview(arr.reshape(-1)).cast("B"))
 
 
 def read_npz(path: str | Path) -> dict[str, np.ndarray]:
@@ -353,7 +386,9 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
         raise ModelError(f"{path}: not a model file ({exc})") from None
     out: dict[str, np.ndarray] = {}
     crc: dict[str, tuple[int, int]] = {}  # name -> (computed, recorded), checked if needed
-    with open(path, "rb") as fh:
+    sums: dict[str, Future] = {}  # each member's checksum, computed while the next is read
+    has_sum = any(info.filename == f"{CHECKSUM}.npy" for info in infos)
+    with open(path, "rb") as fh, ThreadPoolExecutor(1) as pool:
         for info in infos:
             member = _read_member(fh, info) if info.compress_type == zipfile.ZIP_STORED \
                 else None
@@ -363,6 +398,8 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             name = info.filename.removesuffix(".npy")
             out[name] = body
             crc[name] = (info.CRC, header)
+            if has_sum and name != CHECKSUM:
+                sums[name] = pool.submit(imdp_check.checksum, name, body)  # numba: no GIL
         else:
             if "format_version" in out and out["format_version"].tolist() != FORMAT_VERSION:
                 out.pop(CHECKSUM, None)
@@ -370,7 +407,7 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             if CHECKSUM in out and out[CHECKSUM].dtype == np.uint64:
                 names = sorted(n for n in out if n != CHECKSUM)
                 want = out.pop(CHECKSUM).tolist()
-                got = [imdp_check.checksum(n, out[n]) for n in names]
+                got = [sums[n].result() for n in names]
                 if len(want) != len(got) or want != got:
                     bad = next((n for n, a, b in zip(names, got, want) if a != b), CHECKSUM)
                     raise ModelError(f"{path}: {bad} is damaged (checksum mismatch)")
