@@ -384,6 +384,8 @@ def anchor_box(grid: Grid, targets: TargetSets, f: int,
 
 #: Cells whose candidates :func:`count_candidates` counts at once.
 COUNT_CHUNK_CELLS = 1 << 18
+#: Box anchors per chunk of cells up to which block candidates are counted exactly.
+COUNT_EXACT_MAX = 300_000_000
 
 
 @dataclass(frozen=True)
@@ -408,7 +410,10 @@ class CandidateCount:
 def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
                      active: np.ndarray) -> CandidateCount:
     """Count the candidate pairs :func:`enabled_actions` generates, exactly, in chunks of
-    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk), time O(cells))."""
+    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk), time O(cells)). Blocks of a square B are
+    counted exactly when their anchor boxes hold at most ``COUNT_EXACT_MAX`` anchors per chunk
+    (the count then costs as much as generating them); beyond that the boxes' anchors, an upper
+    bound (such models are refused on their size anyway)."""
     cells = np.flatnonzero(active)
     G = system.G
     half_in = grid.width * (0.5 - SHRINK)
@@ -435,13 +440,12 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
         held = {}
         for f in range(F):
             a_lo, a_hi = anchor_box(grid, targets, f, boxes)
-            if sizes[f] > 1 and _exact_candidates(system):  # the parallelotope's anchors
-                counts = np.zeros(len(c), np.int64)
+            counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+            if sizes[f] > 1 and _exact_candidates(system) and counts.sum() <= COUNT_EXACT_MAX:
+                counts = np.zeros(len(c), np.int64)  # the parallelotope's anchors
                 for owner, _ in candidate_anchors(grid, system, targets, f, z0, radius, tol,
                                                   a_lo, a_hi):
                     counts += np.bincount(owner, minlength=len(c))
-            else:
-                counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
             pairs[f] += int(counts.sum())
             top[f] = max(top[f], int(counts.max(initial=0)))
             if sizes[f] == 1:  # the whole cell in Pre(c): the exact single-cell test's rows

@@ -250,8 +250,8 @@ HUGE = [
     (lambda r: r["unseen"].update(window=[[-1000, 1000], [-1000, 1000]]),
      "intervals: " + LIMIT.format("121 GB", "484 reference cells x 4.004e+06 window offsets")),
     (lambda r: r["targets"].update(shapes=[[22, 22]]),
-     "target sets: about 3.5e+11 elementary operations, about 29 min at 2e+08/s (387 candidate "
-     "(cell, target set) pairs in chunks, up to 368 enabled), more than the limit of 1e+11 "
+     "target sets: about 3.2e+11 elementary operations, about 26 min at 2e+08/s (347 candidate "
+     "(cell, target set) pairs in chunks, up to 347 enabled), more than the limit of 1e+11 "
      "(about 8.3 min): make the model smaller, or --max-memory none to run it anyway"),
     (lambda r: r["noise"].update(count=10**8),
      "noise: " + LIMIT.format("8.94 GB", "1e+08 samples x 2 dimensions, with the offsets and "
