@@ -17,6 +17,7 @@ rate of the certified event and of the every-step event, and a pooled check over
 trajectories; for MTP also of the exact sub-region (rmdp) solution. ``--only in_process`` or
 ``--only whole_process`` runs one of the two measurements (the other's figures are kept).
 Every measurement records its UTC start time and the 1-minute load average then.
+``--table`` prints the tables of ``suite_results.json`` without measuring.
 
 DynAbs's figures (its whole-process wall time and its STP enabled pairs on the same model and
 partition) are not produced here: DynAbs and PRISM are built outside the repository; the
@@ -240,6 +241,9 @@ def table(results: dict, dynabs: dict) -> list[str]:
             pairs = f"{ip['enabled_pairs']:,}"
             whole = f"{wp['total_s']:.1f} / {wp.get('cpu_s', float('nan')):.1f}" \
                 if "total_s" in wp else wp.get("error", "n/a")
+            rec = r.get("recorded", {})
+            if not wp and "build_s" in rec:  # the command timed by hand
+                whole = f"{rec['build_s'] + rec['solve_s']:.1f} / n/a *"
             if method == "stp" and d:
                 pairs += f" ({d['enabled_pairs']:,})" if "enabled_pairs" in d else \
                     f" ({d.get('note', 'n/a')})"
@@ -279,6 +283,7 @@ def main(argv: list[str]) -> None:
         else:
             print(json.dumps(whole_process(spec, method)))
         return
+    table_only = argv == ["--table"]  # print the tables of suite_results.json, measure nothing
     simulate = "--simulate" in argv
     kinds = KINDS
     if "--only" in argv:
@@ -286,7 +291,7 @@ def main(argv: list[str]) -> None:
         argv = argv[:argv.index("--only")] + argv[argv.index("--only") + 2:]
         if kinds[0] not in KINDS:
             raise SystemExit(f"--only: expected one of {', '.join(KINDS)}, got {kinds[0]}")
-    specs = [a for a in argv if a != "--simulate"] or list(MODELS)
+    specs = [] if table_only else [a for a in argv if a != "--simulate"] or list(MODELS)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     for spec in specs:
         head, _, rest = spec.partition(":")
