@@ -245,15 +245,28 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
     if len(tmpl) == 0:
         return
     Dt = tmpl @ Ds.T
-    step = max(1, CHUNK_CANDIDATES // len(tmpl))
-    for start in range(0, len(z0), step):
-        sl = slice(start, start + step)
-        ok = np.all(np.abs(Dt[None] - resid[sl, None]) <= kr, axis=-1)  # (c, T)
-        own, k = np.nonzero(ok)
-        anchors = base[sl][own] + tmpl[k]
-        inside = np.all((anchors >= a_lo[sl][own]) & (anchors <= a_hi[sl][own]), axis=1)
+    # The most selective coordinate first, as a sorted key: each cell's offsets passing it are
+    # one run of the sorted template (searchsorted), the others are tested on those only.
+    span = Dt.max(axis=0) - Dt.min(axis=0)
+    key = int(np.argmin(kr / np.maximum(span, 1e-300)))
+    order = np.argsort(Dt[:, key], kind="stable")
+    tmpl, Dt = tmpl[order], Dt[order]
+    first = np.searchsorted(Dt[:, key], resid[:, key] - kr[key], side="left")
+    runs = np.searchsorted(Dt[:, key], resid[:, key] + kr[key], side="right") - first
+    cum = np.concatenate([[0], np.cumsum(runs)])
+    start = 0
+    while start < len(z0):
+        end = int(np.searchsorted(cum, cum[start] + CHUNK_CANDIDATES, side="right")) - 1
+        end = min(max(end, start + 1), len(z0))
+        own = np.repeat(np.arange(start, end), runs[start:end])
+        k = ranges(first[start:end], runs[start:end])
+        ok = np.all(np.abs(Dt[k] - resid[own]) <= kr, axis=1)
+        own, k = own[ok], k[ok]
+        anchors = base[own] + tmpl[k]
+        inside = np.all((anchors >= a_lo[own]) & (anchors <= a_hi[own]), axis=1)
         if inside.any():
-            yield own[inside] + start, anchors[inside] * t
+            yield own[inside], anchors[inside] * t
+        start = end
 
 
 def _anchor_template(Ds: np.ndarray, kr: np.ndarray) -> np.ndarray:
