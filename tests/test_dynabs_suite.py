@@ -177,19 +177,20 @@ def _sub_domain(name: str, lower: list[float], upper: list[float]) -> list[tuple
 
 #: model -> config overrides (``--set`` keys) that keep the closed-loop test short: DynAbs's
 #: partition where it takes a second, else fewer cells of the same width around the goal (the
-#: full partitions are simulated in benchmarks/suite.py --simulate), fewer MTP pair shapes.
+#: full partitions are simulated in benchmarks/suite.py --simulate); one MTP pair shape on
+#: the 6-D models and building_2room (the config's pairs along every axis elsewhere).
 CLOSED_LOOP: dict[str, list[tuple[str, object]]] = {
     "robot": [],
     "building_1room": [],
     "spacecraft_1d": [],
-    "uav_2d": [("targets.shapes", [[2, 1, 1, 1]])],
-    "shuttle": [("partition.cells", [20, 10, 2, 2]),
-                ("targets.shapes", [[2, 1, 1, 1], [1, 2, 1, 1]])],
+    "uav_2d": [],
+    "shuttle": [],
     # x in [-1, 1], y in [-2, 8.4] (reaching into the critical region y in [8, 12])
     "spacecraft_2d": [*_sub_domain("spacecraft_2d", [-1, -2, -4, -4], [1, 8.4, 4, 4]),
-                      ("partition.cells", [5, 13, 5, 5]),
-                      ("targets.shapes", [[2, 1, 1, 1]])],
+                      ("partition.cells", [5, 13, 5, 5])],
     # the radiator temperatures in 3 cells instead of 9 (the goal spans that whole axis)
+    # (one pair shape: with all four, most sampled starts are cells only MTP enables, whose
+    # bounds are ~0 at this coarse partition and the check would test little)
     "building_2room": [("partition.cells", [21, 21, 3, 3]),
                        ("targets.shapes", [[2, 1, 1, 1]])],
     # the 10 x 12 x 8 corner of positions around the goal (2 of the 14 obstacles meet it)
@@ -197,10 +198,10 @@ CLOSED_LOOP: dict[str, list[tuple[str, object]]] = {
                             [15, 2.25, 9, 2.25, 1, 2.25]),
                ("partition.cells", [5, 3, 6, 3, 4, 3]),
                ("targets.shapes", [[2, 1, 1, 1, 1, 1]])],
-    # x in [-1, 1], y in [-1.2, 6.8] (reaching into the critical region), z and v_z in 3 cells
-    "spacecraft": [*_sub_domain("spacecraft", [-1, -1.2, -1.2, -4, -4, -1.2],
-                                [1, 6.8, 1.2, 4, 4, 1.2]),
-                   ("partition.cells", [5, 10, 3, 5, 5, 3]), ("horizon", 16),
+    # x in [-0.6, 0.6], y in [-1.2, 6.8] (reaching into the critical region), z, v_z in 3 cells
+    "spacecraft": [*_sub_domain("spacecraft", [-0.6, -1.2, -1.2, -4, -4, -1.2],
+                                [0.6, 6.8, 1.2, 4, 4, 1.2]),
+                   ("partition.cells", [3, 10, 3, 5, 5, 3]), ("horizon", 16),
                    ("targets.shapes", [[2, 1, 1, 1, 1, 1]])],
 }
 #: Trajectories per start and starts per simulation (a seeded sample of the enabled cells).
@@ -221,15 +222,8 @@ def _check_closed_loop(sim: dict) -> None:
     assert bound.mean() > 0.05 and (bound > 0).mean() > 0.5, bound.mean()  # not vacuous
 
 
-#: Not yet run: MTP on the 6-D models takes > 25 s per build even on 486 cells until the pair
-#: test of enabled_actions gets faster (helper mtp6d); their STP closed loop runs.
-SLOW = {("uav_3d", "mtp"), ("spacecraft", "mtp")}
-
-
-@pytest.mark.parametrize("name,method", [
-    pytest.param(n, m, marks=[pytest.mark.skip(reason="MTP on 6-D too slow for a unit test")]
-                 if (n, m) in SLOW else [])
-    for n in sorted(CLOSED_LOOP) for m in ("stp", "mtp")])
+@pytest.mark.parametrize("name,method", [(n, m) for n in sorted(CLOSED_LOOP)
+                                         for m in ("stp", "mtp")])
 def test_closed_loop_finds_no_violated_bound(name, method, tmp_path):
     """Every suite model, STP and MTP (MTP: the interval hull and the exact sub-regions), built,
     solved and simulated through the pipeline: no violated bound."""
