@@ -237,9 +237,31 @@ def check_rows(refs: float, offsets: float, n: int, budget: Budget, where: str =
                  f"{refs:.4g} reference cells x {offsets:.4g} window offsets")
 
 
-def check_solve(n_states: int, n_transitions: int, horizon: int, budget: Budget,
-                where: str = "") -> None:
-    """Value iteration: the ``K x states`` policy plus per-step arrays over the transitions."""
-    budget.check(where + "solve", horizon * n_states * 8.0 + n_transitions * 48.0 + n_states * 64.0,
-                 f"policy of {horizon} steps x {n_states} states, {n_transitions} transitions",
-                 ops=float(horizon) * n_transitions * 8)
+def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: str = "bundled",
+                model: str = "imdp") -> None:
+    """Value iteration on a loaded model: what the solve adds to the model already in memory.
+
+    The bundled solver works on the pooled rows (``len(imdp.cols)`` entries, shared by many
+    choices), never on the listed transitions: it holds the ``K x states`` policy, per-choice
+    (or per sub-region pair) arrays, per-row values and, for the numpy kernel, a padded copy of
+    the entries (24 bytes each, at most ~20 % padding) plus one chunk of temporaries. PRISM and
+    Storm get the model expanded into listed transitions (``imdp.n_transitions``), about 48 bytes
+    each on our side, and the bundled solver still runs for the policy.
+    """
+    from .solvers.kernels import _NUMPY_CHUNK_ENTRIES
+
+    S, R, E = imdp.n_states, imdp.n_rows, len(imdp.cols)
+    pairs = imdp.n_choices
+    if model == "rmdp" and imdp.has_subregions:
+        pairs += len(imdp.sub_rows)
+    nbytes = (horizon * S * 8.0 + S * 64.0 + pairs * 72.0 + R * 40.0 + E * 32.0
+              + _NUMPY_CHUNK_ENTRIES * 6 * 8.0)
+    ops = float(horizon) * (E + pairs) * 8
+    what = (f"policy of {horizon} steps x {S} states, {E} pooled entries, "
+            f"{pairs} choices")
+    if backend != "bundled":
+        T = imdp.n_transitions
+        nbytes += T * 48.0
+        ops += float(horizon) * T * 8
+        what += f", {T} transitions for {backend}"
+    budget.check(where + "solve", nbytes, what, ops=ops)

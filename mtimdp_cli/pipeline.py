@@ -96,8 +96,7 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     imdp = run.imdp
     K = int(run.build["horizon"]) if horizon is None else horizon
     model = model or ("rmdp" if imdp.has_subregions else "imdp")
-    check_solve(imdp.n_states, imdp.n_transitions, K, budget or Budget.default(),
-                f"{folder}: ")
+    check_solve(imdp, K, budget or Budget.default(), f"{folder}: ", backend, model)
     sol = run_backend(imdp, K, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(imdp, sol, progress)
@@ -134,8 +133,7 @@ def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", mode
     from_pctl = horizon is None
     horizon = pctl_horizon(path) if from_pctl else horizon
     pm = read_prism(path, goal_label=goal, avoid_label=avoid)
-    check_solve(pm.imdp.n_states, pm.imdp.n_transitions, horizon, budget or Budget.default(),
-                f"{path}: ")
+    check_solve(pm.imdp, horizon, budget or Budget.default(), f"{path}: ", backend, model)
     sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(pm.imdp, sol, progress)

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mtimdp_cli.abstraction import grid_of, system_of
+from mtimdp_cli.abstraction import build_abstraction, grid_of, system_of
 from mtimdp_cli.budget import OPS_PER_SECOND, Budget, BudgetError, actions_estimate, check_build
 from mtimdp_cli.config import load_config
 from mtimdp_cli.enabled_actions import enabled_actions, lattice_count, zonotope_volume
@@ -153,3 +153,64 @@ def test_zonotope_volume_by_hand():
     g = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
     assert zonotope_volume(g) == pytest.approx(4 * (1 + 1 + 1))
     assert zonotope_volume(np.array([[2.0, 0, 0], [0, 3, 0], [0, 0, 0.5]])) == pytest.approx(24)
+
+
+# --- the solve ---------------------------------------------------------------------------------
+SOLVE_CASES = [
+    (CONFIGS / "double_integrator.yaml", "stp", "imdp", [("partition.cells", [44, 44])]),
+    (CONFIGS / "double_integrator.yaml", "mtp", "imdp", []),
+    (CONFIGS / "double_integrator.yaml", "mtp", "rmdp", []),
+    (DYN / "uav_2d.yaml", "mtp", "rmdp", []),
+]
+
+
+@pytest.mark.parametrize("path,method,model,over", SOLVE_CASES,
+                         ids=[f"{p.stem}-{m}-{k}" for p, m, k, _ in SOLVE_CASES])
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_solve_estimate_bounds_the_measured_peak(path, method, model, over, kernel):
+    from mtimdp_cli.budget import check_solve
+    from mtimdp_cli.solvers import bundled
+    from mtimdp_cli.solvers.kernels import numba_available
+
+    if kernel == "numba" and not numba_available():
+        pytest.skip("numba is not installed")
+    cfg = load_config(path, over)
+    imdp = build_abstraction(cfg, method).imdp
+    K = cfg.horizon
+    seen = {}
+
+    class Spy(Budget):
+        def check(self, stage, nbytes, what, ops=0.0, rate=None):
+            seen.update(nbytes=nbytes, what=what)
+
+    check_solve(imdp, K, Spy(1 << 40), "", "bundled", model)
+    bundled.solve(imdp, K, model=model, kernel=kernel)  # compile outside the measurement
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        bundled.solve(imdp, K, model=model, kernel=kernel)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    assert peak <= seen["nbytes"] <= max(20 * peak, 64 << 20), (peak, seen)
+    assert f"{len(imdp.cols)} pooled entries" in seen["what"]
+
+
+def test_solve_estimate_counts_pooled_entries_not_listed_transitions():
+    from mtimdp_cli.budget import check_solve
+
+    cfg = load_config(CONFIGS / "double_integrator.yaml", [("partition.cells", [44, 44])])
+    imdp = build_abstraction(cfg, "stp").imdp
+    seen = {}
+
+    class Spy(Budget):
+        def check(self, stage, nbytes, what, ops=0.0, rate=None):
+            seen[what] = nbytes
+
+    check_solve(imdp, 10, Spy(1 << 40), "", "bundled", "imdp")
+    check_solve(imdp, 10, Spy(1 << 40), "", "storm", "imdp")
+    (bundled_what, b), (storm_what, s) = seen.items()
+    T, E = imdp.n_transitions, len(imdp.cols)
+    assert T > 5 * E  # pooling shares rows between choices: the point of this test
+    assert s - b == pytest.approx(48.0 * T)
+    assert storm_what == f"{bundled_what}, {T} transitions for storm"

@@ -294,9 +294,10 @@ def test_solve_with_a_huge_horizon_is_refused(tmp_path):
     assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
     res = invoke("solve", out, "-K", 100000, "--max-memory", "50m")
     assert res.exit_code == 2
-    assert res.output == (f"Error: {out}: solve: needs about 93.4 MB of memory (policy of "
-                          "100000 steps x 122 states, 6406 transitions), more than the limit of "
-                          "50 MB (--max-memory): make the model smaller, or raise --max-memory\n")
+    assert res.output == (f"Error: {out}: solve: needs about 141 MB of memory (policy of "
+                          "100000 steps x 122 states, 4729 pooled entries, 723 choices), more "
+                          "than the limit of 50 MB (--max-memory): make the model smaller, or "
+                          "raise --max-memory\n")
     assert sorted(p.name for p in out.iterdir()) == ["abstraction.npz", "build.json",
                                                      "config.yaml"]
 
