@@ -275,6 +275,17 @@ def read_both(tra: Path, monkeypatch, **kw):
     return out
 
 
+def assert_same_reading(fast, slow) -> None:
+    """Both readers gave the same FILE:LINE message, or the same model, names and labels."""
+    if isinstance(slow, str):
+        assert fast == slow
+    else:
+        assert fast.imdp.same_as(slow.imdp) and fast.absorbing == slow.absorbing
+        assert list(fast.action_names.items()) == list(slow.action_names.items())
+        assert fast.labels.keys() == slow.labels.keys() and all(
+            np.array_equal(fast.labels[k], slow.labels[k]) for k in fast.labels)
+
+
 @settings(max_examples=120, deadline=None, suppress_health_check=[
     HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(st.tuples(st.integers(0, 4), st.integers(0, 2), st.integers(0, 5),
@@ -296,13 +307,7 @@ def test_whole_reader_same_model_or_message_on_random_files(tmp_path_factory, mo
                       '0="init" 1="goal" 2="unsafe"\n5: 1\n2: 0 2\n')
     fast, slow = read_both(tra, monkeypatch)
     event("error" if isinstance(slow, str) else "model")
-    if isinstance(slow, str):
-        assert fast == slow
-    else:
-        assert fast.imdp.same_as(slow.imdp) and fast.absorbing == slow.absorbing
-        assert list(fast.action_names.items()) == list(slow.action_names.items())
-        assert fast.labels.keys() == slow.labels.keys() and all(
-            np.array_equal(fast.labels[k], slow.labels[k]) for k in fast.labels)
+    assert_same_reading(fast, slow)
 
 
 _lab_line = st.one_of(
@@ -365,8 +370,4 @@ def test_whole_reader_same_model_on_random_valid_files(tmp_path_factory, monkeyp
                       f"{n_lines}\n{body}", '# Labels\n0="init" 1="goal" 2="unsafe"\n5: 1\n')
     fast, slow = read_both(tra, monkeypatch)
     event("error" if isinstance(slow, str) else "model")
-    if isinstance(slow, str):
-        assert fast == slow
-    else:
-        assert fast.imdp.same_as(slow.imdp) and fast.absorbing == slow.absorbing
-        assert list(fast.action_names.items()) == list(slow.action_names.items())
+    assert_same_reading(fast, slow)

@@ -381,6 +381,18 @@ def _label_hash_py(buf, a, b):  # pragma: no cover - compiled
     return h
 
 
+def _blanks_py(buf, i, B):  # pragma: no cover - compiled
+    """Position after the blanks that must separate two fields at ``i``, or -1 when there are
+    none or the line ends there."""
+    if i >= B or buf[i] == 10 or buf[i] > 32:
+        return -1
+    while i < B and buf[i] <= 32 and buf[i] != 10:
+        i += 1
+    if i >= B or buf[i] == 10:
+        return -1
+    return i
+
+
 def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cover - compiled
     """Fill the columns. Returns ``(n, n_labels, label_start, label_len, n_redo, redo)``;
     ``n = -1``: give up (the numpy tokenizer reads the file)."""
@@ -415,11 +427,8 @@ def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cove
             continue
         for t in range(3):
             if t > 0:  # blanks between fields
-                if i >= B or buf[i] == 10 or buf[i] > 32:
-                    return fail
-                while i < B and buf[i] <= 32 and buf[i] != 10:
-                    i += 1
-                if i >= B or buf[i] == 10:
+                i = _blanks(buf, i, B)
+                if i < 0:
                     return fail
             v = 0
             start = i
@@ -450,11 +459,8 @@ def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cove
             pos = i + 1
             continue
         # The probability field: "[lo,hi]" or "p", followed by a blank.
-        if i >= B or buf[i] == 10 or buf[i] > 32:
-            return fail
-        while i < B and buf[i] <= 32 and buf[i] != 10:
-            i += 1
-        if i >= B or buf[i] == 10:
+        i = _blanks(buf, i, B)
+        if i < 0:
             return fail
         if buf[i] == 91:  # '['
             a0 = i + 1
@@ -563,6 +569,7 @@ _number = _number_py
 _long_significand = _long_significand_py
 _redo = _redo_py
 _label_hash = _label_hash_py
+_blanks = _blanks_py
 
 
 @functools.cache
@@ -576,7 +583,7 @@ def _kernels() -> dict:  # pragma: no cover - compiled
     g = globals()
     g["_P_HI"], g["_P_LO"], g["_P_S"] = pow10_table()  # frozen into the compiled code
     for name in ("_mul64", "_round53", "_to_double", "_long_significand", "_number", "_redo",
-                 "_label_hash"):
+                 "_label_hash", "_blanks"):
         g[name] = jit(g[name + "_py"])
     return {"scan": jit(_scan_py), "row_hash": jit(_row_hash_py),
             "group_check": jit(_group_check_py), "to_double": g["_to_double"]}
