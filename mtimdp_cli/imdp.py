@@ -29,14 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import imdp_check
+from . import imdp_check, model_codec
 from .arrays import ranges
 from .errors import ModelError
 
 #: Slack allowed on the feasibility checks ``sum lo <= 1 <= sum hi`` (floating-point rounding).
 FEASIBILITY_TOL = 1e-9
 
-FORMAT_VERSION = 1
+#: Version 2 stores the entries encoded (:mod:`.model_codec`); version 1 files still load.
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 #: Member of ``abstraction.npz`` with the checksum of every other member (sorted by name).
 CHECKSUM = "checksum"
@@ -291,8 +293,9 @@ class IMDP:
 
     # -- persistence ----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
-        """Write the model to one ``.npz`` file (deterministic bytes for equal models)."""
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        """Write the model to one ``.npz`` file (deterministic bytes for equal models), with
+        the entries encoded by :func:`.model_codec.encode` (exact, about 5x smaller)."""
+        arrays = model_codec.encode({name: getattr(self, name) for name in _ARRAYS})
         if self.sub_ptr is not None:
             arrays["sub_ptr"] = self.sub_ptr
             arrays["sub_rows"] = self.sub_rows
@@ -309,9 +312,10 @@ class IMDP:
         invariant is checked again, as for any model."""
         data = read_npz(path)
         version = int(data["format_version"]) if "format_version" in data else None
-        if version != FORMAT_VERSION:
+        if version not in READABLE_VERSIONS:
             raise ModelError(f"{path}: model format version {version}, "
-                             f"this mtimdp reads version {FORMAT_VERSION}")
+                             f"this mtimdp reads versions 1 to {FORMAT_VERSION}")
+        data = model_codec.decode(data, str(path))
         kwargs = {name: data[name] for name in _ARRAYS}
         if "sub_ptr" in data:
             kwargs["sub_ptr"] = data["sub_ptr"]
@@ -401,7 +405,7 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             if has_sum and name != CHECKSUM:
                 sums[name] = pool.submit(imdp_check.checksum, name, body)  # numba: no GIL
         else:
-            if "format_version" in out and out["format_version"].tolist() != FORMAT_VERSION:
+            if "format_version" in out and out["format_version"].tolist() not in READABLE_VERSIONS:
                 out.pop(CHECKSUM, None)
                 return out  # refused by the caller, whatever else it holds
             if CHECKSUM in out and out[CHECKSUM].dtype == np.uint64:

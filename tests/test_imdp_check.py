@@ -141,9 +141,9 @@ def test_damaged_files_are_refused(tmp_path):
     assert IMDP.load(tmp_path / "m.npz").same_as(m)
     raw = bytearray((tmp_path / "m.npz").read_bytes())
     at = raw.find(np.array([0.25, 0.5]).tobytes())
-    raw[at] ^= 1  # one bit of lo
+    raw[at] ^= 1  # one bit of lo (the pair table of the encoded file)
     (tmp_path / "bad.npz").write_bytes(bytes(raw))
-    with pytest.raises(ModelError, match="lo is damaged"):
+    with pytest.raises(ModelError, match="bound_lo is damaged"):
         IMDP.load(tmp_path / "bad.npz")
     # without the checksum member (files of earlier versions): the zip's CRC-32 catches it
     data = read_npz(tmp_path / "m.npz")
@@ -156,5 +156,5 @@ def test_damaged_files_are_refused(tmp_path):
     raw = bytearray((tmp_path / "old.npz").read_bytes())
     raw[raw.find(np.array([0.25, 0.5]).tobytes())] ^= 1
     (tmp_path / "old_bad.npz").write_bytes(bytes(raw))
-    with pytest.raises(ModelError, match="lo is damaged .CRC-32"):
+    with pytest.raises(ModelError, match="bound_lo is damaged .CRC-32"):
         IMDP.load(tmp_path / "old_bad.npz")
