@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -157,14 +158,15 @@ def whole_process_lines(res: dict) -> list[str]:
     if "advice_off" in nz:
         lines += ["", f"abstraction.npz at 200x200, one process each; {nz.get('load_before', '')}",
                   f"{'numpy huge-page advice':<24} {'build s':>8} {'save s':>7} {'load s':>7} "
-                  f"{'(read+verify)':>14} {'save %':>7} {'load %':>7} {'MB':>6}"]
+                  f"{'(read+verify)':>14} {'save %':>7} {'load %':>7} {'MB':>6}  "
+                  "save runs / load runs s"]
         for key, what in (("advice_off", "off (the mtimdp command)"), ("advice_on", "on")):
             z = nz[key]
             if "build_s" in z:
                 lines.append(f"{what:<24} {z['build_s']:>8.2f} {z['save_s']:>7.2f} "
                              f"{z['load_s']:>7.2f} {z['read_verify_s']:>14.2f} "
                              f"{z['save_percent_of_build']:>7} {z['load_percent_of_build']:>7} "
-                             f"{z['file_mb']:>6}")
+                             f"{z['file_mb']:>6}  {_runs(z, 'save')} / {_runs(z, 'load')}")
     return lines
 
 
@@ -176,15 +178,22 @@ def _dig(d: dict, keys: tuple) -> float | None:
     return d
 
 
+def _runs(z: dict, what: str) -> str:
+    return " ".join(f"{x:.2f}" for x in z.get(f"{what}_runs_s", []))
+
+
 def main(argv: list[str]) -> None:
     names = argv or list(CASES)
     out_dir = tempfile.mkdtemp(prefix="mtimdp-bench-")
     env = {**os.environ, "MTIMDP_BENCH_OUT": out_dir, "PYTHONPATH": str(HERE.parent)}
     results_path = HERE / "results.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
-    for name in names:
-        print(f"running {name} ...", file=sys.stderr, flush=True)
-        results[name] = run_case(name, env)
+    try:
+        for name in names:
+            print(f"running {name} ...", file=sys.stderr, flush=True)
+            results[name] = run_case(name, env)
+    finally:  # the cases' files (about 1 GB): this run's own folder only
+        shutil.rmtree(out_dir, ignore_errors=True)
     results_path.write_text(json.dumps(results, indent=2) + "\n")
     print("\n".join(summary_lines(results)))
 
