@@ -6,6 +6,8 @@ one-line message and the file system afterwards.
 
 from __future__ import annotations
 
+import json
+
 import os
 import signal
 import subprocess
@@ -286,6 +288,21 @@ def test_default_limit_is_a_share_of_the_available_ram(tmp_path):
     res = invoke("build", cfg, "--max-memory", "lots")
     assert res.exit_code == 2
     assert res.output == "Error: --max-memory: expected a size like 512m, 4g or none, got 'lots'\n"
+
+
+def test_refusals_under_json_are_json_on_stdout_too(tmp_path):
+    cfg = _cfg(tmp_path, lambda r: r["partition"].update(cells=[100000, 100000]))
+    res = invoke("build", cfg, "--out", tmp_path / "o", "--max-memory", "4g", "--json")
+    assert res.exit_code == 2
+    message = f"{cfg}: partition: " + LIMIT.format(
+        "1.46 TB", "1e+10 cells = 100000 x 100000, 160 bytes each")
+    assert json.loads(res.stdout) == {"error": message, "exit_code": 2}
+    assert res.stderr == f"Error: {message}\n"  # people still read it on stderr
+    (tmp_path / "empty").mkdir()
+    res = invoke("solve", tmp_path / "empty", "--json")
+    assert res.exit_code == 2 and res.stderr == f"Error: {json.loads(res.stdout)['error']}\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "empty"]
+    assert not any((tmp_path / "empty").iterdir())
 
 
 def test_solve_with_a_huge_horizon_is_refused(tmp_path):

@@ -35,12 +35,15 @@ def common_options(f: Callable) -> Callable:
         try:
             return f(*args, **kwargs)
         except MtimdpError as exc:
-            raise UserError(str(exc)) from None
+            message = str(exc)
         except OSError as exc:  # one line naming the path, whatever the library missed
             from ..output import short_path
 
             where = short_path(exc.filename if exc.filename is not None else "?")
-            raise UserError(f"{where}: {exc.strerror or exc}") from None
+            message = f"{where}: {exc.strerror or exc}"
+        if kwargs.get("as_json"):  # machines read the refusal too, not only people
+            click.echo(json.dumps({"error": message, "exit_code": UserError.exit_code}))
+        raise UserError(message)
 
     return wrapper
 
