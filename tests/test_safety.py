@@ -7,7 +7,6 @@ one-line message and the file system afterwards.
 from __future__ import annotations
 
 import json
-
 import os
 import signal
 import subprocess
