@@ -316,11 +316,17 @@ class IMDP:
             raise ModelError(f"{path}: model format version {version}, "
                              f"this mtimdp reads versions 1 to {FORMAT_VERSION}")
         data = model_codec.decode(data, str(path))
+        missing = next((name for name in _ARRAYS if name not in data), None)
+        if missing is not None:
+            raise ModelError(f"{path}: {missing} is missing")
         kwargs = {name: data[name] for name in _ARRAYS}
         if "sub_ptr" in data:
             kwargs["sub_ptr"] = data["sub_ptr"]
             kwargs["sub_rows"] = data["sub_rows"]
-        return cls(**kwargs)
+        try:
+            return cls(**kwargs)
+        except ModelError as exc:  # the message names the file it came from
+            raise ModelError(f"{path}: {exc}") from None
 
     def same_as(self, other: IMDP) -> bool:
         """Exact equality of every array (used by round-trip tests)."""

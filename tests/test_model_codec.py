@@ -15,7 +15,7 @@ from mtimdp_cli import imdp_check, model_codec
 from mtimdp_cli.abstraction import build_abstraction
 from mtimdp_cli.config import load_config
 from mtimdp_cli.errors import ModelError
-from mtimdp_cli.imdp import IMDP, save_npz
+from mtimdp_cli.imdp import IMDP, read_npz, save_npz
 from tests.conftest import CONFIGS
 
 NUMBA = pytest.importorskip("numba") is not None
@@ -137,3 +137,24 @@ def test_inconsistent_members_are_refused(change, message):
     change(e)
     with pytest.raises(ModelError, match=f"^{message}$"):
         model_codec.decode(e, "m.npz")
+
+
+def test_crafted_files_are_refused_naming_the_file(tmp_path):
+    m = build_abstraction(load_config(CONFIGS / "double_integrator.yaml").replace(
+        cells=(15, 15)), "mtp").imdp
+    assert len(m.cols) > 0
+    m.save(tmp_path / "m.npz")
+    data = read_npz(tmp_path / "m.npz")
+    cases = [
+        (lambda e: e.update(cols_step=(e["cols_step"] + 200).astype(np.uint16)),
+         "a successor index lies outside 0..n_states-1"),
+        (lambda e: e.update(bound_code=e["bound_code"][:-1]),
+         rf"lo has shape \({len(m.lo) - 1},\), expected \({len(m.lo)},\)"),
+        (lambda e: e.pop("goal"), "goal is missing"),
+    ]
+    for i, (change, message) in enumerate(cases):
+        e = dict(data)
+        change(e)
+        save_npz(tmp_path / f"bad{i}.npz", e)
+        with pytest.raises(ModelError, match=f"^{tmp_path / f'bad{i}.npz'}: {message}$"):
+            IMDP.load(tmp_path / f"bad{i}.npz")
