@@ -151,6 +151,13 @@ OPS_PER_SECOND = 2e8
 OPS_PER_STP_COORD = 17.0
 
 
+#: Bytes per template offset under test in one chunk of the candidate generation
+#: (:func:`~mtimdp_cli.enabled_actions.candidate_anchors`): its z coordinates and the query
+#: bounds (8 each per axis, plus the comparisons), its cell and row indices and their ranges.
+SCAN_BYTES_PER_AXIS = 24
+SCAN_BYTES = 64
+
+
 @dataclass(frozen=True)
 class ActionsEstimate:
     """What the enabled-action stage of a build holds and does (:func:`actions_estimate`).
@@ -225,7 +232,10 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
                                                           + 24 * Ks + 32) + E * Ks * 8
             decide = pre + vert + boxes
             ops += pairs * (m * n * 1e5 if lp else E * m * Ks)
-        chunk = max(chunk, cand * (56.0 + 32 * n) + decide)
+        # the generation's own temporaries (template offsets under test, candidate_anchors)
+        scan = count.scan_max[f] * (SCAN_BYTES_PER_AXIS * n + SCAN_BYTES) if count.scan_max \
+            else 0.0
+        chunk = max(chunk, cand * (56.0 + 32 * n) + decide, scan)
     kept += enabled * (40 + 27 * m_max)  # concatenated, padded, sorted copies
     return ActionsEstimate(pairs=sum(count.pairs), enabled=enabled,
                            nbytes=per_cell + kept + chunk, ops=ops, count=count)

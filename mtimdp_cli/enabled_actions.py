@@ -112,8 +112,8 @@ def enabled_actions(grid: Grid, system: LinearSystem, targets: TargetSets,
     n_candidates = 0
     for f in range(len(targets.shapes)):
         a_lo, a_hi = anchor_box(grid, targets, f, boxes)
-        for owner, anchors in candidate_anchors(grid, system, targets, f, z0, radius, tol,
-                                                a_lo, a_hi):
+        for owner, anchors, _ in candidate_anchors(grid, system, targets, f, z0, radius, tol,
+                                                   a_lo, a_hi):
             n_candidates += len(owner)
             parts.extend(_decide_shape(grid, system, targets, f, cells, owner, anchors, centre,
                                        z0, radius, vertices, normals, support_q, tol, point,
@@ -197,17 +197,19 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
                       z0: np.ndarray, radius: np.ndarray, tol: float, a_lo: np.ndarray,
                       a_hi: np.ndarray):
     """Candidate target sets of family ``f`` for every cell, in chunks: the anchors of
-    :func:`anchor_box` (lattice units ``a_lo``, ``a_hi``), and for blocks of a square B only
-    those that pass the exact necessary condition below.
+    :func:`anchor_box` (lattice units ``a_lo``, ``a_hi``), and for a square B only those that
+    pass the exact necessary condition below.
 
     A block can cover a cell only if the cell's image P lies in the bounding box of the union
     of the members' Pre sets. With ``D = B^-1 diag(width)`` that box is ``h(anchor) +
     [min_j D o_j - z_upper, max_j D o_j - z_lower]`` (o_j the block's offsets), so the
     condition is ``D a in [lo, hi]`` for a box of the same size for every cell: the anchors a
     are the integer points of a parallelotope. They are enumerated from one template of offsets
-    (:func:`_anchor_template`) around ``floor(D^-1 centre)`` and filtered exactly per cell,
-    vectorized, instead of enumerating the parallelotope's bounding box (30x more on UAV 3D).
-    Single cells keep :func:`_single_target_box` (the same box test decides them).
+    (:func:`_anchor_template`) around ``floor(D^-1 centre)`` and filtered exactly per cell
+    (:func:`_template_query`), instead of enumerating the parallelotope's bounding box (30x more
+    on UAV 3D). For a single cell (one offset) the condition is the whole test of
+    :func:`_decide_shape` (up to its rounding slack), so its candidates are about the enabled
+    pairs.
 
     Parameters
     ----------
@@ -218,13 +220,15 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
 
     Yields
     ------
-    owner : (k,) int64 index into the C cells; anchors : (k, n) int64 anchors (cell units).
+    owner : (k,) int64 index into the C cells; anchors : (k, n) int64 anchors (cell units);
+    scanned : int, the template offsets (or box points) this chunk examined, for the memory
+        estimate of :mod:`budget`. Owners come in no particular order.
     """
     t = targets.stride
     offs = targets.block_offsets(f)
-    if len(offs) == 1 or not _exact_candidates(system):
+    if not _exact_candidates(system):
         for owner, anchors in _candidate_chunks(a_lo, a_hi):
-            yield owner, anchors * t
+            yield owner, anchors * t, len(owner)
         return
     D = np.linalg.solve(system.B, np.diag(grid.width))
     Ds = D * t  # z-step of one lattice step
@@ -244,28 +248,91 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
     tmpl = _anchor_template(Ds, kr)
     if len(tmpl) == 0:
         return
-    Dt = tmpl @ Ds.T
-    # The most selective coordinate first, as a sorted key: each cell's offsets passing it are
-    # one run of the sorted template (searchsorted), the others are tested on those only.
+    for own, k, scanned in _template_query(tmpl @ Ds.T, kr, resid):
+        anchors = base[own] + tmpl[k]
+        inside = np.all((anchors >= a_lo[own]) & (anchors <= a_hi[own]), axis=1)
+        yield own[inside], anchors[inside] * t, scanned
+
+
+#: Query boxes of cells whose residues agree to this share of the query half-width ``kr`` on
+#: every axis are merged into one scan of the template (:func:`_template_query`).
+GROUP_SHARE = 1 / 8
+
+
+def _template_query(Dt: np.ndarray, kr: np.ndarray, resid: np.ndarray):
+    """Every (cell p, template offset k) with ``|Dt_k - resid_p| <= kr`` (all axes), in chunks.
+
+    A plain scan reads, per cell, the run of the template sorted by its most selective axis and
+    tests the others: ~1e8 offsets per family on UAV 3D for ~1e6 kept. Here cells whose residues
+    fall in one box of side ``GROUP_SHARE * kr`` (on lattice systems they take few values) share
+    ONE scan with the union of their query boxes (widened by a rounding slack, so it only ever
+    keeps more), and each cell then tests only its group's kept offsets, with the exact test
+    above: the pairs are exactly those of the plain scan, at about the cost of the kept ones.
+    Every chunk examines at most ``CHUNK_CANDIDATES`` offsets (or one group's or cell's, if it
+    alone has more).
+
+    Parameters
+    ----------
+    Dt : (T, n) the template's offsets in z units; kr : (n,) > 0 query half-widths.
+    resid : (C, n) the cells' query centres.
+
+    Yields
+    ------
+    own : (k,) int64 cells; k : (k,) int64 template rows; scanned : int, the most offsets the
+    chunk held at once.
+    """
+    C, n = resid.shape
     span = Dt.max(axis=0) - Dt.min(axis=0)
     key = int(np.argmin(kr / np.maximum(span, 1e-300)))
     order = np.argsort(Dt[:, key], kind="stable")
-    tmpl, Dt = tmpl[order], Dt[order]
-    first = np.searchsorted(Dt[:, key], resid[:, key] - kr[key], side="left")
-    runs = np.searchsorted(Dt[:, key], resid[:, key] + kr[key], side="right") - first
-    cum = np.concatenate([[0], np.cumsum(runs)])
-    start = 0
-    while start < len(z0):
+    Dt = Dt[order]
+    dk = np.ascontiguousarray(Dt[:, key])
+    cell_box = np.floor(resid / (GROUP_SHARE * kr)).astype(np.int64)
+    _, group = np.unique(cell_box, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    by_group = np.argsort(group, kind="stable")  # cells, grouped
+    gstart = np.flatnonzero(np.concatenate([[True], np.diff(group[by_group]) != 0]))
+    gend = np.append(gstart[1:], C)
+    rs = resid[by_group]
+    slack = 1e-9 * (1.0 + np.abs(Dt).max() + np.abs(resid).max() + kr.max())
+    qlo = np.minimum.reduceat(rs, gstart, axis=0) - kr - slack  # (G, n) union query boxes
+    qhi = np.maximum.reduceat(rs, gstart, axis=0) + kr + slack
+    del rs
+    first = np.searchsorted(dk, qlo[:, key], side="left")
+    runs = np.searchsorted(dk, qhi[:, key], side="right") - first
+    for g0, g1 in _spans(runs):
+        gown = np.repeat(np.arange(g0, g1), runs[g0:g1])
+        k = ranges(first[g0:g1], runs[g0:g1])
+        ok = np.all((Dt[k] >= qlo[gown]) & (Dt[k] <= qhi[gown]), axis=1)
+        scan_groups = len(k)
+        glen = np.bincount(gown[ok] - g0, minlength=g1 - g0)
+        gk = k[ok]
+        del gown, k, ok
+        gptr = np.concatenate([[0], np.cumsum(glen)[:-1]])
+        cells = by_group[gstart[g0]:gend[g1 - 1]]  # the cells of these groups
+        local = group[cells] - g0  # their group among these (group ids are 0..G-1)
+        cnt = glen[local]
+        for s, e in _spans(cnt):
+            own = np.repeat(cells[s:e], cnt[s:e])
+            kk = gk[ranges(gptr[local[s:e]], cnt[s:e])]
+            d = Dt[kk]
+            d -= resid[own]
+            np.abs(d, out=d)
+            keep = np.all(d <= kr, axis=1)
+            scanned = max(scan_groups, len(kk))
+            del d
+            yield own[keep], order[kk[keep]], scanned
+
+
+def _spans(sizes: np.ndarray):
+    """Consecutive ``(start, end)`` slices of ``sizes`` summing to at most ``CHUNK_CANDIDATES``
+    (or one item, if it alone has more)."""
+    cum = np.concatenate([[0], np.cumsum(sizes)])
+    start, N = 0, len(sizes)
+    while start < N:
         end = int(np.searchsorted(cum, cum[start] + CHUNK_CANDIDATES, side="right")) - 1
-        end = min(max(end, start + 1), len(z0))
-        own = np.repeat(np.arange(start, end), runs[start:end])
-        k = ranges(first[start:end], runs[start:end])
-        ok = np.all(np.abs(Dt[k] - resid[own]) <= kr, axis=1)
-        own, k = own[ok], k[ok]
-        anchors = base[own] + tmpl[k]
-        inside = np.all((anchors >= a_lo[own]) & (anchors <= a_hi[own]), axis=1)
-        if inside.any():
-            yield own[inside], anchors[inside] * t
+        end = min(max(end, start + 1), N)
+        yield start, end
         start = end
 
 
@@ -397,8 +464,6 @@ def anchor_box(grid: Grid, targets: TargetSets, f: int,
 
 #: Cells whose candidates :func:`count_candidates` counts at once.
 COUNT_CHUNK_CELLS = 1 << 18
-#: Box anchors per chunk of cells up to which block candidates are counted exactly.
-COUNT_EXACT_MAX = 300_000_000
 
 
 @dataclass(frozen=True)
@@ -412,21 +477,23 @@ class CandidateCount:
     per_cell_max : (F,) int, the most candidates of one cell.
     enabled_max : (F,) float, an upper bound on the enabled pairs (:func:`enabled_per_cell`,
         capped by the candidates of each cell).
+    scan_max : (F,) int, the most template offsets (or box points) one chunk of the candidate
+        generation holds at once (``scanned`` of :func:`candidate_anchors`).
     """
 
     cells: int
     pairs: tuple[int, ...]
     per_cell_max: tuple[int, ...]
     enabled_max: tuple[float, ...]
+    scan_max: tuple[int, ...] = ()
 
 
 def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
                      active: np.ndarray) -> CandidateCount:
     """Count the candidate pairs :func:`enabled_actions` generates, exactly, in chunks of
-    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk), time O(cells)). Blocks of a square B are
-    counted exactly when their anchor boxes hold at most ``COUNT_EXACT_MAX`` anchors per chunk
-    (the count then costs as much as generating them); beyond that the boxes' anchors, an upper
-    bound (such models are refused on their size anyway)."""
+    ``COUNT_CHUNK_CELLS`` cells (memory O(chunk)): a square B's candidates by the build's own
+    :func:`candidate_anchors` (about as many operations as there are candidates, thanks to the
+    grouped template query), a wide B's as the points of their boxes."""
     cells = np.flatnonzero(active)
     G = system.G
     half_in = grid.width * (0.5 - SHRINK)
@@ -445,7 +512,7 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
     spread = (2 * m_max + 2) * tol + 1e-8 * (m_max + 1) * (np.abs(G) @ grid.width)
     caps = [enabled_per_cell(grid, system, targets, f, radius, 4 * tol if sizes[f] == 1
                              else spread) for f in range(F)]
-    pairs, top, kept = [0] * F, [0] * F, [0.0] * F
+    pairs, top, kept, scan = [0] * F, [0] * F, [0.0] * F, [0] * F
     for c in chunks:
         centre = grid.centres(c)
         z0 = centre @ G.T
@@ -453,12 +520,16 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
         held = {}
         for f in range(F):
             a_lo, a_hi = anchor_box(grid, targets, f, boxes)
-            counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
-            if sizes[f] > 1 and _exact_candidates(system) and counts.sum() <= COUNT_EXACT_MAX:
-                counts = np.zeros(len(c), np.int64)  # the parallelotope's anchors
-                for owner, _ in candidate_anchors(grid, system, targets, f, z0, radius, tol,
-                                                  a_lo, a_hi):
+            if _exact_candidates(system):
+                counts = np.zeros(len(c), np.int64)
+                for owner, _, scanned in candidate_anchors(grid, system, targets, f, z0, radius,
+                                                           tol, a_lo, a_hi):
                     counts += np.bincount(owner, minlength=len(c))
+                    scan[f] = max(scan[f], scanned)
+            else:
+                counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
+                scan[f] = max(scan[f], min(int(counts.sum()),
+                                           max(CHUNK_CANDIDATES, int(counts.max(initial=0)))))
             pairs[f] += int(counts.sum())
             top[f] = max(top[f], int(counts.max(initial=0)))
             if sizes[f] == 1:  # the whole cell in Pre(c): the exact single-cell test's rows
@@ -471,7 +542,7 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
                 bound = sizes[f] * held["centres"]
             kept[f] += float(np.minimum(np.minimum(counts, bound), caps[f]).sum())
     return CandidateCount(cells=len(cells), pairs=tuple(pairs), per_cell_max=tuple(top),
-                          enabled_max=tuple(kept))
+                          enabled_max=tuple(kept), scan_max=tuple(scan))
 
 
 def enabled_per_cell(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,

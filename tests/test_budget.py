@@ -98,22 +98,22 @@ def test_estimate_bounds_the_measured_peak(path, method, over):
     assert peak <= est.nbytes <= 10 * peak, (peak, est.nbytes)
 
 
-def test_spacecraft_is_refused_on_work_not_memory():
-    """DynAbs's 158,125-cell partition: the memory estimate (2.7 GB; measured 2.4 GB) fits a
-    24 GiB machine; the build's ~12 min of work (measured 12 min 21 s) is over the work limit,
-    and the message says so in minutes."""
+def test_spacecraft_stp_fits_the_default_limits():
+    """DynAbs's 158,125-cell partition, STP: the template query counts 6,970,115 single-cell
+    candidates (the single-target box gave 717,165,466, ~12 min of work, refused), a few more
+    than the 6,052,073 enabled pairs of the recorded build; 2.4 GB: the default limits of a
+    24 GiB machine let it build."""
     cfg = load_config(DYN / "spacecraft.yaml")
     est = actions_estimate(cfg, "stp")
-    assert est.pairs == 717_165_466  # = the build's candidate_pairs (benchmarks/README.md)
-    assert 6_052_073 <= est.enabled < 2e7  # the build's enabled pairs, and a bound
-    assert 2.4e9 < est.nbytes < 4e9
-    assert 10 < est.ops / OPS_PER_SECOND / 60 < 15
+    assert est.pairs == 6_970_115
+    assert 6_052_073 <= est.enabled <= est.pairs
+    assert 1e9 < est.nbytes < 4e9
+    assert est.ops / OPS_PER_SECOND < 60
     limit = int(0.75 * 24 * 2**30 * 0.85)  # the default share of what a 24 GiB machine has free
-    with pytest.raises(BudgetError) as err:
-        check_build(cfg, "stp", Budget(limit))
-    assert "elementary operations, about 12 min at 2e+08/s" in str(err.value)
-    assert "--max-memory none to run it anyway" in str(err.value)
-    check_build(cfg, "stp", Budget(None))  # --max-memory none: no check
+    check_build(cfg, "stp", Budget(limit))
+    with pytest.raises(BudgetError) as err:  # a tight limit: refused on memory, with the figure
+        check_build(cfg, "stp", Budget(1 << 30))
+    assert "needs about 2.27 GB of memory" in str(err.value)
 
 
 def _brute(H, lo, hi, blo, bhi):

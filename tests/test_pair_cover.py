@@ -243,8 +243,8 @@ def _reference_pairs(grid, system, targets, active, sample=300, seed=0):
     cs, ts = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for f in range(len(targets.shapes)):
         a_lo, a_hi = ea.anchor_box(grid, targets, f, boxes)
-        for owner, anchors in ea.candidate_anchors(grid, system, targets, f, z0, radius, tol,
-                                                   a_lo, a_hi):
+        for owner, anchors, _ in ea.candidate_anchors(grid, system, targets, f, z0, radius,
+                                                      tol, a_lo, a_hi):
             cs.append(cells[owner])
             ts.append(targets.ids(f, anchors))
     rng = np.random.default_rng(seed)
