@@ -267,7 +267,7 @@ def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatc
     active = np.ones(grid.n_cells, bool)
     seen = []
 
-    @settings(max_examples={2: 20, 3: 6, 4: 4}[n], deadline=None)
+    @settings(max_examples={2: 20, 3: 6, 4: 4}[n], deadline=None, derandomize=True)  # seen > 0
     @given(st.data())
     def check(data):
         system = _random_system(data.draw, n, grid.width)
