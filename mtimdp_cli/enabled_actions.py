@@ -207,9 +207,11 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
     are the integer points of a parallelotope. They are enumerated from one template of offsets
     (:func:`_anchor_template`) around ``floor(D^-1 centre)`` and filtered exactly per cell
     (:func:`_template_query`), instead of enumerating the parallelotope's bounding box (30x more
-    on UAV 3D). For a single cell (one offset) the condition is the whole test of
-    :func:`_decide_shape` (up to its rounding slack), so its candidates are about the enabled
-    pairs.
+    on UAV 3D). When D is block diagonal (decoupled axes) the condition and the anchor box are
+    conjunctions over the blocks, so a cell's anchors are the product of its anchors per block,
+    each found with its own small template (:func:`_block_lists`). For a single cell (one
+    offset) the condition is the whole test of :func:`_decide_shape` (up to its rounding slack),
+    so its candidates are about the enabled pairs.
 
     Parameters
     ----------
@@ -221,15 +223,74 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
     Yields
     ------
     owner : (k,) int64 index into the C cells; anchors : (k, n) int64 anchors (cell units);
-    scanned : int, the template offsets (or box points) this chunk examined, for the memory
-        estimate of :mod:`budget`. Owners come in no particular order.
+    scanned : int, the most template offsets (or box points) the chunk held at once, for the
+        memory estimate of :mod:`budget`. Owners come in no particular order.
     """
     t = targets.stride
-    offs = targets.block_offsets(f)
     if not _exact_candidates(system):
         for owner, anchors in _candidate_chunks(a_lo, a_hi):
             yield owner, anchors * t, len(owner)
         return
+    query = _anchor_query(grid, system, targets, f, z0, radius, tol)
+    if query is None:
+        return
+    Ds, kr, base, resid, comps = query
+    if len(comps) == 1:
+        tmpl = _anchor_template(Ds, kr)
+        if len(tmpl):
+            for own, anchors, scanned in _one_block(_Groups.of(tmpl @ Ds.T, kr, resid), tmpl,
+                                                    base, a_lo, a_hi):
+                yield own, anchors * t, scanned
+        return
+    lists, held = _block_lists(Ds, kr, base, resid, comps, a_lo, a_hi)
+    cnt = np.prod(np.array([x[4] for x in lists]), axis=0)
+    for s0, s1 in _spans(cnt):
+        own, local = _product_index(cnt[s0:s1])
+        own += s0
+        anchors = base[own]
+        for V, tmpl, rows, ptr, counts in reversed(lists):  # mixed radix, the last fastest
+            c = counts[own]
+            anchors[:, V] += tmpl[rows[ptr[own] + local % c]]
+            local //= c
+        yield own, anchors * t, max(held, len(own))
+
+
+def candidate_counts(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                     z0: np.ndarray, radius: np.ndarray, tol: float, a_lo: np.ndarray,
+                     a_hi: np.ndarray, limit: float) -> tuple[np.ndarray, int] | None:
+    """(C,) candidates of each cell that :func:`candidate_anchors` yields, and the most offsets
+    one of its chunks holds, without the product of the blocks; None when finding them would
+    examine more than ``limit`` template offsets (or B is wide: the box count is exact)."""
+    if not _exact_candidates(system):
+        return None
+    query = _anchor_query(grid, system, targets, f, z0, radius, tol)
+    if query is None:
+        return np.zeros(len(z0), np.int64), 0
+    Ds, kr, base, resid, comps = query
+    templates = [_anchor_template(Ds[np.ix_(R, V)], kr[R]) for R, V in comps]
+    if any(len(tm) == 0 for tm in templates):
+        return np.zeros(len(z0), np.int64), 0
+    groups = [_Groups.of(tm @ Ds[np.ix_(R, V)].T, kr[R], resid[:, R])
+              for tm, (R, V) in zip(templates, comps)]
+    if sum(g.cost for g in groups) > limit:
+        return None
+    if len(comps) == 1:
+        counts, held = np.zeros(len(z0), np.int64), 0
+        for own, _, scanned in _one_block(groups[0], templates[0], base, a_lo, a_hi):
+            counts += np.bincount(own, minlength=len(z0))
+            held = max(held, scanned)
+        return counts, held
+    lists, held = _block_lists(Ds, kr, base, resid, comps, a_lo, a_hi, templates, groups)
+    cnt = np.prod(np.array([x[4] for x in lists]), axis=0)
+    return cnt, max(held, min(int(cnt.sum()), max(CHUNK_CANDIDATES, int(cnt.max(initial=0)))))
+
+
+def _anchor_query(grid: Grid, system: LinearSystem, targets: TargetSets, f: int,
+                  z0: np.ndarray, radius: np.ndarray, tol: float):
+    """The condition ``|Ds (a - base) - resid| <= kr`` of :func:`candidate_anchors` (square B):
+    ``(Ds, kr, base, resid, blocks)``, or None when no cell can have a candidate."""
+    t = targets.stride
+    offs = targets.block_offsets(f)
     D = np.linalg.solve(system.B, np.diag(grid.width))
     Ds = D * t  # z-step of one lattice step
     Do = offs @ D.T
@@ -240,18 +301,87 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
     mid = (lo + hi) / 2
     kr = (zhi - zlo - 2 * radius + Do.max(axis=0) - Do.min(axis=0)) / 2 + tol  # every cell's
     if len(lo) == 0 or np.any(kr < 0):
-        return
+        return None
     # Rounding of D a against h(c) of the decisions: a wider box keeps every candidate.
     kr = kr + 1e-9 * (1.0 + np.abs(mid).max() + np.abs(kr).max())
     base = np.floor(np.linalg.solve(Ds, mid.T).T).astype(np.int64)
     resid = mid - base @ Ds.T  # (C, n) centre relative to D base: D times a point of [0, 1)^n
-    tmpl = _anchor_template(Ds, kr)
-    if len(tmpl) == 0:
-        return
-    for own, k, scanned in _template_query(tmpl @ Ds.T, kr, resid):
+    return Ds, kr, base, resid, _components(Ds)
+
+
+def _one_block(groups: _Groups, tmpl: np.ndarray, base: np.ndarray, a_lo: np.ndarray,
+               a_hi: np.ndarray):
+    """The anchors ``base + tmpl_k`` of :func:`_template_query` inside the anchor boxes: yields
+    (owner, anchors in lattice units, scanned)."""
+    for own, k, scanned in _template_query(groups):
         anchors = base[own] + tmpl[k]
         inside = np.all((anchors >= a_lo[own]) & (anchors <= a_hi[own]), axis=1)
-        yield own[inside], anchors[inside] * t, scanned
+        yield own[inside], anchors[inside], scanned
+
+
+def _block_lists(Ds: np.ndarray, kr: np.ndarray, base: np.ndarray, resid: np.ndarray,
+                 comps: list, a_lo: np.ndarray, a_hi: np.ndarray, templates=None, groups=None):
+    """Per block (rows R, columns V) of a block-diagonal Ds, every cell's anchor offsets on the
+    block's axes: a list of ``(V, tmpl, rows, ptr, counts)`` (cell p's offsets are
+    ``tmpl[rows[ptr_p:ptr_p + counts_p]]``) and the most offsets held at once."""
+    lists, held = [], 0
+    C = len(resid)
+    for b, (R, V) in enumerate(comps):
+        Db = Ds[np.ix_(R, V)]
+        tmpl = _anchor_template(Db, kr[R]) if templates is None else templates[b]
+        if len(tmpl) == 0:
+            z = np.zeros(C, np.int64)
+            lists.append((V, np.zeros((1, len(V)), np.int64), z, z, z))
+            continue
+        g = _Groups.of(tmpl @ Db.T, kr[R], resid[:, R]) if groups is None else groups[b]
+        owner, rows = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        sub = (base[:, V], a_lo[:, V], a_hi[:, V])
+        for own, k, scanned in _template_query(g):
+            anchors = sub[0][own] + tmpl[k]
+            inside = np.all((anchors >= sub[1][own]) & (anchors <= sub[2][own]), axis=1)
+            owner.append(own[inside])
+            rows.append(k[inside])
+            held = max(held, scanned)
+        owner, rows = np.concatenate(owner), np.concatenate(rows)
+        counts = np.bincount(owner, minlength=C)
+        lists.append((V, tmpl, rows[np.argsort(owner, kind="stable")],
+                      np.concatenate([[0], np.cumsum(counts)[:-1]]), counts))
+        held = max(held, 2 * sum(len(x[2]) for x in lists))
+    return lists, held
+
+
+def _components(Ds: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The blocks of a (permuted) block-diagonal square matrix: (rows, columns) of each
+    connected component of its nonzero pattern (exact zeros only), in order of first column."""
+    n = Ds.shape[1]
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for row in Ds != 0:
+        cols = np.flatnonzero(row)
+        for v in cols[1:]:
+            parent[find(int(v))] = find(int(cols[0]))
+    roots = [find(v) for v in range(n)]
+    out = []
+    for r in dict.fromkeys(roots):
+        V = np.array([v for v in range(n) if roots[v] == r])
+        R = np.flatnonzero((Ds[:, V] != 0).any(axis=1))
+        out.append((R, V))
+    if any(len(R) != len(V) for R, V in out):  # not square blocks (a zero row or column)
+        return [(np.arange(len(Ds)), np.arange(n))]
+    return out
+
+
+def _product_index(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(owner, local index) of ``counts`` consecutive ranges: ``repeat(arange, counts)`` and
+    ``0 .. counts_p - 1`` within each."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    local = np.arange(len(owner), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+    return owner, local
 
 
 #: Query boxes of cells whose residues agree to this share of the query half-width ``kr`` on
@@ -259,8 +389,63 @@ def candidate_anchors(grid: Grid, system: LinearSystem, targets: TargetSets, f: 
 GROUP_SHARE = 1 / 8
 
 
-def _template_query(Dt: np.ndarray, kr: np.ndarray, resid: np.ndarray):
-    """Every (cell p, template offset k) with ``|Dt_k - resid_p| <= kr`` (all axes), in chunks.
+@dataclass(frozen=True, eq=False)
+class _Groups:
+    """The cells of :func:`_template_query` in groups of nearly equal residues.
+
+    Parameters
+    ----------
+    Dt : (T, n) template offsets in z units, sorted by axis ``key``; order : (T,) their rows
+        in the template; kr : (n,); resid : (C, n).
+    group : (C,) group of each cell; by_group : (C,) cells in group order; gstart, gend : (G,)
+        each group's slice of by_group.
+    qlo, qhi : (G, n) the union query box of each group (widened by the rounding slack);
+    first, runs : (G,) its run in the template sorted by ``key``.
+    cost : int, offsets the query examines at most (group runs, then each cell its group's).
+    """
+
+    Dt: np.ndarray
+    order: np.ndarray
+    key: int
+    kr: np.ndarray
+    resid: np.ndarray
+    group: np.ndarray
+    by_group: np.ndarray
+    gstart: np.ndarray
+    gend: np.ndarray
+    qlo: np.ndarray
+    qhi: np.ndarray
+    first: np.ndarray
+    runs: np.ndarray
+    cost: int
+
+    @classmethod
+    def of(cls, Dt: np.ndarray, kr: np.ndarray, resid: np.ndarray) -> _Groups:
+        C = len(resid)
+        span = Dt.max(axis=0) - Dt.min(axis=0)
+        key = int(np.argmin(kr / np.maximum(span, 1e-300)))
+        order = np.argsort(Dt[:, key], kind="stable")
+        Dt = Dt[order]
+        cell_box = np.floor(resid / (GROUP_SHARE * kr)).astype(np.int64)
+        _, group = np.unique(cell_box, axis=0, return_inverse=True)
+        group = group.reshape(-1)
+        by_group = np.argsort(group, kind="stable")
+        gstart = np.flatnonzero(np.concatenate([[True], np.diff(group[by_group]) != 0]))
+        gend = np.append(gstart[1:], C)
+        rs = resid[by_group]
+        slack = 1e-9 * (1.0 + np.abs(Dt).max() + np.abs(resid).max() + kr.max())
+        qlo = np.minimum.reduceat(rs, gstart, axis=0) - kr - slack
+        qhi = np.maximum.reduceat(rs, gstart, axis=0) + kr + slack
+        dk = np.ascontiguousarray(Dt[:, key])
+        first = np.searchsorted(dk, qlo[:, key], side="left")
+        runs = np.searchsorted(dk, qhi[:, key], side="right") - first
+        cost = int(runs.sum() + (runs * (gend - gstart)).sum())
+        return cls(Dt, order, key, kr, resid, group, by_group, gstart, gend, qlo, qhi, first,
+                   runs, cost)
+
+
+def _template_query(g: _Groups):
+    """Every (cell p, template row k) with ``|Dt_k - resid_p| <= kr`` (all axes), in chunks.
 
     A plain scan reads, per cell, the run of the template sorted by its most selective axis and
     tests the others: ~1e8 offsets per family on UAV 3D for ~1e6 kept. Here cells whose residues
@@ -271,46 +456,23 @@ def _template_query(Dt: np.ndarray, kr: np.ndarray, resid: np.ndarray):
     Every chunk examines at most ``CHUNK_CANDIDATES`` offsets (or one group's or cell's, if it
     alone has more).
 
-    Parameters
-    ----------
-    Dt : (T, n) the template's offsets in z units; kr : (n,) > 0 query half-widths.
-    resid : (C, n) the cells' query centres.
-
     Yields
     ------
     own : (k,) int64 cells; k : (k,) int64 template rows; scanned : int, the most offsets the
     chunk held at once.
     """
-    C, n = resid.shape
-    span = Dt.max(axis=0) - Dt.min(axis=0)
-    key = int(np.argmin(kr / np.maximum(span, 1e-300)))
-    order = np.argsort(Dt[:, key], kind="stable")
-    Dt = Dt[order]
-    dk = np.ascontiguousarray(Dt[:, key])
-    cell_box = np.floor(resid / (GROUP_SHARE * kr)).astype(np.int64)
-    _, group = np.unique(cell_box, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    by_group = np.argsort(group, kind="stable")  # cells, grouped
-    gstart = np.flatnonzero(np.concatenate([[True], np.diff(group[by_group]) != 0]))
-    gend = np.append(gstart[1:], C)
-    rs = resid[by_group]
-    slack = 1e-9 * (1.0 + np.abs(Dt).max() + np.abs(resid).max() + kr.max())
-    qlo = np.minimum.reduceat(rs, gstart, axis=0) - kr - slack  # (G, n) union query boxes
-    qhi = np.maximum.reduceat(rs, gstart, axis=0) + kr + slack
-    del rs
-    first = np.searchsorted(dk, qlo[:, key], side="left")
-    runs = np.searchsorted(dk, qhi[:, key], side="right") - first
+    Dt, kr, resid, runs = g.Dt, g.kr, g.resid, g.runs
     for g0, g1 in _spans(runs):
         gown = np.repeat(np.arange(g0, g1), runs[g0:g1])
-        k = ranges(first[g0:g1], runs[g0:g1])
-        ok = np.all((Dt[k] >= qlo[gown]) & (Dt[k] <= qhi[gown]), axis=1)
+        k = ranges(g.first[g0:g1], runs[g0:g1])
+        ok = np.all((Dt[k] >= g.qlo[gown]) & (Dt[k] <= g.qhi[gown]), axis=1)
         scan_groups = len(k)
         glen = np.bincount(gown[ok] - g0, minlength=g1 - g0)
         gk = k[ok]
         del gown, k, ok
         gptr = np.concatenate([[0], np.cumsum(glen)[:-1]])
-        cells = by_group[gstart[g0]:gend[g1 - 1]]  # the cells of these groups
-        local = group[cells] - g0  # their group among these (group ids are 0..G-1)
+        cells = g.by_group[g.gstart[g0]:g.gend[g1 - 1]]  # the cells of these groups
+        local = g.group[cells] - g0  # their group among these (group ids are 0..G-1)
         cnt = glen[local]
         for s, e in _spans(cnt):
             own = np.repeat(cells[s:e], cnt[s:e])
@@ -321,7 +483,7 @@ def _template_query(Dt: np.ndarray, kr: np.ndarray, resid: np.ndarray):
             keep = np.all(d <= kr, axis=1)
             scanned = max(scan_groups, len(kk))
             del d
-            yield own[keep], order[kk[keep]], scanned
+            yield own[keep], g.order[kk[keep]], scanned
 
 
 def _spans(sizes: np.ndarray):
@@ -464,6 +626,9 @@ def anchor_box(grid: Grid, targets: TargetSets, f: int,
 
 #: Cells whose candidates :func:`count_candidates` counts at once.
 COUNT_CHUNK_CELLS = 1 << 18
+#: Template offsets per chunk of cells up to which a square B's candidates are counted exactly
+#: (:func:`candidate_counts`); beyond, the points of the anchor boxes (an upper bound).
+COUNT_EXACT_MAX = 300_000_000
 
 
 @dataclass(frozen=True)
@@ -492,8 +657,9 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
                      active: np.ndarray) -> CandidateCount:
     """Count the candidate pairs :func:`enabled_actions` generates, exactly, in chunks of
     ``COUNT_CHUNK_CELLS`` cells (memory O(chunk)): a square B's candidates by the build's own
-    :func:`candidate_anchors` (about as many operations as there are candidates, thanks to the
-    grouped template query), a wide B's as the points of their boxes."""
+    template query (:func:`candidate_counts`: per decoupled block, then multiplied; at most
+    ``COUNT_EXACT_MAX`` offsets examined per chunk, beyond that the points of the anchor boxes,
+    an upper bound), a wide B's as the points of their boxes."""
     cells = np.flatnonzero(active)
     G = system.G
     half_in = grid.width * (0.5 - SHRINK)
@@ -520,13 +686,12 @@ def count_candidates(grid: Grid, system: LinearSystem, targets: TargetSets,
         held = {}
         for f in range(F):
             a_lo, a_hi = anchor_box(grid, targets, f, boxes)
-            if _exact_candidates(system):
-                counts = np.zeros(len(c), np.int64)
-                for owner, _, scanned in candidate_anchors(grid, system, targets, f, z0, radius,
-                                                           tol, a_lo, a_hi):
-                    counts += np.bincount(owner, minlength=len(c))
-                    scan[f] = max(scan[f], scanned)
-            else:
+            exact = candidate_counts(grid, system, targets, f, z0, radius, tol, a_lo, a_hi,
+                                     COUNT_EXACT_MAX)
+            if exact is not None:
+                counts = exact[0]
+                scan[f] = max(scan[f], exact[1])
+            else:  # a wide B, or too many to count: the points of the boxes
                 counts = np.prod(np.maximum(a_hi - a_lo + 1, 0), axis=1)
                 scan[f] = max(scan[f], min(int(counts.sum()),
                                            max(CHUNK_CANDIDATES, int(counts.max(initial=0)))))
