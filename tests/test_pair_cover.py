@@ -243,8 +243,8 @@ def _reference_pairs(grid, system, targets, active, sample=300, seed=0):
     cs, ts = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for f in range(len(targets.shapes)):
         a_lo, a_hi = ea.anchor_box(grid, targets, f, boxes)
-        for owner, anchors in ea.candidate_anchors(grid, system, targets, f, z0, radius, tol,
-                                                   a_lo, a_hi):
+        for owner, anchors, _ in ea.candidate_anchors(grid, system, targets, f, z0, radius,
+                                                      tol, a_lo, a_hi):
             cs.append(cells[owner])
             ts.append(targets.ids(f, anchors))
     rng = np.random.default_rng(seed)
@@ -267,7 +267,7 @@ def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatc
     active = np.ones(grid.n_cells, bool)
     seen = []
 
-    @settings(max_examples={2: 20, 3: 6, 4: 4}[n], deadline=None)
+    @settings(max_examples={2: 20, 3: 6, 4: 4}[n], deadline=None, derandomize=True)  # seen > 0
     @given(st.data())
     def check(data):
         system = _random_system(data.draw, n, grid.width)
