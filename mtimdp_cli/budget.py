@@ -220,7 +220,7 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
         if m == 1:
             ops += pairs * OPS_PER_STP_COORD * (n + K)
             decide = pre
-        elif closed:  # at worst 2K crossed facets per pair, 2K (K + 1) greedy steps each
+        elif closed:  # memory: at worst 2K crossed facets per pair, 2K (K + 1) greedy steps each
             decide = pre + piece * (2 * K) ** 2 * (K + 1) * 8.0 * 3 + piece * K * 8.0 * 12
             ops += pairs * ea.closed_form_ops(K)
         else:

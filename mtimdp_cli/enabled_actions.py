@@ -527,10 +527,18 @@ def closed_form_step(K: int) -> int:
     return max(1, CHUNK_ELEMENTS // (4 * K * (K + 1)))
 
 
+#: Facets of its first box a pair's cell crosses, as charged by :func:`closed_form_ops`: at
+#: most 2K, but a cell next to both members' Pre sets crosses one or two; with 2 the work
+#: estimate is 1.5-3.3x the measured time on spacecraft and UAV 3D MTP (benchmarks/README.md,
+#: "Build estimate"), with 2K it was 10-30x.
+CROSSED_FACETS = 2
+
+
 def closed_form_ops(K: int) -> float:
     """Elementary operations per pair of the closed-form test (for :mod:`budget`): the box
-    tests plus, per crossed facet (at most 2K), ``2K (K + 1)`` greedy steps of 4 operations."""
-    return 24.0 * K + 2 * K * 2 * K * (K + 1) * 4.0
+    tests plus, per crossed facet (``CROSSED_FACETS``), ``2K (K + 1)`` greedy steps of 4
+    operations."""
+    return 24.0 * K + CROSSED_FACETS * 2 * K * (K + 1) * 4.0
 
 
 def point_axes(radius: np.ndarray, tol: float) -> np.ndarray:

@@ -13,7 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mtimdp_cli.abstraction import build_abstraction, grid_of, system_of
-from mtimdp_cli.budget import OPS_PER_SECOND, Budget, BudgetError, actions_estimate, check_build
+from mtimdp_cli.budget import (
+    OPS_PER_SECOND,
+    WORK_LIMIT,
+    Budget,
+    BudgetError,
+    actions_estimate,
+    check_build,
+)
 from mtimdp_cli.config import load_config
 from mtimdp_cli.enabled_actions import enabled_actions, lattice_count, zonotope_volume
 from mtimdp_cli.partition import label_cells
@@ -114,6 +121,19 @@ def test_spacecraft_stp_fits_the_default_limits():
     with pytest.raises(BudgetError) as err:  # a tight limit: refused on memory, with the figure
         check_build(cfg, "stp", Budget(1 << 30))
     assert "needs about 2.27 GB of memory" in str(err.value)
+
+
+def test_spacecraft_mtp_is_counted_exactly_and_passes():
+    """DynAbs's partition, MTP: the template query counts the build's 102,293,875 candidates
+    (its anchor boxes held 5.5e10, "139 GB", refused); the enabled pairs (63,371,853 measured)
+    are bounded; the memory bound holds the measured 14.0 GB peak of the whole build; the work
+    is above the 194-261 s the enabled actions took and under the limit."""
+    cfg = load_config(DYN / "spacecraft.yaml")
+    est = actions_estimate(cfg, "mtp")
+    assert est.pairs == 102_293_875  # = the build's candidate_pairs (benchmarks/README.md)
+    assert 63_371_853 <= est.enabled <= est.pairs
+    assert 14.0e9 < est.nbytes < 20e9
+    assert 194 < est.ops / OPS_PER_SECOND < 600 and est.ops < WORK_LIMIT  # check_build passes
 
 
 def _brute(H, lo, hi, blo, bhi):
