@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from mtimdp_cli.abstraction import build_abstraction, grid_of, system_of
 from mtimdp_cli.budget import (
+    DEFAULT_SHARE,
     OPS_PER_SECOND,
     WORK_LIMIT,
     Budget,
@@ -105,6 +106,10 @@ def test_estimate_bounds_the_measured_peak(path, method, over):
     assert peak <= est.nbytes <= 10 * peak, (peak, est.nbytes)
 
 
+#: The default memory limit on a 24 GiB machine with 85 % of it free.
+DEFAULT_24_GIB = int(DEFAULT_SHARE * 24 * 2**30 * 0.85)
+
+
 def test_spacecraft_stp_fits_the_default_limits():
     """DynAbs's 158,125-cell partition, STP: the template query counts 6,970,115 single-cell
     candidates (the single-target box gave 717,165,466, ~12 min of work, refused), a few more
@@ -116,8 +121,7 @@ def test_spacecraft_stp_fits_the_default_limits():
     assert 6_052_073 <= est.enabled <= est.pairs
     assert 1e9 < est.nbytes < 4e9
     assert est.ops / OPS_PER_SECOND < 60
-    limit = int(0.75 * 24 * 2**30 * 0.85)  # the default share of what a 24 GiB machine has free
-    check_build(cfg, "stp", Budget(limit))
+    check_build(cfg, "stp", Budget(DEFAULT_24_GIB))
     with pytest.raises(BudgetError) as err:  # a tight limit: refused on memory, with the figure
         check_build(cfg, "stp", Budget(1 << 30))
     assert "needs about 2.27 GB of memory" in str(err.value)
@@ -133,7 +137,8 @@ def test_spacecraft_mtp_is_counted_exactly_and_passes():
     assert est.pairs == 102_293_875  # = the build's candidate_pairs (benchmarks/README.md)
     assert 63_371_853 <= est.enabled <= est.pairs
     assert 14.0e9 < est.nbytes < 20e9
-    assert 194 < est.ops / OPS_PER_SECOND < 600 and est.ops < WORK_LIMIT  # check_build passes
+    assert 194 < est.ops / OPS_PER_SECOND < 600 and est.ops < WORK_LIMIT
+    check_build(cfg, "mtp", Budget(DEFAULT_24_GIB))  # the whole check passes: it builds by default
 
 
 def _brute(H, lo, hi, blo, bhi):
