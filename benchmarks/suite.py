@@ -217,6 +217,16 @@ def run_one(spec: str, method: str, kinds: tuple[str, ...] = KINDS,
     return res
 
 
+def keep_closed_loop(old: dict | None, new: dict | None) -> None:
+    """Carry the closed loop of ``old`` into ``new`` when ``new`` was measured without
+    ``--simulate`` and is the same model (same pairs, transitions and mean bound: the build is
+    deterministic), so that ``make bench`` loses no simulated figures."""
+    if old and new and "simulation" in old and "simulation" not in new and all(
+            k in new and old.get(k) == new[k]
+            for k in ("enabled_pairs", "transitions", "mean_bound")):
+        new["simulation"] = old["simulation"]
+
+
 def table(results: dict, dynabs: dict) -> list[str]:
     """Markdown table: one row per (model, method), DynAbs's figures beside the STP row. A row
     without an in-process measurement shows its ``recorded`` figures (a whole command timed by
@@ -301,7 +311,10 @@ def main(argv: list[str]) -> None:
         for method in methods.split(",") if methods else ("stp", "mtp"):
             print(f"suite: {spec} {method} {' '.join(kinds)}{' (simulate)' * simulate} ...",
                   file=sys.stderr, flush=True)
-            results[spec].setdefault(method, {}).update(run_one(spec, method, kinds, simulate))
+            entry = results[spec].setdefault(method, {})
+            new = run_one(spec, method, kinds, simulate)
+            keep_closed_loop(entry.get("in_process"), new.get("in_process"))
+            entry.update(new)
             RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     dynabs = json.loads(DYNABS.read_text()) if DYNABS.exists() else {}
     print("\n".join(table(results, dynabs)))

@@ -285,3 +285,22 @@ def test_candidate_filters_change_no_decision(name, method, monkeypatch):
     for key in ("choice_state", "choice_action", "sub_ptr", "sub_refs"):
         assert np.array_equal(getattr(fast, key), getattr(plain, key)), key
     assert fast.candidates < plain.candidates  # the box is tighter on these sheared systems
+
+
+def test_a_run_without_simulate_keeps_the_closed_loop_of_the_same_model():
+    """`make bench` (no --simulate) must not drop the suite's simulated figures, and must not
+    pin them on a different model."""
+    from benchmarks.suite import keep_closed_loop
+
+    sim = {"violations": 0, "starts": 500}
+    model = {"enabled_pairs": 1970, "transitions": 19092, "mean_bound": 0.4059}
+    new = {**model, "build_s": 0.02}
+    keep_closed_loop({**model, "build_s": 0.03, "simulation": sim}, new)
+    assert new["simulation"] == sim
+    other = {**model, "enabled_pairs": 1971}
+    keep_closed_loop({**model, "simulation": sim}, other)
+    assert "simulation" not in other
+    fresh = {**model, "simulation": {"violations": 1}}
+    keep_closed_loop({**model, "simulation": sim}, fresh)
+    assert fresh["simulation"] == {"violations": 1}
+    keep_closed_loop(None, new)  # nothing measured before
