@@ -251,6 +251,8 @@ def to_jsonable(x: Any) -> Any:
     if isinstance(x, (list, tuple)):
         return [to_jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
+        if x.dtype.kind in "biuf":  # tolist() gives Python scalars: nothing left to convert
+            return x.tolist()
         return to_jsonable(x.tolist())
     if isinstance(x, np.integer):
         return int(x)

@@ -766,3 +766,22 @@ def test_reports_never_overwrite_files_this_tool_did_not_write(tmp_path, command
     (out / ".mtimdp-reports").unlink()
     assert invoke(*args, "-q").exit_code == 2
     assert invoke(*args, "--force", "-q").exit_code == 0
+
+
+def test_arrays_become_the_same_json_as_element_by_element():
+    """solution.json holds arrays of 1e5 values: they are converted by one ``tolist()``; the
+    text must be what converting each element to a Python scalar gives."""
+    import numpy as np
+
+    from mtimdp_cli.output import to_jsonable
+
+    rng = np.random.default_rng(3)
+    for arr in (rng.random(1000), rng.integers(-5, 5, (7, 3)), rng.random(9) < 0.5,
+                np.array([0.1, -0.0, 1e-300, np.inf]), np.arange(4, dtype=np.uint8),
+                np.array([Path("a"), 1], dtype=object)):
+        by_element = [[v.item() if isinstance(v, np.generic) else
+                       str(v) if isinstance(v, Path) else v for v in row]
+                      for row in np.atleast_2d(arr)]
+        if arr.ndim == 1:
+            by_element = by_element[0]
+        assert json.dumps(to_jsonable({"x": arr})) == json.dumps({"x": by_element})
