@@ -184,6 +184,44 @@ def test_export_is_deterministic_and_rmdp_adds_intermediate_states(di, tmp_path)
     assert len(lab) == 1 + 122, "intermediate states carry no label"
 
 
+def reference_tra(m: IMDP) -> str:
+    """The .tra of an encoded model, one transition at a time (the exporter's independent
+    twin: no pooling of entry texts, no chunks)."""
+    lines = [f"{m.n_states} {m.n_choices} {m.n_transitions}\n"]
+    for c in range(m.n_choices):
+        s = int(m.choice_state[c])
+        k = c - int(m.state_ptr[s])
+        a = int(m.choice_action[c])
+        label = {-1: "absorb", -2: "sub"}.get(a, f"a{a}")
+        r = int(m.choice_row[c])
+        for j in range(int(m.row_ptr[r]), int(m.row_ptr[r + 1])):
+            lines.append(f"{s} {k} {int(m.cols[j])} [{float(m.lo[j])!r},{float(m.hi[j])!r}] "
+                         f"{label}\n")
+    return "".join(lines)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(m=random_imdp(subregions=True, zeros=True), model_kind=st.sampled_from(["imdp", "rmdp"]),
+       chunk=st.sampled_from([1, 2, 5, 1 << 14]))
+def test_tra_text_equals_a_line_by_line_writer(m, model_kind, chunk, tmp_path):
+    from mtimdp_cli.solvers.explicit import choice_labels, choice_local, choice_text, entry_texts
+
+    enc = explicit_model(m, model_kind, DEFAULT_EPS).model
+    exp = export_prism(m, tmp_path, "m", 3, model=model_kind)
+    assert exp.tra.read_text() == reference_tra(enc)
+    # Any piece size gives the same text.
+    labels = choice_labels(enc.choice_action)
+    pre = [f"{s} {k} " for s, k in zip(enc.choice_state.tolist(), choice_local(enc).tolist(),
+                                       strict=True)]
+    post = [f" {label}\n" for label in labels]
+    pieces = list(choice_text(enc, entry_texts(enc, "{c} [{lo},{hi}]"), pre, post,
+                              chunk_entries=chunk))
+    assert "".join(pieces) == reference_tra(enc).split("\n", 1)[1]
+    if chunk == 1:  # a piece ends after the choice that reaches the size
+        assert len(pieces) == enc.n_choices
+
+
 def test_export_rejects_bad_arguments(di, tmp_path):
     with pytest.raises(ModelError, match="eps must be > 0"):
         export_prism(di, tmp_path, "m", 5, eps=0.0)

@@ -230,64 +230,80 @@ def _fmt(x: np.ndarray) -> list[str]:
     return texts[inverse.ravel()].tolist()
 
 
-def choice_blocks(m: IMDP, labels: list[str], line: str, entry: str = "{c} [{lo},{hi}]",
-                  choice_head: str = "", chunk: int = 65536, chunk_entries: int = 1 << 17
-                  ) -> Iterator[list[tuple[int, str]]]:
-    """Text of every choice, one string per choice, in chunks of choices.
+def entry_texts(m: IMDP, entry: str) -> list[str]:
+    """Text of every pooled row entry that some choice uses (``""`` for the others).
 
     Parameters
     ----------
     m : IMDP
         An encoded model.
-    labels : list of str
-        Action label text of each choice.
-    line : str
-        Format of one transition line with fields ``{s}`` (state), ``{k}`` (choice index within
-        the state), ``{label}`` and ``{entry}``.
     entry : str
-        Format of a successor entry with fields ``{c}``, ``{lo}``, ``{hi}``. It is formatted
-        once per pooled row entry, so the work per transition is one string copy.
-    choice_head : str
-        Format written once before the lines of each choice (fields ``{s}``, ``{k}``,
-        ``{label}``).
-    chunk, chunk_entries : int
-        A chunk ends after ``chunk`` choices or once it holds ``chunk_entries`` transitions:
-        writing a file in pieces of a few MB is several times faster than in one huge string.
+        Format of one successor entry, fields ``{c}``, ``{lo}``, ``{hi}``; numbers as
+        :func:`_fmt` writes them. Each pooled entry is formatted once, however many choices
+        list its row.
 
-    Yields
-    ------
-    list of (state, text)
+    Returns
+    -------
+    list of str, one per pooled entry (length ``len(m.cols)``).
     """
-    head, tail = line.split("{entry}")
-    # Entries of the rows some choice uses (other pooled rows are never written).
     used = np.zeros(m.n_rows, bool)
     used[m.choice_row] = True
     e_used = np.repeat(used, m.row_lengths)
     texts = [entry.format(c=c, lo=a, hi=b) for c, a, b in zip(
         map(str, m.cols[e_used].tolist()), _fmt(m.lo[e_used]), _fmt(m.hi[e_used]), strict=True)]
-    entries = np.empty(len(m.cols), dtype=object)
-    entries[e_used] = texts
-    entries = entries.tolist()
-    cs = m.choice_state
-    local = (np.arange(m.n_choices) - m.state_ptr[cs]).tolist()
+    out = np.full(len(m.cols), "", dtype=object)
+    out[e_used] = texts
+    return out.tolist()
+
+
+def choice_text(m: IMDP, entries: list[str], pre: list[str] | str, post: list[str] | str,
+                first: list[str] | None = None, chunk_entries: int = 1 << 14) -> Iterator[str]:
+    """The text of every choice, in order, in pieces of about ``chunk_entries`` transitions.
+
+    Choice ``c`` is written as ``first[c]``, then one line ``pre[c] + entry + post[c]`` per
+    entry of its row: the work per transition is one string copy inside ``str.join``.
+
+    Parameters
+    ----------
+    m : IMDP
+        An encoded model (C choices).
+    entries : list of str
+        Text of each pooled entry (:func:`entry_texts`).
+    pre, post : list of C str, or one str for every choice
+        What goes before and after each entry of a choice.
+    first : list of C str, optional
+        Written once before the lines of each choice.
+    chunk_entries : int
+        A piece ends once it holds this many transitions. Pieces of about 1 MB are reused by
+        the allocator; pieces of 8 MB (``1 << 17``) cost a fresh process twice the time
+        (0.45-0.56 s against 0.17-0.25 s for the 2.3M-transition .tra of the 44x44 STP model),
+        in page faults of freshly mapped memory.
+
+    Yields
+    ------
+    str
+    """
+    C = m.n_choices
     starts = m.row_ptr[m.choice_row]
     ends = m.row_ptr[m.choice_row + 1]
-    # Chunk boundaries: every ``chunk`` choices and every ``chunk_entries`` transitions.
     done = np.cumsum(ends - starts) // max(chunk_entries, 1)
-    cuts = np.flatnonzero(np.diff(done)) + 1
-    bounds = np.union1d(np.concatenate([cuts, np.arange(0, m.n_choices, chunk)]),
-                        [m.n_choices]).tolist()
-    starts, ends, states = starts.tolist(), ends.tolist(), cs.tolist()
-    for lo_c, hi_c in zip([0] + bounds[:-1], bounds, strict=True):
-        if hi_c == lo_c:
+    bounds = [0, *(np.flatnonzero(np.diff(done)) + 1).tolist(), C]
+    starts, ends = starts.tolist(), ends.tolist()
+    if first is None:
+        first = [""] * C
+    shared = isinstance(pre, str) and isinstance(post, str)
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        if a == b:
             continue
-        out = []
-        for c in range(lo_c, hi_c):
-            s, k, lab = states[c], local[c], labels[c]
-            pre = head.format(s=s, k=k, label=lab)
-            post = tail.format(s=s, k=k, label=lab)
-            first = choice_head.format(s=s, k=k, label=lab) + pre if choice_head else pre
-            out.append((s, first + (post + pre).join(entries[starts[c]:ends[c]]) + post))
-        yield out
+        if shared:
+            head, sep = pre, post + pre
+            yield "".join([f + head + sep.join(entries[i:j]) + post for f, i, j in zip(
+                first[a:b], starts[a:b], ends[a:b], strict=True)])
+        else:
+            yield "".join([f + p + (q + p).join(entries[i:j]) + q for f, p, q, i, j in zip(
+                first[a:b], pre[a:b], post[a:b], starts[a:b], ends[a:b], strict=True)])
 
 
+def choice_local(m: IMDP) -> np.ndarray:
+    """(C,) index of each choice among its state's choices (PRISM's choice column)."""
+    return np.arange(m.n_choices) - m.state_ptr[m.choice_state]

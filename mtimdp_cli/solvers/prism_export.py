@@ -19,8 +19,10 @@ from . import EXPORT_ROOT
 from .explicit import (
     DEFAULT_EPS,
     Explicit,
-    choice_blocks,
     choice_labels,
+    choice_local,
+    choice_text,
+    entry_texts,
     explicit_model,
 )
 from .solution import check_horizon
@@ -155,10 +157,13 @@ def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
 def write_tra(m: IMDP, path: Path) -> None:
     """The ``.tra`` file of an encoded model (every state has a choice)."""
     labels = choice_labels(m.choice_action)
+    pre = [f"{s} {k} " for s, k in zip(m.choice_state.tolist(), choice_local(m).tolist(),
+                                       strict=True)]
+    post = [f" {label}\n" for label in labels]
     with open(path, "w", newline="\n") as fh:
         fh.write(f"{m.n_states} {m.n_choices} {m.n_transitions}\n")
-        for chunk in choice_blocks(m, labels, "{s} {k} {entry} {label}\n"):
-            fh.write("".join(text for _, text in chunk))
+        for text in choice_text(m, entry_texts(m, "{c} [{lo},{hi}]"), pre, post):
+            fh.write(text)
 
 
 #: The .sta variables of a grid's cell coordinates: ``cell1, ..., celln``.

@@ -38,7 +38,7 @@ import numpy as np
 from ..arrays import ranges
 from ..errors import BackendError, ModelError
 from ..imdp import IMDP
-from .explicit import Explicit, choice_blocks, choice_labels, explicit_model
+from .explicit import Explicit, choice_labels, choice_text, entry_texts, explicit_model
 from .solution import Solution, check_horizon
 
 POLICY_UNAVAILABLE = "unavailable: Storm gives no scheduler for bounded properties"
@@ -278,20 +278,12 @@ def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
         fh.write("// written by mtimdp\n@type: MDP\n@value_type: double-interval\n@parameters\n\n"
                  f"@reward_models\n\n@nr_states\n{m.n_states}\n@nr_choices\n{m.n_choices}\n"
                  "@model\n")
-        first_choice = m.state_ptr[:-1]
-        is_first = np.zeros(m.n_choices, bool)
-        is_first[first_choice[np.diff(m.state_ptr) > 0]] = True
-        starts = is_first.tolist()
-        idx = 0
-        for chunk in choice_blocks(m, choice_labels(m.choice_action), "\t\t{entry}\n",
-                                   entry="{c} : [{lo}, {hi}]", choice_head="\taction {label}\n"):
-            parts = []
-            for s, text in chunk:
-                if starts[idx]:
-                    parts.append(f"state {s}{state_text[s]}\n")
-                parts.append(text)
-                idx += 1
-            fh.write("".join(parts))
+        first = [f"\taction {label}\n" for label in choice_labels(m.choice_action)]
+        for s in np.flatnonzero(np.diff(m.state_ptr) > 0).tolist():
+            c = int(m.state_ptr[s])
+            first[c] = f"state {s}{state_text[s]}\n" + first[c]
+        for text in choice_text(m, entry_texts(m, "{c} : [{lo}, {hi}]"), "\t\t", "\n", first):
+            fh.write(text)
     tmp.replace(path)
     if horizon is not None:
         K = check_horizon(horizon)
