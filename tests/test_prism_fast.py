@@ -32,6 +32,11 @@ def both(raw: bytes, monkeypatch) -> tuple:
         mp.setattr(prism_fast, "MIN_BYTES", 0)
         fast = prism_read._parse_tra(Path("m.tra"), raw)
     with monkeypatch.context() as mp:
+        mp.setattr(prism_fast, "MIN_BYTES", 0)
+        mp.setattr(prism_fast, "_parts", lambda size: 3)
+        split = prism_read._parse_tra(Path("m.tra"), raw)
+    assert_same(split, fast)
+    with monkeypatch.context() as mp:
         mp.setattr(prism_fast, "MIN_BYTES", 1 << 62)
         slow = prism_read._parse_tra(Path("m.tra"), raw)
     return fast, slow
@@ -48,6 +53,24 @@ def assert_same(fast, slow) -> None:
             assert a == b, name
 
 
+def assert_same_in_pieces(raw: bytes, parts=(2, 3, 5)) -> dict | None:
+    """Read in several pieces (threads), the columns are those of one piece, bit for bit."""
+    buf = np.frombuffer(raw, np.uint8)
+    whole = prism_fast.parse(buf, 1)
+    for p in parts:
+        split = prism_fast.parse(buf, p)
+        assert (split is None) == (whole is None)
+        if whole is not None:
+            assert split.keys() == whole.keys()
+            for key, value in whole.items():
+                if isinstance(value, np.ndarray):
+                    assert value.dtype == split[key].dtype, key
+                    assert value.tobytes() == split[key].tobytes(), (p, key)
+                else:
+                    assert value == split[key], (p, key)
+    return whole
+
+
 def test_same_columns_on_the_suites_files(tmp_path, monkeypatch):
     cfg = load_config(CONFIGS / "double_integrator.yaml").replace(cells=(11, 11))
     ab = build_abstraction(cfg, "mtp")
@@ -57,13 +80,32 @@ def test_same_columns_on_the_suites_files(tmp_path, monkeypatch):
     for raw in texts:
         fast, slow = both(raw, monkeypatch)
         assert_same(fast, slow)
+        assert_same_in_pieces(raw)
     assert fast.lo.tolist() == [1.0, 1.0, 0.1, 0.6, 0.05, 0.2, 0.5, 0.5, 0.1]
+
+
+def test_pieces_number_lines_and_labels_as_the_whole_file():
+    """Labels first seen in a later piece keep the file's order of first appearance; a first
+    piece of comments only (no header) and comment-only pieces fall back or pass through."""
+    head = "".join(f"# comment {i}\n" for i in range(30)) + "3 2 8\n"
+    body = ("0 0 0 [0.5,0.5] b\n0 0 1 0.5 b\n# mid\n\n1 0 1 1 c\n"
+            + "# pad\n" * 20 + "2 0 0 0.25 a\n2 0 2 0.75 a\n2 1 2 1\n2 2 0 [0.1,0.2] b\n"
+            "2 2 1 [0.8,0.9] b\n")
+    for text in (head + body, "3 2 8\n" + body, head + body.replace("\n", "\r\n")):
+        whole = assert_same_in_pieces(text.encode(), parts=(2, 3, 4, 7, 40))
+        assert whole["label_names"] == [b"b", b"c", b"a", b""]
+        assert whole["label"].tolist() == [0, 0, 1, 2, 2, 3, 0, 0]
+        assert whole["src"].tolist() == [0, 0, 1, 2, 2, 2, 2, 2]
+    lines = whole["line"].tolist()
+    assert lines[:4] == [32, 33, 36, 57], lines  # 30 comments, the header, "# mid", a blank
+    assert len(prism_fast._pieces(np.frombuffer(b"1 1 1\n0 0 0 1\n", np.uint8), 9)) == 2
 
 
 @pytest.mark.parametrize("text, line, message", BAD_TRA)
 def test_malformed_files_keep_their_message(tmp_path, monkeypatch, text, line, message):
     tra = write_model(tmp_path, text)
     monkeypatch.setattr(prism_fast, "MIN_BYTES", 0)
+    monkeypatch.setattr(prism_fast, "_parts", lambda size: 3)
     with pytest.raises(InputError) as err:
         prism_read.read_prism(tra)
     assert str(err.value) == f"{tra}:{line}: {message}"
@@ -137,6 +179,7 @@ def test_random_files_read_the_same(monkeypatch, lines, comments, crlf, blank):
     assert_same(fast, slow)
     direct = prism_fast.parse(np.frombuffer(raw, np.uint8))
     assert direct is not None and np.array_equal(direct["lo"], slow.lo)
+    assert_same_in_pieces(raw)
 
 
 def test_pow10_table_is_exact():

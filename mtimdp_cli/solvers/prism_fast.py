@@ -68,45 +68,106 @@ def pow10_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (np.array(hi, np.uint64), np.array(lo, np.uint64), np.array(shift, np.int64))
 
 
-def parse(buf: np.ndarray) -> dict | None:
+def parse(buf: np.ndarray, parts: int | None = None) -> dict | None:
     """Columns of a ``.tra`` file, or None when the fast path does not apply.
 
     Parameters
     ----------
     buf : (B,) uint8
         The whole file.
+    parts : int, optional
+        Read the file in this many pieces of whole lines, one thread each (the compiled pass
+        releases the GIL). Default: one per usable CPU for files of at least
+        ``SPLIT_MIN_BYTES``, else one. The columns are the same whatever the number.
 
     Returns
     -------
     dict or None
         ``header`` (S, C, T, header line); ``src, choice, dst`` (T,) int64; ``lo, hi`` (T,)
         float64; ``label`` (T,) int64 code into ``label_names`` (list of bytes, ``b""`` = no
-        label); ``line`` (T,) int64 1-based line numbers. The arrays own their data when the
-        header's transition count is right.
+        label, in order of first appearance); ``line`` (T,) int64 1-based line numbers. The
+        arrays own their data when the header's transition count is right.
     """
     k = _kernels()
     cap = _capacity(buf)
+    pieces = _pieces(buf, _parts(len(buf)) if parts is None else parts)
+    # Each piece's first slot and line number: every line but blanks, comments and the header
+    # is a transition, so counting the lines of the pieces before it tells both.
+    counts = _threaded(lambda a, b: k["count"](buf, a, b), pieces[:-1])
+    first = np.cumsum([0, *(c for c, _ in counts)]) - (np.arange(len(pieces)) > 0)
+    line0 = np.cumsum([0, *(ln for _, ln in counts)])
+    limit = np.minimum([*first[1:], cap], cap)
+    if np.any(first < 0):  # no header in the first piece
+        return parse(buf, 1)
     cols = {name: np.empty(cap, np.int64) for name in ("src", "choice", "dst", "label", "line")}
     cols["lo"], cols["hi"] = np.empty(cap, np.float64), np.empty(cap, np.float64)
     header = np.zeros(4, np.int64)
-    n, n_lab, lab_start, lab_len, n_redo, redo = k["scan"](
-        buf, cols["src"], cols["choice"], cols["dst"], cols["lo"], cols["hi"], cols["label"],
-        cols["line"], header)
-    if n < 0:
-        return None
-    if n_redo:  # numbers the exact integer path leaves to float() (rare)
-        raw = buf.tobytes()
-        for s, e, slot in redo[:n_redo].tolist():
+    results = _threaded(lambda i, a, b: k["scan"](
+        buf, a, b, first[i], limit[i], line0[i], i > 0, cols["src"], cols["choice"],
+        cols["dst"], cols["lo"], cols["hi"], cols["label"], cols["line"], header),
+        [(i, a, b) for i, (a, b) in enumerate(pieces)])
+    ends = np.array([r[0] for r in results])
+    if ends.min() < 0 or not np.array_equal(ends[:-1], first[1:]):
+        return parse(buf, 1) if len(pieces) > 1 else None
+    n = int(ends[-1])
+    names: dict[bytes, int] = {}
+    for a, b, (_, n_lab, lab_start, lab_len, n_redo, redo) in zip(first, ends, results,
+                                                                  strict=True):
+        # The piece's own label codes to the file's (in order of first appearance).
+        code = np.array([names.setdefault(buf[s:s + ln].tobytes(), len(names)) for s, ln in zip(
+            lab_start[:n_lab].tolist(), lab_len[:n_lab].tolist(), strict=True)], np.int64)
+        if not np.array_equal(code, np.arange(n_lab)):
+            cols["label"][a:b] = code[cols["label"][a:b]]
+        for s, e, slot in redo[:n_redo].tolist():  # numbers left to float() (rare)
             if slot < cap:
-                cols["lo"][slot] = float(raw[s:e])
+                cols["lo"][slot] = float(buf[s:e].tobytes())
             else:
-                cols["hi"][slot - cap] = float(raw[s:e])
+                cols["hi"][slot - cap] = float(buf[s:e].tobytes())
     if n < cap:  # the header's count was wrong (reported by the caller): views will do
         cols = {name: arr[:n] for name, arr in cols.items()}
     cols["header"] = tuple(int(x) for x in header)
-    cols["label_names"] = [buf[s:s + ln].tobytes() for s, ln in zip(
-        lab_start[:n_lab].tolist(), lab_len[:n_lab].tolist(), strict=True)]
+    cols["label_names"] = list(names)
     return cols
+
+
+#: Files from this size on are read in one piece per usable CPU (at most ``MAX_PARTS``).
+SPLIT_MIN_BYTES = 64 << 20
+MAX_PARTS = 8
+
+
+def _parts(size: int) -> int:
+    if size < SPLIT_MIN_BYTES:
+        return 1
+    import os
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cpus or 1, MAX_PARTS))
+
+
+def _pieces(buf: np.ndarray, parts: int) -> list[tuple[int, int]]:
+    """``[(0, c_1), (c_1, c_2), ..., (c_(P-1), len(buf))]``: each cut just after the first
+    newline at or after ``i * len(buf) / P``, so every piece holds whole lines (fewer pieces
+    when there are fewer lines)."""
+    B = len(buf)
+    cuts = [0]
+    for i in range(1, max(parts, 1)):
+        at = max(i * B // parts, cuts[-1])
+        nl = np.flatnonzero(buf[at:at + (1 << 20)] == 10)  # lines are far shorter than 1 MB
+        if len(nl) and at + nl[0] + 1 < B:
+            cuts.append(int(at + nl[0] + 1))
+    cuts = [*dict.fromkeys(cuts), B]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+def _threaded(fn, jobs: list) -> list:
+    """``[fn(*job) for job in jobs]``, one thread per job beyond the first."""
+    if len(jobs) <= 1:
+        return [fn(*job) for job in jobs]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(jobs) - 1) as pool:
+        rest = [pool.submit(fn, *job) for job in jobs[1:]]
+        return [fn(*jobs[0]), *(f.result() for f in rest)]
 
 
 def group_check(d, S: int) -> tuple:
@@ -393,10 +454,15 @@ def _blanks_py(buf, i, B):  # pragma: no cover - compiled
     return i
 
 
-def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cover - compiled
-    """Fill the columns. Returns ``(n, n_labels, label_start, label_len, n_redo, redo)``;
-    ``n = -1``: give up (the numpy tokenizer reads the file)."""
-    B = buf.shape[0]
+def _scan_py(buf, start, end, n0, limit, lineno0, have_header, src, ch, dst, lo, hi, label,
+             line, header):  # pragma: no cover - compiled
+    """Fill the columns from the lines of ``buf[start:end]`` (whole lines), writing slots
+    ``n0, n0 + 1, ...`` below ``limit``; the first line is number ``lineno0 + 1``, and unless
+    ``have_header`` the first line that is neither blank nor a comment is the header. Returns
+    ``(n, n_labels, label_start, label_len, n_redo, redo)`` with ``n`` the slot after the last
+    one written and label codes of this range's own table; ``n = -1``: give up (the numpy
+    tokenizer reads the file)."""
+    B = end
     cap = src.shape[0]
     # Distinct labels (open addressing, grown at half load).
     lab_start = np.empty(16, np.int64)
@@ -408,10 +474,9 @@ def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cove
     redo = np.empty((64, 3), np.int64)  # start, end, slot: n (lo) or cap + n (hi)
     n_redo = 0
     fail = (-1, 0, lab_start, lab_len, 0, redo)
-    pos = 0
-    lineno = 0
-    n = 0
-    have_header = False
+    pos = start
+    lineno = lineno0
+    n = n0
     while pos < B:
         lineno += 1
         i = pos
@@ -439,7 +504,7 @@ def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cove
                 v = v * 10 + (c - 48)
                 i += 1
             if have_header:
-                if n >= cap:
+                if n >= limit:
                     return fail
                 if t == 0:
                     src[n] = v
@@ -561,6 +626,24 @@ def _scan_py(buf, src, ch, dst, lo, hi, label, line, header):  # pragma: no cove
     return n, n_lab, lab_start, lab_len, n_redo, redo
 
 
+def _count_py(buf, start, end):  # pragma: no cover - compiled
+    """``(content, lines)`` of the whole lines in ``buf[start:end]``: lines that are neither
+    blank nor a ``#`` comment, and all lines."""
+    content = 0
+    lines = 0
+    at_start = True  # no character above a blank yet on this line
+    for i in range(start, end):
+        c = buf[i]
+        if c == 10:
+            lines += 1
+            at_start = True
+        elif at_start and c > 32:
+            at_start = False
+            if c != 35:
+                content += 1
+    return content, lines
+
+
 _P_HI = _P_LO = _P_S = None  # the table, set in _kernels
 _mul64 = _mul64_py  # replaced by their compiled versions in _kernels
 _round53 = _round53_py
@@ -585,5 +668,5 @@ def _kernels() -> dict:  # pragma: no cover - compiled
     for name in ("_mul64", "_round53", "_to_double", "_long_significand", "_number", "_redo",
                  "_label_hash", "_blanks"):
         g[name] = jit(g[name + "_py"])
-    return {"scan": jit(_scan_py), "row_hash": jit(_row_hash_py),
+    return {"scan": jit(_scan_py), "count": jit(_count_py), "row_hash": jit(_row_hash_py),
             "group_check": jit(_group_check_py), "to_double": g["_to_double"]}
