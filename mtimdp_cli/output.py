@@ -265,8 +265,26 @@ def to_jsonable(x: Any) -> Any:
     return x
 
 
+def json_text(data: Any) -> str:
+    """JSON text indented like ``json.dumps(indent=2)``, except that a list of plain values
+    stays on one line. Python's C encoder does not indent, so per-state lists of a large model
+    (``lower``, ``upper``) would go through its pure-Python encoder otherwise: 0.2 s for two
+    lists of 50,001 floats, against 0.02 s."""
+    return _json(to_jsonable(data), "") + "\n"
+
+
+def _json(x: Any, pad: str) -> str:
+    inner = pad + "  "
+    if isinstance(x, dict) and x:
+        return "{\n" + ",\n".join(f"{inner}{json.dumps(k)}: {_json(v, inner)}"
+                                   for k, v in x.items()) + f"\n{pad}}}"
+    if isinstance(x, list) and any(isinstance(v, (dict, list)) for v in x):
+        return "[\n" + ",\n".join(inner + _json(v, inner) for v in x) + f"\n{pad}]"
+    return json.dumps(x)
+
+
 def write_json(path: str | Path, data: Any) -> None:
-    Path(path).write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
+    Path(path).write_text(json_text(data))
 
 
 def read_json(path: str | Path) -> Any:

@@ -785,3 +785,22 @@ def test_arrays_become_the_same_json_as_element_by_element():
         if arr.ndim == 1:
             by_element = by_element[0]
         assert json.dumps(to_jsonable({"x": arr})) == json.dumps({"x": by_element})
+
+
+def test_json_text_indents_structure_and_keeps_value_lists_on_one_line():
+    import numpy as np
+
+    from mtimdp_cli.output import json_text, to_jsonable
+
+    data = {"a": 1, "b": {"c": [1, 2.5], "d": {}, "e": [], "f": [{"x": None}, [1, [2]]],
+                          "g": 'é"'}, "lower": np.array([0.0, 0.1, 1.0]), "p": Path("r/x")}
+    text = json_text(data)
+    assert text == (
+        '{\n  "a": 1,\n  "b": {\n    "c": [1, 2.5],\n    "d": {},\n    "e": [],\n'
+        '    "f": [\n      {\n        "x": null\n      },\n      [\n        1,\n        [2]\n'
+        '      ]\n    ],\n    "g": "\\u00e9\\""\n  },\n  "lower": [0.0, 0.1, 1.0],\n'
+        '  "p": "r/x"\n}\n')
+    assert json.loads(text) == to_jsonable(data)
+    # Without the one-line lists it is exactly json.dumps(indent=2).
+    nested = {"k": [{"a": [{"b": 1}]}], "z": {"y": "w"}}
+    assert json_text(nested) == json.dumps(nested, indent=2) + "\n"
