@@ -9,12 +9,16 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
+# compileall: an editable install leaves the bytecode to the first run, which writes none
+# where PYTHONDONTWRITEBYTECODE is set; without it every command compiles the sources again.
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[fast]'
+	$(BIN)/python -m compileall -q mtimdp_cli
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/python -m compileall -q mtimdp_cli
 	touch $@ $(VENV)/.installed
 
 run: $(VENV)/.installed

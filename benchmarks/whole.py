@@ -8,6 +8,7 @@ one least disturbed by other jobs).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -84,5 +85,17 @@ def prism_import_seconds(log: str) -> float | None:
 
 
 def child_env(**extra: str) -> dict:
-    """The environment of a benchmarked command: this checkout first on the path."""
+    """The environment of a benchmarked command: this checkout first on the path, its
+    bytecode compiled (:func:`compile_bytecode`)."""
+    compile_bytecode()
     return {**os.environ, "PYTHONPATH": str(ROOT), **extra}
+
+
+@functools.cache
+def compile_bytecode() -> None:
+    """Compile the package's bytecode once, as ``pip install`` does for an installed package
+    and the first run does for an editable one. Where ``PYTHONDONTWRITEBYTECODE`` is set (it is
+    on the benchmark machine) nothing else writes it, and every command would compile the
+    package's sources again: about 0.1 s of each start-up (benchmarks/README.md)."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "mtimdp_cli")],
+                   check=True)
