@@ -6,6 +6,7 @@ timings), ``DIR/config.yaml`` (the effective config of the run, overrides includ
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,23 +28,38 @@ CONFIG_FILE = "config.yaml"
 
 
 def save_build(ab: Abstraction, folder: str | Path, *, force: bool = False,
-               extra: Callable[[Path], object] | None = None) -> Path:
+               extra: Callable[[Path], object] | None = None,
+               seconds: dict[str, float] | None = None) -> Path:
     """Write a build to ``folder`` all at once, replacing an older run there.
 
     A folder that exists, is not empty and is not a run folder of ours is refused
     (:class:`~mtimdp_cli.output.OutputError`) unless ``force``. ``extra(tmp)`` may write more
     files into the new folder before it takes its place (the PRISM export of ``build``).
+    ``build.json``'s timings add ``seconds`` (stages done elsewhere, e.g. an export to another
+    folder) and the seconds of writing: ``export`` (``extra``) and ``save`` (the model file).
     """
     folder = Path(folder)
+    seconds = dict(seconds or {})
     with atomic_dir(folder, force=force) as tmp:
+        t0 = time.perf_counter()
         if extra is not None:
             extra(tmp)
+            seconds["export"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
         ab.imdp.save(tmp / MODEL_FILE)
-        write_json(tmp / BUILD_FILE, ab.summary())
+        seconds["save"] = time.perf_counter() - t1
+        write_json(tmp / BUILD_FILE, with_seconds(ab.summary(), seconds))
         (tmp / CONFIG_FILE).write_text(
             f"# effective config of this run (from {ab.config.source})\n"
             + yaml.safe_dump(ab.config.to_raw(), sort_keys=False))
     return folder
+
+
+def with_seconds(summary: dict, seconds: dict[str, float]) -> dict:
+    """``summary`` with more stages in its ``timings`` (``total`` their sum again)."""
+    timings = {k: v for k, v in summary["timings"].items() if k != "total"}
+    timings.update({k: round(v, 6) for k, v in seconds.items()})
+    return {**summary, "timings": {**timings, "total": round(sum(timings.values()), 6)}}
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,6 +6,7 @@ import copy
 import json
 
 import numpy as np
+import pytest
 import yaml
 from click.testing import CliRunner
 
@@ -35,7 +36,13 @@ def test_build_writes_the_model_and_summary(tmp_path):
     assert summary["states"] == m.n_states == 22 * 22 + 1
     assert summary["state_actions"] == m.n_choices == 1664
     assert summary["transitions"] == m.n_transitions
-    assert set(summary["timings"]) >= {"partition", "actions", "intervals", "imdp", "total"}
+    timings = summary["timings"]
+    assert set(timings) >= {"partition", "actions", "intervals", "imdp", "export", "save", "total"}
+    assert timings["total"] == pytest.approx(sum(v for k, v in timings.items() if k != "total"),
+                                             abs=1e-5)
+    assert json.loads(run("build", str(CONFIGS / "double_integrator.yaml"), "--method", "stp",
+                          "--out", str(tmp_path / "j"), "--json").output)["timings"].keys() \
+        == timings.keys(), "--json prints the summary build.json holds"
     saved = load_config(out / "config.yaml")
     assert saved.to_raw() == load_config(CONFIGS / "double_integrator.yaml").to_raw()
     assert "STP abstraction of double_integrator: 484 cells, 1664 state-actions" in res.output

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import click
@@ -52,8 +53,8 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     """
     from ..abstraction import build_abstraction
     from ..config import load_config
-    from ..output import check_replaceable
-    from ..runs import save_build
+    from ..output import check_replaceable, read_json
+    from ..runs import BUILD_FILE, save_build
     from ..solvers.prism_export import SCRIPT_NAME, export_build
 
     budget = budget_of(max_memory)
@@ -73,14 +74,15 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     K = cfg.lumped_horizon  # the abstraction's steps (lumped steps when system.lump > 1)
     # --prism-dir first: a folder that cannot be written then leaves no run folder behind.
     cells = tuple(int(c) for c in ab.grid.cells)
+    t0 = time.perf_counter()
     exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells) \
         if prism and prism_dir is not None else None
     save_build(ab, out, force=force, extra=(lambda tmp: export_build(
         ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
-        if inside else None)
+        if inside else None, seconds={"export": time.perf_counter() - t0} if exported else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     warn(ab.warnings(), quiet or as_json)
-    s = ab.summary()
+    s = read_json(out / BUILD_FILE)  # the summary with the seconds of writing it
     where = f"\nPRISM model: {prism_folder / SCRIPT_NAME}" if prism_folder else ""
     p = s.get("paper")
     paper = (f"\npaper mode: {p['transitions']} transitions ({p['settings']['count']} count), "
