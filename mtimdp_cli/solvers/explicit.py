@@ -289,17 +289,11 @@ def choice_text(m: IMDP, entries: list[str], pre: list[str] | str, post: list[st
     done = np.cumsum(ends - starts) // max(chunk_entries, 1)
     bounds = [0, *(np.flatnonzero(np.diff(done)) + 1).tolist(), C]
     starts, ends = starts.tolist(), ends.tolist()
-    if first is None:
-        first = [""] * C
-    shared = isinstance(pre, str) and isinstance(post, str)
+    first = first or [""] * C
+    pre = [pre] * C if isinstance(pre, str) else pre
+    post = [post] * C if isinstance(post, str) else post
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        if a == b:
-            continue
-        if shared:
-            head, sep = pre, post + pre
-            yield "".join([f + head + sep.join(entries[i:j]) + post for f, i, j in zip(
-                first[a:b], starts[a:b], ends[a:b], strict=True)])
-        else:
+        if a < b:
             yield "".join([f + p + (q + p).join(entries[i:j]) + q for f, p, q, i, j in zip(
                 first[a:b], pre[a:b], post[a:b], starts[a:b], ends[a:b], strict=True)])
 
