@@ -3,7 +3,9 @@
 One compiled pass over the bytes reads every column: ``src choice dst``, the probability field
 (``[lo,hi]`` or ``p``) as two correctly rounded doubles, the label of the line as a code (in
 order of first appearance, ``""`` = no label) and the line number. Nothing is done per line in
-Python. Two more compiled passes check the columns (:func:`group_check`) and hash the rows for
+Python. A large file is read in one piece of whole lines per CPU, in threads (the pass releases
+the GIL); a first, cheaper pass counts the lines of the pieces before each one, which tells
+where it writes and how its lines are numbered. Two more compiled passes check the columns (:func:`group_check`) and hash the rows for
 pooling (:func:`row_hashes`), without the temporaries of their numpy versions.
 
 Decimal to double, exactly (each number ``m * 10**e``, ``m`` its at most 19 significant digits):
@@ -108,6 +110,7 @@ def parse(buf: np.ndarray, parts: int | None = None) -> dict | None:
         [(i, a, b) for i, (a, b) in enumerate(pieces)])
     ends = np.array([r[0] for r in results])
     if ends.min() < 0 or not np.array_equal(ends[:-1], first[1:]):
+        del cols, results  # before the columns are allocated again
         return parse(buf, 1) if len(pieces) > 1 else None
     n = int(ends[-1])
     names: dict[bytes, int] = {}
