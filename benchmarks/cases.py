@@ -224,6 +224,7 @@ def _cli_build_solve(config: Path, out: Path, runs: int, prism: bool = True) -> 
         bj, sj = json.loads(b["stdout"]), json.loads(s["stdout"])
         row = {"build_wall_s": b["wall_s"], "solve_wall_s": s["wall_s"],
                "whole_s": round(b["wall_s"] + s["wall_s"], 3),
+               "cpu_s": round(b["cpu_s"] + s["cpu_s"], 3), "state_actions": bj["state_actions"],
                "in_process_build_s": round(bj["timings"]["total"], 4),
                "in_process_solve_s": round(sj["timings"]["total"], 4),
                "peak_mb": max(b["peak_mb"], s["peak_mb"]), "prism_export": prism}
@@ -354,6 +355,67 @@ def case_like_for_like() -> dict:
     res["load_after"] = load_note()
     return res
 
+def _paper_di_stp(cells: int, folder: Path) -> Path:
+    """``configs/double_integrator_paper.yaml`` at ``cells`` x ``cells``, STP, without its
+    ``paper:`` section (the model DynAbs builds; ``benchmarks/dynabs/paper_di_models.py``)."""
+    import yaml
+
+    raw = yaml.safe_load((CONFIGS / "double_integrator_paper.yaml").read_text())
+    raw["partition"]["cells"] = [cells, cells]
+    raw["method"] = "stp"
+    raw.pop("paper", None)
+    path = folder / f"double_integrator_paper_{cells}_stp.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def case_dynabs_di() -> dict:
+    """DynAbs and mtimdp on the paper's double integrator (22x22 and 44x44 STP, 20000 samples,
+    beta 1e-8, K = 5), each a whole process: DynAbs's ``RunFile.py`` (abstraction, PRISM) and
+    ``mtimdp build`` + ``mtimdp solve`` (PRISM export included). Needs ``MTIMDP_DYNABS`` (a
+    DynAbs checkout with its venv in ``.venv``, the model file of ``benchmarks/dynabs/`` in its
+    ``models/``) and PRISM (``MTIMDP_PRISM``)."""
+    from benchmarks.whole import load_note, timed
+
+    home = Path(os.environ.get("MTIMDP_DYNABS", "/nonexistent"))
+    python = home / ".venv" / "bin" / "python"
+    ours = Path(__file__).resolve().parent / "dynabs" / "paper_di_models.py"
+    theirs = home / "models" / ours.name
+    exe = _prism_exe()
+    if not python.exists() or exe is None:
+        return {"skipped": "set MTIMDP_DYNABS to a DynAbs checkout with .venv, and MTIMDP_PRISM"}
+    if not theirs.exists() or theirs.read_bytes() != ours.read_bytes():
+        return {"skipped": f"copy {ours} to {theirs.parent}/"}
+    d = _out_dir("dynabs_di")
+    res: dict = {"load_before": load_note()}
+    for cells in (22, 44):
+        t0 = time.time()
+        r = timed([python, "RunFile.py", "--model_file", ours.stem, "--model",
+                   f"double_integrator_{cells}", "--timebound", "5", "--noise_samples", "20000",
+                   "--confidence", "1e-8", "--prism_executable", exe], cwd=home)
+        tra = [p for p in (home / "output").glob(f"Ab_double_integrator_{cells}_*/*/*.tra")
+               if p.stat().st_mtime >= t0]
+        row = {"dynabs": {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "peak_mb": r["peak_mb"],
+                          "rc": r["rc"], "pairs": _dynabs_pairs(tra[0]) if tra else None}}
+        cli = _cli_build_solve(_paper_di_stp(cells, d), d / f"di{cells}", 3)
+        row["mtimdp"] = {**cli, "pairs": cli.pop("state_actions")}
+        res[f"{cells}x{cells}"] = row
+    res["load_after"] = load_note()
+    return res
+
+
+def _dynabs_pairs(tra: Path) -> int:
+    """Enabled (state, choice) pairs of a DynAbs .tra: its choices labelled ``a_*``."""
+    pairs = set()
+    with tra.open() as fh:
+        next(fh)
+        for line in fh:
+            f = line.split()
+            if len(f) >= 5 and f[-1].startswith("a_"):
+                pairs.add((f[0], f[1]))
+    return len(pairs)
+
+
 def case_npz_200() -> dict:
     """abstraction.npz at 200x200: build, save, load (read + verify + checks), each in one
     fresh process with numpy's huge-page advice off (as the mtimdp command sets it) and on."""
@@ -413,7 +475,8 @@ from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered 
 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 #: Cases that time child processes (no in-process warm-up of their own).
-WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like", "npz_200", "parse_sizes"}
+WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like", "npz_200", "parse_sizes",
+                 "dynabs_di"}
 
 
 def main(argv: list[str]) -> None:

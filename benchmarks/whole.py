@@ -32,13 +32,15 @@ _, status, usage = os.wait4(p.pid, 0)
 wall = time.perf_counter() - t0
 with open(sys.argv[1], "w") as fh:
     json.dump({"wall_s": wall, "peak_kb": usage.ru_maxrss,
+               "cpu_s": usage.ru_utime + usage.ru_stime,
                "rc": os.waitstatus_to_exitcode(status)}, fh)
 """
 
 
 def timed(argv: list[str], cwd: str | Path | None = None, env: dict | None = None) -> dict:
-    """Run ``argv``; ``{"wall_s", "peak_mb", "rc", "stdout", "stderr"}`` of that command alone
-    (the launcher's own start-up is not counted)."""
+    """Run ``argv``; ``{"wall_s", "cpu_s", "peak_mb", "rc", "stdout", "stderr"}`` of that command
+    alone (the launcher's own start-up is not counted; CPU seconds are user + system of the
+    command and its waited-for descendants)."""
     with tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "usage.json"
         proc = subprocess.run([sys.executable, "-c", _LAUNCH, str(report), *map(str, argv)],
@@ -47,8 +49,9 @@ def timed(argv: list[str], cwd: str | Path | None = None, env: dict | None = Non
             return {"wall_s": None, "peak_mb": None, "rc": proc.returncode or 1,
                     "stdout": proc.stdout, "stderr": proc.stderr}
         u = json.loads(report.read_text())
-    return {"wall_s": round(u["wall_s"], 3), "peak_mb": round(u["peak_kb"] / 1024, 1),
-            "rc": u["rc"], "stdout": proc.stdout, "stderr": proc.stderr}
+    return {"wall_s": round(u["wall_s"], 3), "cpu_s": round(u["cpu_s"], 3),
+            "peak_mb": round(u["peak_kb"] / 1024, 1), "rc": u["rc"], "stdout": proc.stdout,
+            "stderr": proc.stderr}
 
 
 def best_of(n: int, argv: list[str], **kw) -> dict:

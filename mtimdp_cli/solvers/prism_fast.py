@@ -5,8 +5,9 @@ One compiled pass over the bytes reads every column: ``src choice dst``, the pro
 order of first appearance, ``""`` = no label) and the line number. Nothing is done per line in
 Python. A large file is read in one piece of whole lines per CPU, in threads (the pass releases
 the GIL); a first, cheaper pass counts the lines of the pieces before each one, which tells
-where it writes and how its lines are numbered. Two more compiled passes check the columns (:func:`group_check`) and hash the rows for
-pooling (:func:`row_hashes`), without the temporaries of their numpy versions.
+where it writes and how its lines are numbered. Two more compiled passes check the columns
+(:func:`group_check`) and hash the rows for pooling (:func:`row_hashes`), without the
+temporaries of their numpy versions.
 
 Decimal to double, exactly (each number ``m * 10**e``, ``m`` its at most 19 significant digits):
 
