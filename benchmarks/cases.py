@@ -351,7 +351,7 @@ def case_like_for_like() -> dict:
                 np.loadtxt(vec)[: len(lower)] - lower).max())
     else:
         res["prism"] = {"skipped": "PRISM not found: set MTIMDP_PRISM"}
-    res["dynabs"] = {"skipped": "a different model: see 'DynAbs side by side' in the README"}
+    res["dynabs"] = {"skipped": "reads no model file: see the dynabs_di case (DynAbs side by side)"}
     res["load_after"] = load_note()
     return res
 
@@ -397,8 +397,7 @@ def case_dynabs_di() -> dict:
                if p.stat().st_mtime >= t0]
         row = {"dynabs": {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "peak_mb": r["peak_mb"],
                           "rc": r["rc"], "pairs": _dynabs_pairs(tra[0]) if tra else None}}
-        cli = _cli_build_solve(_paper_di_stp(cells, d), d / f"di{cells}", 3)
-        row["mtimdp"] = {**cli, "pairs": cli.pop("state_actions")}
+        row["mtimdp"] = _cli_build_solve(_paper_di_stp(cells, d), d / f"di{cells}", 3)
         res[f"{cells}x{cells}"] = row
     res["load_after"] = load_note()
     return res

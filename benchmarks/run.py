@@ -141,6 +141,20 @@ def whole_process_lines(res: dict) -> list[str]:
             sv = "n/a" if t.get("solver_s") is None else f"{t['solver_s']:.2f}"
             lines.append(f"{name:<28} {t['whole_s']:>8.2f} {r:>8} {sv:>9} {t['peak_mb']:>8.0f}  "
                          f"{t.get('what', '')}")
+    dd = res.get("dynabs_di", {})
+    if "22x22" in dd:
+        lines += ["", f"DynAbs side by side, the paper's double integrator (STP, 20000 samples, "
+                  f"K = 5), whole process; {dd.get('load_before', '')}",
+                  f"{'partition':<10} {'DynAbs wall / CPU s':>20} {'mtimdp wall / CPU s':>20} "
+                  f"{'ratio':>6} {'pairs DynAbs / mtimdp':>22}"]
+        for key in ("22x22", "44x44"):
+            a, b = dd[key]["dynabs"], dd[key]["mtimdp"]
+            lines.append(f"{key:<10} {a['wall_s']:>11.2f} / {a['cpu_s']:<6.2f} "
+                         f"{b['whole_s']:>11.2f} / {b['cpu_s']:<6.2f} "
+                         f"{a['wall_s'] / b['whole_s']:>5.0f}x {a['pairs']:>11} / "
+                         f"{b['state_actions']}")
+    elif dd:
+        lines += ["", f"DynAbs side by side: {dd.get('skipped') or dd.get('error')}"]
     ps = res.get("parse_sizes", {})
     if "rows" in ps:
         lines += ["", f"reading a .tra (read_prism, whole process, best of 2; compiled pass from "
