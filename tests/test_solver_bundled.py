@@ -475,3 +475,23 @@ def test_quickselect_fill_equals_sort_then_fill(pairs, left):
                         gaps[np.argsort(k_sel, kind="stable")], left, 0.0, sign)
         got = _select_fill_py(len(keys), k_sel.copy(), gaps.copy(), left, 0.0, sign)
         assert got == pytest.approx(want, abs=1e-12)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6), st.floats(0, 0.3)), min_size=1,
+                max_size=16), st.floats(0, 1), st.floats(-1, 1))
+def test_rank_fill_equals_sort_then_fill(entries, left, acc):
+    """The short-row path (fill by ranks, no sort) against a stable sort then the fill, for the
+    pessimistic keys and the optimistic ones at once; many ties, zero gaps, left beyond the gaps."""
+    from mtimdp_cli.solvers.kernels import _fill_py, _rank_fill_py
+
+    n = len(entries)
+    key_v = np.array([a / 7 for a, _, _ in entries])
+    key_u = np.array([-b / 7 for _, b, _ in entries])
+    gaps = np.array([g for _, _, g in entries])
+    got = _rank_fill_py(n, key_v.copy(), key_u.copy(), gaps.copy(), left, acc, -acc,
+                        np.empty(n), np.empty(n))
+    for k, keys, sign, start in ((0, key_v, 1.0, acc), (1, key_u, -1.0, -acc)):
+        order = np.argsort(keys, kind="stable")
+        want = _fill_py(n, keys[order], gaps[order], left, start, sign)
+        assert got[k] == pytest.approx(want, abs=1e-15 * n)

@@ -17,8 +17,9 @@ pessimistic sequence, one for the optimistic sequence) in one call:
   axis 1, cumulative sum along axis 1). Cumulative sums never run across rows, so no rounding
   error accumulates over the whole model (one global ``cumsum`` over millions of gaps, minus each
   row's offset, would lose ~1e-10 and break the 1e-12 agreement with the other kernel).
-* :class:`NumbaKernel` (when numba is importable) runs one compiled parallel loop over rows with a
-  small per-row sort and allocates nothing per transition.
+* :class:`NumbaKernel` (when numba is importable) runs one compiled parallel loop over rows: rows
+  of up to ``_RANK_MAX`` entries filled by ranks (each pair of entries compared once, no sort),
+  longer ones by a small per-row sort or a quickselect; it allocates nothing per transition.
 
 Both agree to ~1e-15 (they round differently, not differently in substance).
 """
@@ -47,6 +48,14 @@ _NUMPY_CHUNK_ENTRIES = 1 << 20
 # Rows up to this length are sorted by insertion sort in the numba kernel (quadratic, but without
 # allocation and fast for the short rows of grid abstractions); longer rows use a quickselect.
 _INSERTION_MAX = 32
+
+# Rows up to this length are filled by ranks instead (:func:`_rank_fill_py`): every pair of
+# entries compared once, without a branch. The insertion sort of a short row whose values are out
+# of order mispredicts most of its branches; on rows already nearly in order it wins from about 10
+# entries on. Measured (ms per step, 100k rows of n entries, values random / in order, insertion
+# sort -> ranks): n = 8: 11.0 / 4.7 -> 5.3 / 5.3; n = 12: 18.6 / 7.6 -> 9.9 / 10.2; the 5M-entry
+# random model (n = 10): 72 -> 39; the DynAbs shuttle (n = 9-10), 2000 steps: 3.5-4.8 s -> 1.7 s.
+_RANK_MAX = 10
 
 # Rows per parallel work item of the numba kernel: each item allocates its sort buffers once.
 _NUMBA_CHUNK_ROWS = 512
@@ -253,8 +262,8 @@ def _block_value(vals: np.ndarray, lo: np.ndarray, gap: np.ndarray, rem: np.ndar
 
 
 class NumbaKernel:
-    """Compiled kernel: one (parallel) loop over rows; insertion sort on short rows, an in-place
-    quickselect on long ones.
+    """Compiled kernel: one (parallel) loop over rows; ranks on the shortest rows, insertion sort
+    on short rows, an in-place quickselect on long ones.
 
     Parameters
     ----------
@@ -373,6 +382,36 @@ def _fill_py(n, keys, gaps, left, acc, sign):  # pragma: no cover - compiled
     return acc
 
 
+def _rank_fill_py(n, key_v, key_u, gaps, left, acc_v, acc_u, s_v, s_u):  # pragma: no cover
+    """``(acc_v, acc_u)`` after :func:`_sort_pairs` and :func:`_fill` of both key sets (``key_v``
+    with sign +1, ``key_u`` with sign -1, the same gaps), without sorting: entry ``j`` receives
+    ``min(max(left - s_j, 0), gap_j)``, where ``s_j`` is the gap of the entries that come before
+    it in the sorted order (smaller key, or equal key and smaller index). That is what the fill
+    hands it, so the value is the same up to rounding (the order of the additions)."""
+    for j in range(n):
+        s_v[j] = 0.0
+        s_u[j] = 0.0
+    for j in range(1, n):
+        kv, ku, g = key_v[j], key_u[j], gaps[j]
+        tv = 0.0
+        tu = 0.0
+        for i in range(j):  # i before j iff key_i <= key_j (ties: the lower index first)
+            gi = gaps[i]
+            cv = key_v[i] <= kv
+            cu = key_u[i] <= ku
+            tv += gi * cv
+            tu += gi * cu
+            s_v[i] += g * (1 - cv)
+            s_u[i] += g * (1 - cu)
+        s_v[j] += tv
+        s_u[j] += tu
+    for j in range(n):
+        g = gaps[j]
+        acc_v += min(max(left - s_v[j], 0.0), g) * key_v[j]
+        acc_u -= min(max(left - s_u[j], 0.0), g) * key_u[j]
+    return acc_v, acc_u
+
+
 def _rows_chunk_py(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper,
                    maxlen):  # pragma: no cover - compiled
     """Pessimistic values under ``v`` and optimistic values under ``u`` of the rows in chunk
@@ -386,6 +425,8 @@ def _rows_chunk_py(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper,
     gap_v = np.empty(maxlen, np.float64)
     key_u = np.empty(maxlen, np.float64)
     gap_u = np.empty(maxlen, np.float64)
+    s_v = np.empty(min(maxlen, _RANK_MAX), np.float64)
+    s_u = np.empty(min(maxlen, _RANK_MAX), np.float64)
     stop = min(rows.shape[0], (c + 1) * _NUMBA_CHUNK_ROWS)
     for i in range(c * _NUMBA_CHUNK_ROWS, stop):
         r = rows[i]
@@ -410,7 +451,9 @@ def _rows_chunk_py(c, row_ptr, cols, lo, hi, rows, v, u, lower, upper,
             gap_u[k] = gap
         left = 1.0 - slo
         if left > 0.0:
-            if n > _INSERTION_MAX:
+            if n <= _RANK_MAX:
+                acc_v, acc_u = _rank_fill(n, key_v, key_u, gap_v, left, acc_v, acc_u, s_v, s_u)
+            elif n > _INSERTION_MAX:
                 acc_v = _select_fill(n, key_v, gap_v, left, acc_v, 1.0)
                 acc_u = _select_fill(n, key_u, gap_u, left, acc_u, -1.0)
             else:
@@ -444,6 +487,7 @@ _prange = range
 _sort_pairs = _sort_pairs_py
 _select_fill = _select_fill_py
 _fill = _fill_py
+_rank_fill = _rank_fill_py
 _rows_chunk = _rows_chunk_py
 
 
@@ -459,6 +503,7 @@ def _numba_drivers():  # pragma: no cover - depends on the environment
     g["_sort_pairs"] = numba.njit(cache=True, nogil=True, inline="always")(_sort_pairs_py)
     g["_select_fill"] = numba.njit(cache=True, nogil=True)(_select_fill_py)
     g["_fill"] = numba.njit(cache=True, nogil=True, inline="always")(_fill_py)
+    g["_rank_fill"] = numba.njit(cache=True, nogil=True, inline="always")(_rank_fill_py)
     g["_rows_chunk"] = numba.njit(cache=True, nogil=True, inline="always")(_rows_chunk_py)
     return (numba.njit(cache=True, nogil=True)(_rows_serial_py),
             numba.njit(parallel=True, cache=True, nogil=True)(_rows_parallel_py))
