@@ -101,9 +101,11 @@ def resolve_out(path: str | Path) -> Path:
     return path
 
 
-#: Left beside the reports (summary, JUnit) that ``batch`` and ``sweep`` write, so that a later
-#: run knows those files are its own to replace.
+#: Left beside the files mtimdp writes into a folder that is not a run folder of its own (the
+#: reports of ``batch`` and ``sweep``, the results of ``solve FILE.tra``, PRISM and DRN
+#: exports), so that a later run knows those files are its own to replace.
 REPORTS_MARK = ".mtimdp-reports"
+_MARK_TEXT = "files of mtimdp: reports, solve results, exports\n"
 
 
 def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
@@ -115,9 +117,11 @@ def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
     Raises
     ------
     OutputError
-        A file in ``paths`` exists without the marker beside it (unless ``force``).
+        A file in ``paths`` exists without the marker beside it (unless ``force``), or its
+        folder is a file.
     """
     for p in map(Path, paths):
+        _parent_is_folder(p.parent, p.parent)
         if force or not (p.exists() or p.is_symlink()) or (p.parent / REPORTS_MARK).is_file():
             continue
         raise OutputError(p, "exists and was not written by mtimdp: refusing to overwrite it; "
@@ -126,11 +130,18 @@ def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
 
 def write_reports_marked(folder: Path, files: dict[str, str]) -> None:
     """Write the report files ``{name: text}`` into ``folder`` atomically, with the marker."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_files(folder) as tmp:
+    with marked_files(folder) as tmp:
         for name, text in files.items():
             (tmp / name).write_text(text, encoding="utf-8")
-        (tmp / REPORTS_MARK).write_text("report files of mtimdp batch / sweep\n")
+
+
+@contextmanager
+def marked_files(folder: str | Path) -> Iterator[Path]:
+    """:func:`atomic_files` with :data:`REPORTS_MARK` among the files: a later run may replace
+    them (check first with :func:`check_reports`, before the work)."""
+    with atomic_files(folder) as tmp:
+        yield tmp
+        (tmp / REPORTS_MARK).write_text(_MARK_TEXT)
 
 
 def check_replaceable(path: str | Path, force: bool = False) -> Path:

@@ -16,7 +16,7 @@ from .config import Config, load_config
 from .controller import CONTROLLER_FILE, Controller, build_controller
 from .errors import InputError, ModelError
 from .imdp import IMDP
-from .output import atomic_files, write_json
+from .output import atomic_files, check_reports, marked_files, write_json
 from .runs import CONFIG_FILE, load_run
 from .simulation import default_starts, fresh_seed, noise_source, simulate
 from .solvers import BACKENDS, bundled
@@ -122,12 +122,15 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
 def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", model: str = "imdp",
               goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
               prism: str | None = None, javamaxmem: str | None = None,
-              progress: bool = False, budget: Budget | None = None) -> dict:
+              progress: bool = False, budget: Budget | None = None, force: bool = False) -> dict:
     """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
-    ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file)."""
+    ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file), replacing files
+    of those names only if mtimdp wrote them or ``force`` (checked before the work)."""
     from .solvers.prism_read import read_prism
 
     t0 = time.perf_counter()
+    out = out or path.with_name(f"{path.stem}-solution")
+    check_reports([out / SOLUTION_FILE, out / POLICY_FILE], force)
     from .solvers.prism_meta import pctl_horizon, sta_cells
 
     from_pctl = horizon is None
@@ -137,15 +140,13 @@ def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", mode
     sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
                       progress=progress)
     sol, extra = with_policy(pm.imdp, sol, progress)
-    out = out or path.with_name(f"{path.stem}-solution")
-    out.mkdir(parents=True, exist_ok=True)
     is_cell = sta_cells(path, pm.imdp.n_states)
     result = {**summary(sol, pm.imdp.n_states, is_cell), **extra, **_eps_note(pm.imdp, sol),
               "horizon_from": f"{path.with_suffix('.pctl').name}" if from_pctl else "--horizon",
               "source": str(path), "goal_label": goal, "avoid_label": avoid,
               "absorbing_self_loops": pm.absorbing, "action_names": pm.action_names,
               "files": [SOLUTION_FILE, POLICY_FILE]}
-    with atomic_files(out) as tmp:
+    with marked_files(out) as tmp:
         np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
         result["timings"] = {**pm.timings, **sol.timings, "total": time.perf_counter() - t0}
         write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper})

@@ -172,8 +172,8 @@ def test_export_prism_and_drn(built, tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     folder = tmp_path / "prism_models" / "double_integrator-mtp"
     names = sorted(p.name for p in folder.iterdir())
-    assert names == sorted(f"double_integrator-mtp.{x}" for x in ("tra", "sta", "lab", "pctl")) \
-        + ["run_prism.sh"]
+    assert names == [".mtimdp-reports"] + sorted(
+        f"double_integrator-mtp.{x}" for x in ("tra", "sta", "lab", "pctl")) + ["run_prism.sh"]
     assert (folder / "double_integrator-mtp.pctl").read_text() == \
         'Pmaxmin=? [ !"unsafe" U<=10 "goal" ]\n', "rmdp by default: two PRISM steps per step"
     res = run("export", built, "--model", "imdp", "--horizon", 3, "--out", tmp_path / "x",

@@ -97,6 +97,74 @@ def test_out_that_is_a_file_is_refused(tmp_path):
     assert f.read_text() == "keep"
 
 
+def refused(path: Path) -> str:
+    return (f"Error: {path}: exists and was not written by mtimdp: refusing to overwrite it; "
+            "choose another --out, or --force to overwrite it\n")
+
+
+def test_export_and_solve_never_overwrite_files_they_did_not_write(tmp_path):
+    """Files of the names export / solve FILE.tra / build --prism-dir write, in a folder of the
+    user's: refused before any work, kept byte for byte; replaced when ours (marker) or --force;
+    the user's other files stay."""
+    cfg = small(tmp_path)
+    run = tmp_path / "run"
+    assert invoke("build", cfg, "--out", run, "--no-prism", "-q").exit_code == 0
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "di-mtp.tra").write_text("my own model\n")
+    (mine / "di-mtp.drn").write_text("my own drn\n")
+    (mine / "solution.json").write_text("{}\n")
+    (mine / "notes.txt").write_text("keep\n")
+    before = {p.name: p.read_bytes() for p in mine.iterdir()}
+    tra = run / "prism" / "di-mtp.tra"  # not written: --no-prism; exported below
+    for args, what in ((("export", run, "--out", mine), "di-mtp.tra"),
+                       (("export", run, "--format", "drn", "--out", mine), "di-mtp.drn")):
+        res = invoke(*args)
+        assert res.exit_code == 2 and res.output == refused(mine / what)
+    res = invoke("build", cfg, "--out", tmp_path / "run2", "--prism-dir", tmp_path / "pd",
+                 "-q")
+    assert res.exit_code == 0 and not (tmp_path / "run2" / "prism").exists()
+    tra = tmp_path / "pd" / "di-mtp" / "di-mtp.tra"
+    res = invoke("solve", tra, "-K", 3, "--out", mine)
+    assert res.exit_code == 2 and res.output == refused(mine / "solution.json")
+    assert {p.name: p.read_bytes() for p in mine.iterdir()} == before, "nothing touched"
+    # The folder --prism-dir wrote is ours (its marker): rebuilt without --force, same bytes.
+    text = tra.read_bytes()
+    res = invoke("build", cfg, "--out", tmp_path / "run2", "--prism-dir", tmp_path / "pd",
+                 "-q")
+    assert res.exit_code == 0 and tra.read_bytes() == text
+    (tmp_path / "pd" / "di-mtp" / ".mtimdp-reports").unlink()  # ... and not ours without it
+    res = invoke("build", cfg, "--out", tmp_path / "run3", "--prism-dir", tmp_path / "pd")
+    assert res.exit_code == 2 and res.output == refused(tra)
+    assert not (tmp_path / "run3").exists(), "refused before the build"
+    # --force replaces the files of those names; the user's other files stay.
+    assert invoke("export", run, "--out", mine, "--force", "-q").exit_code == 0
+    assert (mine / "di-mtp.tra").read_bytes() == text
+    assert invoke("solve", tra, "-K", 3, "--out", mine, "--force", "-q").exit_code == 0
+    assert json.loads((mine / "solution.json").read_text())["horizon"] == 3
+    assert (mine / "notes.txt").read_text() == "keep\n"
+    assert (mine / "di-mtp.drn").read_text() == "my own drn\n"
+    # Results of an earlier solve are ours: solved again without --force.
+    out = tmp_path / "sol"
+    assert invoke("solve", tra, "-K", 3, "--out", out, "-q").exit_code == 0
+    assert invoke("solve", tra, "-K", 4, "--out", out, "-q").exit_code == 0
+    assert json.loads((out / "solution.json").read_text())["horizon"] == 4
+    assert sorted(p.name for p in out.iterdir()) == [".mtimdp-reports", "policy.npy",
+                                                      "solution.json"]
+
+
+def test_solve_default_out_that_is_a_file_is_refused(tmp_path):
+    """solve FILE.tra writes into <stem>-solution/ beside it: a file of that name is refused
+    (click refuses an --out that is a file)."""
+    cfg = small(tmp_path)
+    assert invoke("build", cfg, "--out", tmp_path / "run", "-q").exit_code == 0
+    f = tmp_path / "run" / "prism" / "di-mtp-solution"
+    f.write_text("keep")
+    res = invoke("solve", tmp_path / "run" / "prism" / "di-mtp.tra", "-K", 3)
+    assert res.exit_code == 2 and res.output == f"Error: {f}: {f} is not a folder\n"
+    assert f.read_text() == "keep"
+
+
 # --- 2. the name is a plain file-name token ---------------------------------------------------
 
 @pytest.mark.parametrize("name", ["../../escape", "/abs/path", ".hidden", "x" * 5000])
@@ -142,7 +210,8 @@ def test_build_writes_prism_files_inside_out_only(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     assert list(work.iterdir()) == []  # nothing in the current directory (no prism_models/)
     assert sorted(p.name for p in (out / "prism").iterdir()) == [
-        "di-mtp.lab", "di-mtp.pctl", "di-mtp.sta", "di-mtp.tra", "run_prism.sh"]
+        ".mtimdp-reports", "di-mtp.lab", "di-mtp.pctl", "di-mtp.sta", "di-mtp.tra",
+        "run_prism.sh"]
     assert f"PRISM model: {out / 'prism' / 'run_prism.sh'}" in res.output
     res = invoke("build", cfg, "--out", out, "--prism-dir", tmp_path / "pm", "-q")
     assert res.exit_code == 0
@@ -167,7 +236,8 @@ def test_symlinked_out_stays_a_link_and_its_target_is_written(tmp_path):
         f"disk/run/{p}" for p in sorted(["abstraction.npz", "build.json", "config.yaml", "prism",
                                           *[f"prism/di-mtp.{x}" for x in ("lab", "pctl", "sta",
                                                                           "tra")],
-                                          "prism/run_prism.sh"])], "link"]
+                                          "prism/.mtimdp-reports", "prism/run_prism.sh"])],
+        "link"]
 
 
 def test_broken_symlink_out_is_one_line(tmp_path):
@@ -424,7 +494,7 @@ def test_unwritable_out_and_prism_dir_are_one_line_and_leave_nothing(tmp_path):
     assert res.output == f"Error: {block / 'run'}: {block} is not a folder\n"
     res = invoke("build", cfg, "--out", tmp_path / "run", "--prism-dir", block / "pm")
     assert res.exit_code == 2
-    assert res.output == f"Error: {block / 'pm' / 'di-mtp'}: Not a directory\n"
+    assert res.output == f"Error: {block / 'pm' / 'di-mtp'}: {block} is not a folder\n"
     long = tmp_path / ("y" * 5000)
     res = invoke("build", cfg, "--out", long)
     assert res.exit_code == 2 and res.output.count("\n") == 1

@@ -35,7 +35,8 @@ PRISM_SUBDIR = "prism"
               help="Also write the PRISM explicit model (OUT/prism/).")
 @click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the PRISM folder <name>-<method>/ here instead of OUT/prism/ "
-                   "(e.g. prism_models for the shipped configs).")
+                   "(e.g. prism_models for the shipped configs); files of the same names "
+                   "there are replaced only if mtimdp wrote them (or --force).")
 @click.option("--verify-geometry", type=click.IntRange(min=0), default=0, metavar="N",
               help="Re-decide N enabled and N random (cell, target) pairs with the slow "
                    "reference geometry (shapely / LP) and fail on any disagreement.")
@@ -55,13 +56,15 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     from ..config import load_config
     from ..output import check_replaceable, read_json
     from ..runs import BUILD_FILE, save_build
-    from ..solvers.prism_export import SCRIPT_NAME, export_build
+    from ..solvers.prism_export import SCRIPT_NAME, check_export_build, export_build
 
     budget = budget_of(max_memory)
     cfg = load_config(config)
     prism = prism and cfg.spec.is_default  # other tasks: `solve --backend` exports the product
     out = out or Path("runs") / f"{cfg.name}-{method or cfg.method}"
     check_replaceable(out, force)  # before the work, not after it
+    if prism and prism_dir is not None:
+        check_export_build(prism_dir, cfg.name, method or cfg.method, force)
     ab = build_abstraction(cfg, method, progress=show_progress(quiet, as_json), budget=budget)
     if verify_geometry:
         from ..geometry_check import verify_sample
@@ -75,8 +78,8 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     # --prism-dir first: a folder that cannot be written then leaves no run folder behind.
     cells = tuple(int(c) for c in ab.grid.cells)
     t0 = time.perf_counter()
-    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells) \
-        if prism and prism_dir is not None else None
+    exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells,
+                            force=force) if prism and prism_dir is not None else None
     save_build(ab, out, force=force, extra=(lambda tmp: export_build(
         ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
         if inside else None, seconds={"export": time.perf_counter() - t0} if exported else None)

@@ -67,10 +67,12 @@ def pipeline_options(f: Callable) -> Callable:
 
 
 def force_option(f: Callable) -> Callable:
-    """--force: replace an existing --out folder even if it is not a run folder of mtimdp."""
+    """--force: replace what mtimdp did not write: an --out folder that is not a run folder,
+    or files of the names it writes."""
     return click.option("--force", is_flag=True,
-                        help="Replace --out even if it is a folder mtimdp did not write "
-                             "(its files are lost).")(f)
+                        help="Replace what is in the way even if mtimdp did not write it: "
+                             "the --out folder, or files of the names this command writes "
+                             "(they are lost).")(f)
 
 
 def noise_option(f: Callable) -> Callable:

@@ -7,7 +7,16 @@ from pathlib import Path
 import click
 
 from ..solvers import BACKENDS
-from .main import budget_of, cli, common_options, emit, memory_option, show_progress, warn
+from .main import (
+    budget_of,
+    cli,
+    common_options,
+    emit,
+    force_option,
+    memory_option,
+    show_progress,
+    warn,
+)
 
 
 @cli.command()
@@ -27,12 +36,15 @@ from .main import budget_of, cli, common_options, emit, memory_option, show_prog
 @click.option("--avoid", default=None,
               help="Label to avoid in a .tra file's .lab (default unsafe; 'none': nothing).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Result folder for a .tra file (default: <stem>-solution/ beside it).")
+              help="Result folder for a .tra file (default: <stem>-solution/ beside it). Its "
+                   "solution.json and policy.npy are replaced only if mtimdp wrote them (or "
+                   "--force).")
+@force_option
 @memory_option
 @common_options
 def solve(target: Path, backend: str, horizon: int | None, model: str | None, prism: str | None,
           javamaxmem: str | None, goal: str | None, avoid: str | None, out: Path | None,
-          max_memory: str | None, quiet: bool, as_json: bool) -> None:
+          force: bool, max_memory: str | None, quiet: bool, as_json: bool) -> None:
     """Certified lower bounds (and optimistic upper values) and a policy for TARGET.
 
     TARGET is a run folder from `mtimdp build` (writes solution.json, policy.npy and
@@ -43,8 +55,8 @@ def solve(target: Path, backend: str, horizon: int | None, model: str | None, pr
     progress = show_progress(quiet, as_json)
     budget = budget_of(max_memory)
     if target.is_dir():  # a run folder (load_run says so if it is not one)
-        if goal or avoid or out:
-            warn(["--goal, --avoid and --out apply to .tra files only: ignored"], quiet)
+        if goal or avoid or out or force:
+            warn(["--goal, --avoid, --out and --force apply to .tra files only: ignored"], quiet)
         r = solve_run(target, backend=backend, horizon=horizon, model=model, prism=prism,
                       javamaxmem=javamaxmem, progress=progress, budget=budget)
         where, what = target, f"{r.get('name', target)} ({r.get('method', '?')})"
@@ -52,7 +64,7 @@ def solve(target: Path, backend: str, horizon: int | None, model: str | None, pr
         r = solve_tra(target, horizon, backend=backend, model=model or "imdp",
                       goal=goal or "goal", avoid=None if avoid == "none" else (avoid or "unsafe"),
                       out=out, prism=prism, javamaxmem=javamaxmem, progress=progress,
-                      budget=budget)
+                      budget=budget, force=force)
         where, what = Path(r["out"]), target.name
     emit(r, as_json,
          f"solved {what}: {r['model']} model, K = {r['horizon']}, backend {r['backend']}\n"

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..imdp import IMDP
-from ..output import atomic_files
+from ..output import check_reports, marked_files
 from . import EXPORT_ROOT
 from .explicit import (
     DEFAULT_EPS,
@@ -67,9 +67,16 @@ class PrismExport:
 _NAME_RE = re.compile(r"[A-Za-z0-9_.+-]+")
 
 
+def export_files(folder: str | Path, name: str) -> list[Path]:
+    """The files :func:`export_prism` writes into ``folder`` (as :attr:`PrismExport.paths`)."""
+    folder = Path(folder)
+    return [folder / f"{name}.{ext}" for ext in ("tra", "sta", "lab", "pctl")] + [
+        folder / SCRIPT_NAME]
+
+
 def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
                  model: str = "imdp", eps: float = DEFAULT_EPS,
-                 cells: tuple[int, ...] | None = None) -> PrismExport:
+                 cells: tuple[int, ...] | None = None, force: bool = False) -> PrismExport:
     """Write the PRISM explicit files of a model (all at once: a failure leaves none).
 
     Parameters
@@ -77,7 +84,9 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
     imdp : IMDP
         The model (S states).
     folder : path
-        Created if missing; existing other files stay.
+        Created if missing; existing other files stay. Files of the same names are replaced
+        only if mtimdp wrote them (a marker stands beside them) or ``force``; else
+        :class:`~mtimdp_cli.output.OutputError`, before any work.
     name : str
         Base name of the files (letters, digits, ``_ . + -``).
     horizon : int
@@ -109,24 +118,23 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
         raise ModelError(f"export name {name!r}: use letters, digits and '_', '.', '+', '-'")
     if not float(eps) > 0:
         raise ModelError(f"eps must be > 0 for PRISM (it rejects a lower bound of 0), got {eps!r}")
-    ex = explicit_model(imdp, model, eps)
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    check_reports(export_files(folder, name), force)
+    ex = explicit_model(imdp, model, eps)
     prop = ex.property_text(K, "Pmaxmin")
-    with atomic_files(folder) as tmp:
-        write_tra(ex.model, tmp / f"{name}.tra")
-        write_sta(ex.model.n_states, tmp / f"{name}.sta", cells)
-        write_lab(ex, tmp / f"{name}.lab")
-        (tmp / f"{name}.pctl").write_text(prop + "\n")
-        script = tmp / SCRIPT_NAME
+    with marked_files(folder) as tmp:
+        tra, sta, lab, pctl, script = export_files(tmp, name)
+        write_tra(ex.model, tra)
+        write_sta(ex.model.n_states, sta, cells)
+        write_lab(ex, lab)
+        pctl.write_text(prop + "\n")
         script.write_text(_script(ex, name, K, prop))
         script.chmod(0o755)
     m = ex.model
-    return PrismExport(folder=folder, name=name, tra=folder / f"{name}.tra",
-                       sta=folder / f"{name}.sta", lab=folder / f"{name}.lab",
-                       pctl=folder / f"{name}.pctl", script=folder / SCRIPT_NAME,
-                       model=ex.model_kind, horizon=K, steps=ex.steps, states=m.n_states,
-                       choices=m.n_choices, transitions=m.n_transitions,
+    tra, sta, lab, pctl, script = export_files(folder, name)
+    return PrismExport(folder=folder, name=name, tra=tra, sta=sta, lab=lab, pctl=pctl,
+                       script=script, model=ex.model_kind, horizon=K, steps=ex.steps,
+                       states=m.n_states, choices=m.n_choices, transitions=m.n_transitions,
                        original_states=ex.n_states, eps=float(eps),
                        value_bound=ex.value_bound(K), property=prop)
 
@@ -140,7 +148,7 @@ def export_name(name: str, method: str) -> str:
 def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
                  root: str | Path = EXPORT_ROOT, model: str | None = None,
                  eps: float = DEFAULT_EPS, folder: str | Path | None = None,
-                 cells: tuple[int, ...] | None = None) -> PrismExport:
+                 cells: tuple[int, ...] | None = None, force: bool = False) -> PrismExport:
     """The PRISM files of a build: ``<root>/<name>-<method>/<name>-<method>.tra`` etc.
     (or ``<folder>/<name>-<method>.tra`` when ``folder`` is given).
 
@@ -151,7 +159,14 @@ def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
     if model is None:
         model = "rmdp" if imdp.has_subregions else "imdp"
     where = Path(folder) if folder is not None else Path(root) / base
-    return export_prism(imdp, where, base, horizon, model=model, eps=eps, cells=cells)
+    return export_prism(imdp, where, base, horizon, model=model, eps=eps, cells=cells,
+                        force=force)
+
+
+def check_export_build(root: str | Path, name: str, method: str, force: bool = False) -> None:
+    """Refuse early (before the build) what :func:`export_build` into ``root`` would refuse."""
+    base = export_name(name, method)
+    check_reports(export_files(Path(root) / base, base), force)
 
 
 def write_tra(m: IMDP, path: Path) -> None:

@@ -38,6 +38,7 @@ import numpy as np
 from ..arrays import ranges
 from ..errors import BackendError, ModelError
 from ..imdp import IMDP
+from ..output import check_reports, marked_files
 from .explicit import Explicit, choice_labels, choice_text, entry_texts, explicit_model
 from .solution import Solution, check_horizon
 
@@ -241,14 +242,16 @@ def _from_builder(ex: Explicit) -> Any:
 
 
 def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
-               model: str = "imdp") -> Path:
+               model: str = "imdp", force: bool = False) -> Path:
     """Write the encoded model as Storm's explicit DRN text (``@value_type: double-interval``).
 
     Parameters
     ----------
     imdp : IMDP
     path : path
-        The ``.drn`` file (its folder is created).
+        The ``.drn`` file (its folder is created). It and the ``.props`` file are written
+        together, and replace files of those names only if mtimdp wrote them (a marker stands
+        beside them) or ``force``; else :class:`~mtimdp_cli.output.OutputError`, before any work.
     horizon : int, optional
         If given, also write ``<path>.props`` beside it with
         ``Pmax=? [ !"unsafe" U<=K' "goal" ]`` (check it with robust uncertainty resolution for
@@ -264,17 +267,18 @@ def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
         for added self-loops, ``sub`` for intermediate states), successors ``dst : [lo, hi]``
         in increasing order, numbers in shortest round-trip form.
     """
+    path = Path(path)
+    props = path.with_suffix(".props")
+    check_reports([path] if horizon is None else [path, props], force)
+    K = None if horizon is None else check_horizon(horizon)
     ex = explicit_model(imdp, model, eps=0.0)
     m = ex.model
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     labels = _labels(ex)
     names = np.array(["", " init", " goal", " init goal", " unsafe", " init unsafe",
                       " goal unsafe", " init goal unsafe"])
     code = labels["init"] + 2 * labels["goal"] + 4 * labels["unsafe"]
     state_text = names[code].tolist()
-    tmp = path.with_name(f".{path.name}.partial")
-    with open(tmp, "w", newline="\n") as fh:
+    with marked_files(path.parent) as tmp, open(tmp / path.name, "w", newline="\n") as fh:
         fh.write("// written by mtimdp\n@type: MDP\n@value_type: double-interval\n@parameters\n\n"
                  f"@reward_models\n\n@nr_states\n{m.n_states}\n@nr_choices\n{m.n_choices}\n"
                  "@model\n")
@@ -284,10 +288,8 @@ def export_drn(imdp: IMDP, path: str | Path, horizon: int | None = None, *,
             first[c] = f"state {s}{state_text[s]}\n" + first[c]
         for text in choice_text(m, entry_texts(m, "{c} : [{lo}, {hi}]"), "\t\t", "\n", first):
             fh.write(text)
-    tmp.replace(path)
-    if horizon is not None:
-        K = check_horizon(horizon)
-        path.with_suffix(".props").write_text(ex.property_text(K, "Pmax") + "\n")
+        if K is not None:
+            (tmp / props.name).write_text(ex.property_text(K, "Pmax") + "\n")
     return path
 
 
