@@ -311,14 +311,14 @@ def case_like_for_like() -> dict:
     K = 50
     d = _out_dir("like_for_like")
     m = _solver_model()
-    exp = export_prism(m, d, "big", K)
-    drn = export_drn(m, d / "big.drn", K)
+    exp = export_prism(m, d, "big", K, force=True)  # our scratch folder
+    drn = export_drn(m, d / "big.drn", K, force=True)
     del m
     res: dict = {"load_before": load_note(), "states": exp.states,
                  "transitions": exp.transitions, "tra_mb": round(exp.tra.stat().st_size / 1e6)}
     # Best of two: the first may load numba's cache cold from disk.
     r = best_of(2, MTIMDP + ["solve", str(exp.tra), "-K", str(K), "--out", str(d / "sol"),
-                             "--json"], env=child_env())
+                             "--force", "--json"], env=child_env())
     t = json.loads(r["stdout"])["timings"]
     lower = np.array(json.loads((d / "sol" / "solution.json").read_text())["lower"])
     res["mtimdp"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"], "parse_s": t["parse"],
@@ -453,7 +453,7 @@ def case_parse_sizes() -> dict:
     res["min_bytes"] = prism_fast.MIN_BYTES
     for states in (200, 800, 3200, 12800):
         exp = export_prism(random_model(states=states, choices=10, successors=10, seed=0), d,
-                           f"m{states}", 10)
+                           f"m{states}", 10, force=True)
         row = {"transitions": exp.transitions, "tra_mb": round(exp.tra.stat().st_size / 1e6, 2)}
         for key, size in (("compiled", 0), ("numpy", 1 << 62)):
             r = best_of(2, [sys.executable, "-c", code, str(exp.tra), str(size)],
