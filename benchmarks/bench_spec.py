@@ -21,7 +21,8 @@ def case_spec_inf() -> dict:
 
     from mtimdp_cli.abstraction import build_abstraction
     from mtimdp_cli.config import parse_config
-    from mtimdp_cli.spec.solve import solve_task
+    from mtimdp_cli.horizon import Horizon
+    from mtimdp_cli.spec.solve import config_problem, solve
 
     raw = yaml.safe_load((CONFIGS / "double_integrator_inf.yaml").read_text())
     raw["partition"]["cells"] = [44, 44]
@@ -36,13 +37,13 @@ def case_spec_inf() -> dict:
                                "b": [{"lower": [-2, -2], "upper": [2, 2]}]},
                    "ltlf": "F (a & F b)"}
     seq_cfg = parse_config(seq)
-    solve_task(ab.imdp, ab.grid, cfg.spec, None)  # warm-up
+    solve(config_problem(ab.imdp, ab.grid, cfg.spec, Horizon(None)))  # warm-up
 
     def timed(c):
         best = None
         for _ in range(3):  # best of 3: the machine is shared
             t = time.perf_counter()
-            sol = solve_task(ab.imdp, ab.grid, c.spec, None)
+            sol = solve(config_problem(ab.imdp, ab.grid, c.spec, Horizon(None)))
             dt = time.perf_counter() - t
             best = dt if best is None or dt < best else best
         return sol, best

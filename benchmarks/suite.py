@@ -89,7 +89,7 @@ def in_process(spec: str, method: str, simulate: bool = False) -> dict:
     from benchmarks.cases import warm
     from mtimdp_cli.abstraction import build_abstraction
     from mtimdp_cli.budget import Budget
-    from mtimdp_cli.solvers.bundled import solve
+    from mtimdp_cli.spec.solve import config_problem, solve
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg, _ = effective_config(spec, Path(tmp))
@@ -98,7 +98,7 @@ def in_process(spec: str, method: str, simulate: bool = False) -> dict:
     # the suite measures DynAbs's partitions: the estimate's refusal is reported, not obeyed
     ab = build_abstraction(cfg, method, budget=Budget(None))
     t1 = time.perf_counter()
-    sol = solve(ab.imdp, cfg.lumped_horizon, model="imdp")
+    sol = solve(config_problem(ab.imdp, ab.grid, cfg.spec, cfg.task_horizon))
     t2 = time.perf_counter()
     lower = sol.lower[: ab.grid.n_cells]
     peak = _self_peak_mb()
@@ -109,12 +109,13 @@ def in_process(spec: str, method: str, simulate: bool = False) -> dict:
            "build_s": round(t1 - t0, 3), "solve_s": round(t2 - t1, 3),
            "stages": ab.timings, "peak_mb": round(peak, 1),
            "bytes_per_pooled_entry": round(peak * 2**20 / max(len(ab.imdp.cols), 1), 1),
-           "horizon_lumped": cfg.lumped_horizon, "dimension": ab.grid.ndim}
+           "horizon_lumped": cfg.task_horizon.lumped, "dimension": ab.grid.ndim}
     if simulate:
         res["simulation"] = {"imdp": closed_loop(ab, cfg, sol, spec)}
         if method == "mtp" and ab.imdp.has_subregions:
             t3 = time.perf_counter()
-            exact = solve(ab.imdp, cfg.lumped_horizon, model="rmdp")
+            exact = solve(config_problem(ab.imdp, ab.grid, cfg.spec, cfg.task_horizon,
+                                          model="rmdp"))
             res["simulation"]["rmdp"] = {"solve_s": round(time.perf_counter() - t3, 3),
                                          **closed_loop(ab, cfg, exact, spec)}
     return res
@@ -133,8 +134,8 @@ def closed_loop(ab, cfg, sol, spec: str) -> dict:
     transitions) with the config's noise generator and a fresh seed."""
     import numpy as np
 
-    from mtimdp_cli.controller import build_controller
     from mtimdp_cli.pipeline import sample_starts
+    from mtimdp_cli.refinement import build_controller
     from mtimdp_cli.runs import Run
     from mtimdp_cli.simulation import default_starts, fresh_seed, noise_source, simulate
 

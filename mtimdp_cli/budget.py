@@ -248,13 +248,15 @@ def check_rows(refs: float, offsets: float, n: int, budget: Budget, where: str =
 
 
 def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: str = "bundled",
-                model: str = "imdp") -> None:
+                model: str = "imdp", layers: int = 2) -> None:
     """Value iteration on a loaded model: what the solve adds to the model already in memory.
 
     The bundled solver works on the pooled rows (``len(imdp.cols)`` entries, shared by many
     choices), never on the listed transitions: it holds the ``K x states`` policy, per-choice
     (or per sub-region pair) arrays, per-row values and, for the numpy kernel, a padded copy of
-    the entries (24 bytes each, at most ~20 % padding) plus one chunk of temporaries. PRISM and
+    the entries (24 bytes each, at most ~20 % padding) plus one chunk of temporaries; a task
+    with ``layers`` automaton layers holds ``K x layers x states`` policy entries and two
+    value arrays per layer. PRISM and
     Storm get the model expanded into listed transitions (``imdp.n_transitions``), about 48 bytes
     each on our side, and the bundled solver still runs for the policy.
     """
@@ -264,10 +266,10 @@ def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: st
     pairs = imdp.n_choices
     if model == "rmdp" and imdp.has_subregions:
         pairs += len(imdp.sub_rows)
-    nbytes = (horizon * S * 8.0 + S * 64.0 + pairs * 72.0 + R * 40.0 + E * 32.0
-              + _NUMPY_CHUNK_ENTRIES * 6 * 8.0)
-    ops = float(horizon) * (E + pairs) * 8
-    what = (f"policy of {horizon} steps x {S} states, {E} pooled entries, "
+    nbytes = (horizon * layers * S * 8.0 + layers * S * 64.0 + pairs * 72.0 + R * 40.0
+              + E * 32.0 + _NUMPY_CHUNK_ENTRIES * 6 * 8.0)
+    ops = float(horizon) * (E + pairs) * 8 * max(layers - 1, 1)
+    what = (f"policy of {horizon} steps x {layers} layers x {S} states, {E} pooled entries, "
             f"{pairs} choices")
     if backend != "bundled":
         T = imdp.n_transitions

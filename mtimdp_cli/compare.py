@@ -20,8 +20,8 @@ from .abstraction import build_abstraction
 from .config import Config
 from .noise import step_samples
 from .paper_mode import TABLE_I, PaperMode
-from .solvers.bundled import solve
 from .soundness import check_against_gaussian
+from .spec.solve import config_problem, solve
 
 #: Shown where a method enables no action at all (the paper's "--").
 NONE = "--"
@@ -87,11 +87,7 @@ def _entries(cfg: Config, method: str, suffix: str, samples: np.ndarray, rmdp: b
     out = []
     for model in models:
         t1 = time.perf_counter()
-        if cfg.spec.is_default:
-            sol = solve(ab.imdp, cfg.lumped_horizon, model=model)
-        else:  # another task: its own solver, the same figures of its certified value
-            from .spec.solve import solve_task
-            sol = solve_task(ab.imdp, ab.grid, cfg.spec, cfg.lumped_horizon, model=model)
+        sol = solve(config_problem(ab.imdp, ab.grid, cfg.spec, cfg.task_horizon, model=model))
         lower = sol.lower[: ab.grid.n_cells]
         out.append(Entry(
             cells_per_axis=cfg.cells[0], dimension=cfg.ndim,

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, Text
+from .horizon import Horizon
 from .paper_mode import PaperMode
 from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
 from .spec.model import TYPES as SPEC_TYPES
@@ -228,9 +229,10 @@ class Config:
         return len(self.cells)
 
     @property
-    def lumped_horizon(self) -> int | None:
-        """The horizon in steps of the abstraction: ``horizon / lump`` (None: horizon inf)."""
-        return None if self.horizon is None else self.horizon // self.lump
+    def task_horizon(self) -> Horizon:
+        """The horizon of the task: ``horizon`` time steps, ``horizon / lump`` steps of the
+        abstraction, or infinite."""
+        return Horizon.from_steps(self.horizon, self.lump)
 
     def replace(self, **changes: Any) -> Config:
         from dataclasses import replace
@@ -252,7 +254,8 @@ class Config:
         unseen: dict[str, Any] = {"rule": self.unseen, "pilot": self.pilot, "margin": self.margin}
         if self.window is not None:
             unseen["window"] = _plain(self.window)
-        extra = {} if self.spec.is_default else {"spec": self.spec.to_raw()}
+        # a config without a spec section stays without one
+        extra = {} if self.spec.to_raw() == Spec().to_raw() else {"spec": self.spec.to_raw()}
         return {
             "name": self.name, "seed": self.seed,
             "horizon": "inf" if self.horizon is None else self.horizon, "method": self.method,
@@ -444,10 +447,6 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         v.boxes_inside(f"spec.regions.{name}", boxes, lo, hi, allow_empty=False)
     spec = make_spec(v, vals["spec"], top["horizon"], goal_boxes is not None, goal, unsafe,
                      regions)
-    if lump != 1 and not spec.is_default:
-        raise v.error("spec", "the default task (finite-horizon reach-avoid) with system.lump "
-                      f"= {lump}", Text(f"spec.type {spec.type}"
-                                        + (", horizon inf" if spec.infinite else "")))
     noise = _noise_spec(v, vals["noise"], top["seed"], base_dir, n)
     tg = vals["targets"]
     if top["method"] == "mtp" and not tg["shapes"] and not tg["singletons"]:

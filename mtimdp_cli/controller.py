@@ -42,8 +42,8 @@ from typing import Any
 import numpy as np
 
 from .enabled_actions import NUM_TOL, SHRINK
-from .errors import BackendError, InputError, ModelError
-from .lumping import lumped_system, row_rank, split_inputs
+from .errors import InputError, ModelError
+from .lumping import lumped_system, row_rank
 from .partition import Grid
 from .system import LinearSystem
 from .target_sets import TargetSets
@@ -117,8 +117,22 @@ class ControlResult:
         return st.name if isinstance(st, Status) else [c.name for c in st]
 
     def inputs(self, T: int) -> np.ndarray:
-        """(P, T, m) the per-step inputs of a lump-T controller (``u`` split)."""
-        return split_inputs(self.u, T)
+        """(P, T, m) the per-step inputs ``u_kT, ..., u_kT+T-1`` of a lump-T controller
+        (``u`` split); (T, m) for a single-state result.
+
+        Raises
+        ------
+        ValueError
+            T is not a positive integer dividing the width of ``u``.
+        """
+        u = np.asarray(self.u)
+        width = u.shape[-1] if u.ndim else 0
+        if isinstance(T, bool) or not isinstance(T, (int, np.integer)) or T < 1 or \
+                u.ndim not in (1, 2) or width % T:
+            raise ValueError(f"inputs: T must be a positive integer dividing the {width} "
+                             f"columns of u, got {T!r}")
+        # as lumping.split_inputs, with m from the width (an empty batch does not carry it)
+        return u.reshape(u.shape[:-1] + (int(T), width // int(T)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,9 +169,9 @@ class Controller:
         ``beta N M L_max``): the lower bounds hold with probability at least ``1 - alpha``.
     guarantee : str
         "covered", or why the bounds are not covered by the PAC guarantee.
-    format_version : int
     lump : int
         T, time steps per step of the abstraction (1: no lumping).
+    format_version : int
         1 for finite-horizon reach-avoid; 2 for the other tasks, which add:
     task : str
         "reach_avoid", "reach", "safety" or "temporal".
@@ -289,43 +303,93 @@ class Controller:
     def enabled_cells(self, k: int = 0, q: int | None = None) -> np.ndarray:
         """(E,) cells with a policy action at step ``k`` (automaton state ``q``, default the
         state after reading the cell's own label from the initial one), increasing (none when
-        ``k >= K``)."""
-        if not self.stationary and not 0 <= k < self.horizon:
+        ``k >= K``).
+
+        These are the cells whose centre gets that action from :meth:`input` with the same
+        ``k`` and ``q``, unless the cell (goal, unsafe) or ``q`` (accepting) is terminal.
+
+        Raises
+        ------
+        ValueError
+            ``k`` not an integer >= 0, or ``q`` not an automaton state (see :meth:`input`).
+        """
+        k_arr = np.asarray(k)
+        if k_arr.ndim or not np.issubdtype(k_arr.dtype, np.integer):
+            raise ValueError(f"k must be an integer, got {_short_repr(k)}")
+        if k_arr < 0:
+            raise ValueError("k must be >= 0")
+        qv = None if q is None else self._states(q, ())
+        if not self.stationary and int(k_arr) >= self.horizon:
             return np.zeros(0, np.int64)
-        row = self.policy[0 if self.stationary else k]
+        row = self.policy[0 if self.stationary else int(k_arr)]
         if self.automaton is None:
-            return np.flatnonzero(row >= 0)
+            return np.flatnonzero(row >= 0).astype(np.int64)
         N = self.n_cells
         cells = np.arange(N)
-        if q is None:
+        if qv is None:
             qs = self.advance(np.full(N, self.automaton["initial"]), self.grid.centres(cells))
         else:
-            qs = np.full(N, q)
+            qs = np.full(N, qv)
         return cells[row[qs * N + cells] >= 0]
 
     # -- the automaton ------------------------------------------------------------------------
-    def advance(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Automaton states after reading the labels of the points ``x`` (P, n) from ``q`` (P,).
+    def _points(self, x: np.ndarray) -> np.ndarray:
+        """``x`` as float64 of shape (P, n) or (n,); ValueError otherwise."""
+        x = np.asarray(x, np.float64)
+        n = self.ndim
+        if x.ndim not in (1, 2) or x.shape[-1] != n:
+            raise ValueError(f"x must have shape (P, {n}) or ({n},), got {x.shape}")
+        return x
+
+    def _states(self, q: Any, shape: tuple[int, ...]) -> np.ndarray:
+        """Automaton states ``q`` (an integer, or integers of ``shape``) broadcast to ``shape``,
+        int64; ValueError unless each is in ``0 .. n_layers - 1`` (only 0 without an
+        automaton)."""
+        qa = np.asarray(q)
+        if not np.issubdtype(qa.dtype, np.integer) or qa.shape not in ((), shape):
+            what = "an integer" if shape == () else f"an integer or {shape} integers"
+            raise ValueError(f"q must be {what}, got {_short_repr(q)}")
+        Q = self.n_layers
+        if qa.size and (int(qa.min()) < 0 or int(qa.max()) >= Q):
+            raise ValueError(f"q must be an automaton state 0..{Q - 1}, got "
+                             f"{int(qa.min()) if int(qa.min()) < 0 else int(qa.max())}")
+        return np.broadcast_to(qa.astype(np.int64, copy=False), shape)
+
+    def advance(self, q: np.ndarray | int, x: np.ndarray) -> np.ndarray:
+        """Automaton states after reading the labels of the points ``x`` (P, n) from ``q`` (P,)
+        or one ``q`` for every point; for one state ``x`` (n,) and an integer ``q`` one state
+        (an int64 scalar).
 
         A point's label is exact (which region boxes contain it); without an automaton the state
         stays 0.
+
+        Raises
+        ------
+        ValueError
+            ``x`` of the wrong shape, ``q`` of the wrong shape or not an automaton state.
         """
-        q = np.asarray(q, np.int64)
+        x = self._points(x)
+        shape = x.shape[:-1]
+        qv = self._states(q, shape)
         if self.automaton is None:
-            return np.zeros_like(q)
-        x = np.asarray(x, np.float64)
-        letter = np.zeros(len(x), np.int64)
-        for i, name in enumerate(self.automaton["atoms"]):
-            inside = np.zeros(len(x), bool)
-            for lo, hi in self.automaton["regions"][name]:
-                inside |= np.all((x >= np.asarray(lo)) & (x <= np.asarray(hi)), axis=1)
-            letter |= np.where(inside, 1 << i, 0)
-        return np.asarray(self.automaton["delta"], np.int64)[q, letter]
+            out = np.zeros(shape, np.int64)
+        else:
+            pts = x.reshape(-1, self.ndim)
+            letter = np.zeros(len(pts), np.int64)
+            for i, name in enumerate(self.automaton["atoms"]):
+                inside = np.zeros(len(pts), bool)
+                for lo, hi in self.automaton["regions"][name]:
+                    inside |= np.all((pts >= np.asarray(lo)) & (pts <= np.asarray(hi)), axis=1)
+                letter |= np.where(inside, 1 << i, 0)
+            delta = np.asarray(self.automaton["delta"], np.int64)
+            out = delta[qv.reshape(-1), letter].reshape(shape)
+        return out[()] if out.ndim == 0 else out
 
     def initial_state(self, x: np.ndarray) -> np.ndarray:
-        """(P,) automaton state after reading the start points' labels."""
+        """(P,) automaton state after reading the start points' labels (P, n); one state (an
+        int64 scalar) for one point (n,)."""
         q0 = 0 if self.automaton is None else int(self.automaton["initial"])
-        return self.advance(np.full(len(np.asarray(x)), q0), x)
+        return self.advance(q0, x)
 
     def tolerances(self) -> tuple[float, float]:
         """``(member_slack, clip_tol)`` in input units (see the module docstring).
@@ -354,16 +418,21 @@ class Controller:
         Parameters
         ----------
         x : (P, n) or (n,) float
-            States; a single state of shape (n,) gives a result for that state alone (``u``
-            of shape (T m,), ``status`` a 0-d array, ``statuses`` one :class:`Status`).
+            States; a single state of shape (n,) gives a result for that state alone, equal to
+            the corresponding row of a batch query (``u`` of shape (T m,), ``reference`` (n,),
+            the other fields scalars, ``statuses`` one :class:`Status`).
         k : int or (P,) int
             Steps of the abstraction, ``k >= 0`` (lumped steps: time ``k * lump``);
-            ``k >= K`` gives status DONE (never for a stationary policy).
+            ``k >= K`` gives status DONE (never for a stationary policy). An int for a single
+            state.
         q : int or (P,) int, optional
-            Automaton state after reading the label of ``x`` (see :meth:`advance`); default:
-            :meth:`initial_state` of ``x``. An accepting state gives status GOAL.
+            Automaton state after reading the label of ``x`` (see :meth:`advance`), in
+            ``0 .. n_layers - 1`` (only 0 without an automaton, where it changes nothing);
+            default: :meth:`initial_state` of ``x``. An accepting state gives status GOAL.
+            An int for a single state.
         cell : (P,) int, optional
-            ``grid.locate(x)`` when the caller already has it (saves the lookup).
+            ``grid.locate(x)`` when the caller already has it (saves the lookup); an int for a
+            single state. Not checked against ``x``.
 
         Returns
         -------
@@ -374,15 +443,28 @@ class Controller:
         Raises
         ------
         ValueError
-            Wrong shapes or a negative step.
+            Wrong shapes or types, a negative step, a ``q`` that is no automaton state or a
+            ``cell`` outside ``0 .. N`` (N: the sink).
         AssertionError
             A required clip exceeds the documented tolerance (the policy would use an action that
             is not enabled in the cell: a bug, never a user error).
         """
         n, K = self.ndim, self.horizon
         x = np.asarray(x, np.float64)
-        if x.ndim == 1 and x.shape == (n,) and np.ndim(k) == 0:
-            r = self.input(x[None], k, None if cell is None else np.reshape(cell, (1,)))
+        if x.shape == (n,):
+            # q and cell by keyword, as (1,) arrays (q is the third positional parameter)
+            one: dict[str, np.ndarray] = {}
+            for name, v in (("k", k), ("q", q), ("cell", cell)):
+                if v is None:
+                    continue
+                va = np.asarray(v)
+                if va.ndim > (0 if name == "k" else 1) or va.size != 1 or \
+                        not np.issubdtype(va.dtype, np.integer):
+                    raise ValueError(f"{name} must be an integer for a single state, got "
+                                     f"{_short_repr(v)}")
+                if name != "k":
+                    one[name] = va.reshape(1)
+            r = self.input(x[None], k, **one)
             return ControlResult(u=r.u[0], action=r.action[0], cell=r.cell[0],
                                  reference=r.reference[0], target_cell=r.target_cell[0],
                                  status=r.status[0])
@@ -392,18 +474,28 @@ class Controller:
         k_arr = np.asarray(k)
         if not np.issubdtype(k_arr.dtype, np.integer) or k_arr.ndim > 1 or \
                 (k_arr.ndim == 1 and len(k_arr) != P):
-            raise ValueError(f"k must be an integer or ({P},) integers, got {k!r}")
+            raise ValueError(f"k must be an integer or ({P},) integers, got {_short_repr(k)}")
         if np.any(k_arr < 0):
             raise ValueError("k must be >= 0")
-        cell = self.grid.locate(x) if cell is None else np.asarray(cell, np.int64)
+        qv = None if q is None else self._states(q, (P,))
+        if cell is None:
+            cell = self.grid.locate(x)
+        else:
+            cell = np.asarray(cell)
+            if not np.issubdtype(cell.dtype, np.integer) or cell.shape != (P,):
+                raise ValueError(f"cell must be ({P},) integers, got {_short_repr(cell)}")
+            if P and (cell.min() < 0 or cell.max() > self.n_cells):
+                raise ValueError(f"cell must be a cell 0..{self.n_cells - 1} or the sink "
+                                 f"{self.n_cells}")
+            cell = cell.astype(np.int64, copy=False)
         status = self._cell_status[cell]  # OUTSIDE / UNSAFE / GOAL / OK by the cell alone
         live = status == Status.OK
         action = np.full(P, -1, np.int64)
         if self.format_version >= FORMAT_VERSION_TASK:
             col = cell
             if self.automaton is not None:
-                qv = self.initial_state(x) if q is None else \
-                    np.broadcast_to(np.asarray(q, np.int64), (P,))
+                if qv is None:
+                    qv = self.initial_state(x)
                 acc = np.asarray(self.automaton["accepting"], bool)[qv]
                 status[live & acc] = Status.GOAL
                 live &= ~acc
@@ -461,8 +553,15 @@ class Controller:
         sys = self._lumped
         row = self._row_of[action]
         m = self.target_members.shape[1]
-        z = self._G @ x.T  # (K, P)
-        K = len(z)
+        # z = G x (K, P), one row of x at a time: a matrix product's rounding depends on the
+        # batch (BLAS kernels), so a point's input would depend on the other points queried.
+        xt = np.ascontiguousarray(x.T)
+        K = len(self._G)
+        z = np.empty((K, P))
+        for a in range(K):
+            np.multiply(self._G[a, 0], xt[0], out=z[a])
+            for j in range(1, n):
+                z[a] += self._G[a, j] * xt[j]
         zlo, zhi = sys.z_box
         slack, clip_tol = self._tol
         viol = np.zeros((P, m))
@@ -733,6 +832,12 @@ def _convert(value: Any, kind: Any) -> Any:
     return arr.astype({"float": np.float64, "int": np.int64, "bool": bool}[dtype])
 
 
+def _short_repr(value: Any, limit: int = 40) -> str:
+    """``repr`` of a query argument, shortened."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _short(value: Any, limit: int = 40) -> str:
     text = json.dumps(value) if not isinstance(value, float) else repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -752,58 +857,3 @@ def policy_targets(run: Any, grid: Any, policy: np.ndarray) -> tuple[np.ndarray,
     ids = np.unique(policy[policy >= 0])
     members = targets.members(ids) if len(ids) else np.zeros((0, 0), np.int64)
     return ids, members
-
-
-def build_controller(run: Any, solution: Any) -> Controller:
-    """The controller of a solved run.
-
-    Parameters
-    ----------
-    run : runs.Run
-        From :func:`runs.load_run` (its iMDP, build.json summary and config).
-    solution : solvers.solution.Solution
-        A solution of ``run.imdp`` with a policy; states ``0..N-1`` are the cells, state ``N``
-        (the sink) is dropped.
-
-    Returns
-    -------
-    Controller
-
-    Raises
-    ------
-    BackendError
-        The solution has no policy.
-    ModelError
-        The solution, the model and build.json do not describe the same abstraction.
-    """
-    from .abstraction import grid_of
-
-    cfg, build = run.config, run.build
-    grid = grid_of(cfg)
-    N = grid.n_cells
-    if solution.policy is None:
-        raise BackendError(f"the {solution.backend} solution has no policy "
-                           f"({solution.policy_source}): solve with the bundled solver or PRISM")
-    S = run.imdp.n_states
-    K = int(solution.horizon)
-    if S != N + 1 or build.get("cells") != N or \
-            list(build.get("cells_per_axis", grid.cells)) != list(grid.cells):
-        raise ModelError(f"{run.folder}: model has {S} states, build.json {build.get('cells')} "
-                         f"cells, config {N} cells: expected cells + 1 (sink) states")
-    if np.shape(solution.policy) != (K, S) or np.shape(solution.lower) != (S,):
-        raise ModelError(f"solution shapes policy {np.shape(solution.policy)}, lower "
-                         f"{np.shape(solution.lower)} do not fit {K} steps x {S} states")
-    policy = np.asarray(solution.policy, np.int64)[:, :N]
-    ids, members = policy_targets(run, grid, policy)
-    goal = run.imdp.goal[:N]
-    # A cell labelled both is absorbing with value 1 in the solver (goal wins there).
-    unsafe = run.imdp.avoid[:N] & ~goal
-    return Controller(
-        name=str(build.get("name", cfg.name)), method=str(build.get("method", cfg.method)),
-        model=solution.model, backend=solution.backend, horizon=K,
-        domain_lower=grid.lower, domain_upper=grid.upper, cells=grid.cells, A=cfg.A, B=cfg.B,
-        q=cfg.q, u_lower=cfg.u_lower, u_upper=cfg.u_upper, policy=policy, target_ids=ids,
-        target_members=members, lower_bound=np.asarray(solution.lower)[:N],
-        upper_bound=np.asarray(solution.upper)[:N], goal=goal, unsafe=unsafe,
-        alpha_union=float(build["alpha_union"]), alpha_paper=float(build["alpha_paper"]),
-        guarantee=str(build.get("guarantee", "")), lump=cfg.lump)

@@ -11,16 +11,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .abstraction import grid_of
 from .budget import Budget, check_solve
 from .config import Config, load_config
-from .controller import CONTROLLER_FILE, Controller, build_controller
+from .controller import CONTROLLER_FILE, Controller
 from .errors import InputError, ModelError
+from .horizon import Horizon
 from .imdp import IMDP
-from .output import atomic_files, check_reports, marked_files, write_json
-from .runs import CONFIG_FILE, load_run
+from .output import atomic_files, write_json
+from .refinement import build_controller
+from .runs import CONFIG_FILE, Run, load_run
 from .simulation import default_starts, fresh_seed, noise_source, simulate
 from .solvers import BACKENDS, bundled
 from .solvers.solution import Solution
+from .spec.solve import Problem, SpecSolution, config_problem, solve
 
 SIMULATION_FILE = "simulation.json"
 SOLUTION_FILE = "solution.json"
@@ -29,7 +33,8 @@ POLICY_FILE = "policy.npy"
 
 def run_backend(imdp: IMDP, horizon: int, backend: str, model: str, *, prism: str | None = None,
                 javamaxmem: str | None = None, progress: bool = False) -> Solution:
-    """Solve with the chosen backend (PRISM and Storm are imported only when used)."""
+    """Finite-horizon reach-avoid (max, min) with the chosen backend (PRISM and Storm are
+    imported only when used)."""
     if backend == "bundled":
         return bundled.solve(imdp, horizon, model=model, progress=progress)
     if backend == "prism":
@@ -56,14 +61,15 @@ def with_policy(imdp: IMDP, sol: Solution, progress: bool = False) -> tuple[Solu
             {"policy_check_max_abs_diff": diff})
 
 
-def summary(sol: Solution, cells: int, is_cell: np.ndarray | None = None) -> dict:
+def summary(sol: Solution | SpecSolution, cells: int, is_cell: np.ndarray | None = None) -> dict:
     """Figures over the first ``cells`` states (the partition cells; the sink is excluded), or
     over the states ``is_cell`` marks (a ``.sta`` of mtimdp: intermediate states are not
     cells)."""
     lower = sol.lower[:cells] if is_cell is None else sol.lower[is_cell]
     cells = len(lower)
+    horizon = sol.horizon.json() if isinstance(sol.horizon, Horizon) else sol.horizon
     return {
-        "backend": sol.backend, "model": sol.model, "horizon": sol.horizon,
+        "backend": sol.backend, "model": sol.model, "horizon": horizon,
         "states": int(len(sol.lower)), "cells": int(cells),
         "reach_fraction": float(np.mean(lower > 0)) if cells else 0.0,
         "mean_lower": float(lower.mean()) if cells else 0.0,
@@ -73,84 +79,119 @@ def summary(sol: Solution, cells: int, is_cell: np.ndarray | None = None) -> dic
     }
 
 
-def _eps_note(imdp: IMDP, sol: Solution) -> dict:
-    if sol.backend != "prism":
+def _eps_note(imdp: IMDP, backend: str, model: str, horizon: int) -> dict:
+    if backend != "prism":
         return {}
     from .solvers.explicit import DEFAULT_EPS, explicit_model
-    bound = explicit_model(imdp, sol.model, DEFAULT_EPS).value_bound(sol.horizon)
+    bound = explicit_model(imdp, model, DEFAULT_EPS).value_bound(horizon)
     return {"prism_eps": DEFAULT_EPS, "prism_eps_value_bound": bound}
+
+
+def run_problem(run: Run, horizon: int | None = None, model: str | None = None) -> Problem:
+    """The problem of a run folder: its config's task over its iMDP, at the build's horizon
+    (``horizon``: another number of the abstraction's steps)."""
+    cfg, imdp = run.config, run.imdp
+    H = Horizon.read(run.build.get("horizon", cfg.task_horizon.json()),
+                     run.build.get("lump", cfg.lump))
+    if horizon is not None:
+        H = H.with_lumped(horizon)
+    model = model or ("rmdp" if imdp.has_subregions else "imdp")
+    return config_problem(imdp, grid_of(cfg), cfg.spec, H, model=model)
+
+
+def solve_problem_with(problem: Problem, backend: str = "bundled", *, prism: str | None = None,
+                       javamaxmem: str | None = None, progress: bool = False
+                       ) -> tuple[SpecSolution, dict]:
+    """Solve with the bundled engine, or take the values from PRISM / Storm.
+
+    A backend's values replace the engine's (the policy comes from the backend where it gives
+    one, else from the engine); ``extra`` says where they came from and how far the two
+    differ. Finite-horizon reach-avoid goes to the backend as it is; every other task as its
+    exported product model (:mod:`mtimdp_cli.spec.export`).
+    """
+    if backend not in BACKENDS:
+        raise ModelError(f"unknown backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+    sol = solve(problem, progress=progress)
+    if backend == "bundled":
+        return sol, {}
+    p = problem
+    if p.product.dfa is None and p.product.objective == "reach" and not p.horizon.infinite \
+            and (p.controller, p.nature) == ("max", "min") and np.array_equal(
+                p.product.fail, p.imdp.avoid & ~p.imdp.goal):
+        bs = run_backend(p.imdp, p.horizon.lumped, backend, p.model, prism=prism,
+                         javamaxmem=javamaxmem, progress=progress)
+        bs, extra = with_policy(p.imdp, bs, progress)
+        policy = sol.policy.copy()
+        policy[:, 0, :] = bs.policy  # the running layer: the backend's (or checked) policy
+        extra.update(_eps_note(p.imdp, backend, p.model, p.horizon.lumped))
+        return dataclasses.replace(sol, lower=bs.lower, upper=bs.upper, value=bs.lower,
+                                   policy=policy, backend=backend,
+                                   policy_source=bs.policy_source,
+                                   timings={**sol.timings, **bs.timings}), extra
+    from .spec.export import check_backend
+
+    check = check_backend(p.imdp, sol, backend, prism=prism)
+    values = np.asarray(check.pop("values"))
+    if p.horizon.infinite:  # the backend's optimum is no bound for the engine's policy
+        source = (f"{sol.policy_source}; {backend}'s optimum lies within "
+                  f"{check['max_abs_diff']:.3g} of its bracket")
+        return dataclasses.replace(sol, backend=backend, policy_source=source), \
+            {f"{backend}_check": check}
+    lower = sol.lower.copy()
+    lower[:len(values)] = values
+    source = (f"bundled engine (optimal for its values); {backend}'s values differ from them "
+              f"by at most {check['max_abs_diff']:.3g}")
+    return dataclasses.replace(sol, lower=lower, value=lower, backend=backend,
+                               upper=np.maximum(sol.upper, lower), policy_source=source), \
+        {f"{backend}_check": check}
+
+
+def task_fields(sol: SpecSolution) -> dict:
+    """What solution.json says of the task beyond a finite-horizon reach-avoid (which writes
+    nothing more, as every version did)."""
+    spec = sol.spec
+    if spec is None or (spec.type == "reach_avoid" and not sol.stationary):
+        return {}
+    return {"task": spec.type, "task_description": spec.describe(),
+            **({"interval_iteration": sol.info} if sol.info else {})}
 
 
 def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = None,
               model: str | None = None, prism: str | None = None,
               javamaxmem: str | None = None, progress: bool = False,
               budget: Budget | None = None) -> dict:
-    """Solve a run folder; writes ``solution.json``, ``policy.npy`` and (when the controller
-    module is available) ``controller.json`` into it, all at once. Returns the summary."""
+    """Solve a run folder's task; writes ``solution.json``, ``policy.npy`` and
+    ``controller.json`` into it, all at once. Returns the summary.
+
+    ``horizon``: steps of the abstraction (lumped steps when ``system.lump > 1``) instead of
+    the build's.
+    """
     t0 = time.perf_counter()
     run = load_run(folder)
-    if not run.config.spec.is_default:  # other tasks live in their own room
-        from .spec.run import solve_task_run
-        return solve_task_run(run, folder, backend=backend, horizon=horizon, model=model,
-                              prism=prism, progress=progress)
-    imdp = run.imdp
-    K = int(run.build["horizon"]) if horizon is None else horizon
-    model = model or ("rmdp" if imdp.has_subregions else "imdp")
-    check_solve(imdp, K, budget or Budget.default(), f"{folder}: ", backend, model)
-    sol = run_backend(imdp, K, backend, model, prism=prism, javamaxmem=javamaxmem,
-                      progress=progress)
-    sol, extra = with_policy(imdp, sol, progress)
-    cells = int(run.build.get("sink_state", imdp.n_states - 1))
-    result = {**summary(sol, cells), **extra, **_eps_note(imdp, sol),
-              "sink_state": cells}
+    problem = run_problem(run, horizon, model)
+    H = problem.horizon
+    check_solve(run.imdp, 1 if H.infinite else H.lumped, budget or Budget.default(),
+                f"{folder}: ", backend, problem.model, layers=problem.product.n_layers)
+    sol, extra = solve_problem_with(problem, backend, prism=prism, javamaxmem=javamaxmem,
+                                    progress=progress)
+    cells = int(run.build.get("sink_state", run.imdp.n_states - 1))
+    result = {**summary(sol, cells), **task_fields(sol), **extra, "sink_state": cells}
     for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee", "paper"):
         if key in run.build:
             result[key] = run.build[key]
-    lump = int(run.build.get("lump", 1))  # horizon: steps of the abstraction (lumped steps)
-    result.update(lump=lump, horizon_lumped=K, horizon_steps=K * lump)
+    result.update(H.fields())
+    temporal = sol.product.dfa is not None
     with atomic_files(folder) as tmp:
-        np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
-        written = [SOLUTION_FILE, POLICY_FILE]
+        # temporal tasks: (K, Q, S), one column block per automaton state; else (K, S)
+        np.save(tmp / POLICY_FILE, (sol.policy if temporal else sol.state_policy()
+                                    ).astype(np.int64))
         build_controller(run, sol).save(tmp / CONTROLLER_FILE)
-        written.append(CONTROLLER_FILE)
-        result["files"] = written
+        result["files"] = [SOLUTION_FILE, POLICY_FILE, CONTROLLER_FILE]
         result["timings"] = {**sol.timings, "total": time.perf_counter() - t0}
-        write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper})
-    return result
-
-
-def solve_tra(path: Path, horizon: int | None, *, backend: str = "bundled", model: str = "imdp",
-              goal: str = "goal", avoid: str | None = "unsafe", out: Path | None = None,
-              prism: str | None = None, javamaxmem: str | None = None,
-              progress: bool = False, budget: Budget | None = None, force: bool = False) -> dict:
-    """Solve a PRISM ``.tra`` file (read with :func:`read_prism`); writes ``solution.json`` and
-    ``policy.npy`` into ``out`` (default ``<stem>-solution/`` beside the file), replacing files
-    of those names only if mtimdp wrote them or ``force`` (checked before the work)."""
-    from .solvers.prism_read import read_prism
-
-    t0 = time.perf_counter()
-    out = out or path.with_name(f"{path.stem}-solution")
-    check_reports([out / SOLUTION_FILE, out / POLICY_FILE], force)
-    from .solvers.prism_meta import pctl_horizon, sta_cells
-
-    from_pctl = horizon is None
-    horizon = pctl_horizon(path) if from_pctl else horizon
-    pm = read_prism(path, goal_label=goal, avoid_label=avoid)
-    check_solve(pm.imdp, horizon, budget or Budget.default(), f"{path}: ", backend, model)
-    sol = run_backend(pm.imdp, horizon, backend, model, prism=prism, javamaxmem=javamaxmem,
-                      progress=progress)
-    sol, extra = with_policy(pm.imdp, sol, progress)
-    is_cell = sta_cells(path, pm.imdp.n_states)
-    result = {**summary(sol, pm.imdp.n_states, is_cell), **extra, **_eps_note(pm.imdp, sol),
-              "horizon_from": f"{path.with_suffix('.pctl').name}" if from_pctl else "--horizon",
-              "source": str(path), "goal_label": goal, "avoid_label": avoid,
-              "absorbing_self_loops": pm.absorbing, "action_names": pm.action_names,
-              "files": [SOLUTION_FILE, POLICY_FILE]}
-    with marked_files(out) as tmp:
-        np.save(tmp / POLICY_FILE, sol.policy.astype(np.int64))
-        result["timings"] = {**pm.timings, **sol.timings, "total": time.perf_counter() - t0}
-        write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper})
-    result["out"] = str(out)
+        layers = {"automaton": sol.product.dfa.to_dict(), "layer_lower": sol.layer_lower,
+                  "layer_upper": sol.layer_upper} if temporal else {}
+        write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper,
+                                         **layers})
     return result
 
 

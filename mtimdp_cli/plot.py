@@ -348,12 +348,8 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     plt = _pyplot()
     starts = np.asarray(starts, np.float64)
     x0 = np.repeat(starts, runs, axis=0)
-    roll = rollout
-    if controller.format_version > 1:  # other tasks: the automaton is tracked there
-        from .spec.closed_loop import task_rollout
-        roll = task_rollout(None)
-    outcome, path_xy = roll(controller, noise_draw, x0, np.random.default_rng(seed),
-                            record=True)
+    outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
+                               record=True)
     fig, ax, handles = _heatmap_axes(plt, controller,
                                      f"{controller.name}: {len(x0)} closed-loop trajectories "
                                      f"(seed {seed}) over the certified lower bound",

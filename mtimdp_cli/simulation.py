@@ -251,8 +251,7 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     progress : bool
         Show a progress bar over the trajectory chunks on stderr.
     steps : int, optional
-        Trajectory length for a stationary (infinite-horizon) controller of another task
-        (format version 2, see :mod:`mtimdp_cli.spec.closed_loop`).
+        Trajectory length for a stationary (infinite-horizon) controller (default 200).
 
     Returns
     -------
@@ -274,12 +273,8 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     if not np.all(np.isfinite(starts)):
         raise ValueError("starts must be finite")
     rng = np.random.default_rng(seed)
-    roll, extra = None, {}
-    if controller.format_version > 1:  # other tasks: the automaton is tracked there
-        from .spec.closed_loop import task_rollout
-
-        roll, extra = task_rollout(steps), {"task": controller.task,
-                                            "steps": steps_of(controller, steps)}
+    extra = {} if controller.format_version == 1 else {
+        "task": controller.task, "steps": steps_of(controller, steps)}
     P = len(starts)
     total = P * runs
     outcome = np.empty(total, np.int8)
@@ -289,11 +284,8 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     for lo in tqdm(chunks, desc="simulate", unit="chunk", disable=not progress, leave=False,
                    delay=0.5):
         idx = np.arange(lo, min(lo + CHUNK, total))
-        if roll is None:
-            outcome[idx], strayed[idx], _ = rollout_steps(controller, noise_draw,
-                                                          starts[idx // runs], rng)
-        else:
-            outcome[idx], _ = roll(controller, noise_draw, starts[idx // runs], rng)
+        outcome[idx], strayed[idx], _ = rollout_steps(
+            controller, noise_draw, starts[idx // runs], rng, steps=steps)
     key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
     counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
     successes = counts[:, GOAL]
@@ -316,9 +308,9 @@ def steps_of(controller: Controller, steps: int | None) -> int:
 
 
 def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
-            rng: np.random.Generator, record: bool = False
+            rng: np.random.Generator, record: bool = False, steps: int | None = None
             ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Run R closed-loop trajectories for K steps (vectorized over trajectories).
+    """Run R closed-loop trajectories (vectorized over trajectories).
 
     Parameters
     ----------
@@ -326,56 +318,70 @@ def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
     x0 : (R, n) initial states.
     rng : generator; noise is drawn only for trajectories still running.
     record : also return the visited states.
+    steps : length of a stationary (infinite-horizon) controller's trajectories (default 200).
 
     Returns
     -------
     outcome : (R,) int8, :data:`OUTCOMES` codes (labels at the lumped times).
     path : (R, K T + 1, n) float64, every time step, NaN after a trajectory ended, or None.
     """
-    outcome, _, path = rollout_steps(controller, noise_draw, x0, rng, record)
+    outcome, _, path = rollout_steps(controller, noise_draw, x0, rng, record, steps)
     return outcome, path
 
 
 def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
-                  rng: np.random.Generator, record: bool = False
+                  rng: np.random.Generator, record: bool = False, steps: int | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """:func:`rollout`, also returning ``strayed`` (R,) bool: the trajectory was in an unsafe
-    cell or outside the domain at an intermediate time step (between lumped times) before
-    its outcome; always False when ``lump == 1``."""
-    R, K, T = len(x0), controller.horizon, controller.lump
+    """:func:`rollout`, also returning ``strayed`` (R,) bool.
+
+    The certified event reads the task at the lumped times 0, T, 2T, ...: a reach-type task
+    succeeds in a goal cell (reach-avoid, reach) or when the automaton, advanced on the label of
+    the state at each lumped time, accepts (temporal); it fails on an unsafe cell, outside the
+    domain, or in a cell without an action; safety succeeds when none of those happens.
+    ``strayed``: the trajectory was in an unsafe cell or outside the domain at an intermediate
+    time step (between lumped times) before its outcome; the *every-step* event is the
+    certified one without straying. Always False when ``lump == 1``.
+    """
+    R, T = len(x0), controller.lump
+    K = steps_of(controller, steps)
     grid, N = controller.grid, controller.n_cells
+    safety = controller.task == "safety"
+    accepting = None if controller.automaton is None else \
+        np.asarray(controller.automaton["accepting"], bool)
     x = np.array(x0, np.float64)
     outcome = np.full(R, TIMEOUT, np.int8)
     strayed = np.zeros(R, bool)
     path = np.full((R, K * T + 1, x.shape[1]), np.nan) if record else None
-    alive = np.arange(R)
 
-    def settle(ids: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def settle(ids: np.ndarray, states: np.ndarray, q: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
         """Record terminal outcomes; return the mask of running trajectories and all cells."""
         cell = grid.locate(states)
         out = cell >= N
         safe = np.where(out, 0, cell)
         unsafe = ~out & controller.unsafe[safe]
-        goal = ~out & controller.goal[safe]
+        done = np.zeros(len(ids), bool)
+        if not safety:
+            done = ~out & ~unsafe & (controller.goal[safe] if accepting is None else accepting[q])
         outcome[ids[out]] = OUTSIDE
         outcome[ids[unsafe]] = UNSAFE
-        outcome[ids[goal]] = GOAL
-        return ~(out | unsafe | goal), cell
+        outcome[ids[done]] = GOAL
+        return ~(out | unsafe | done), cell
 
+    alive = np.arange(R)
+    q = controller.initial_state(x)
     if record:
         path[:, 0] = x
-    keep, cell = settle(alive, x)
-    alive, x, cell = alive[keep], x[keep], cell[keep]
-    for k in range(K):  # loop over time steps; everything within a step is vectorized
+    keep, cell = settle(alive, x, q)
+    alive, x, cell, q = alive[keep], x[keep], cell[keep], q[keep]
+    for k in range(K):  # loop over steps; everything within a step is vectorized
         if not len(alive):
             break
-        res = controller.input(x, k, cell=cell)
-        stuck = res.status == Status.NO_ACTION
-        if np.any((res.status != Status.OK) & ~stuck):  # pragma: no cover - settle() removed them
-            raise AssertionError("simulation: a running trajectory is terminal")
+        res = controller.input(x, k, q=q, cell=cell)
+        stuck = res.status != Status.OK
         outcome[alive[stuck]] = NO_ACTION
         go = ~stuck
-        alive, x, u = alive[go], x[go], res.inputs(T)[go]
+        alive, x, q, u = alive[go], x[go], q[go], res.inputs(T)[go]
         if not len(alive):
             break
         for i in range(T):  # the true per-step system; labels between lumped times only noted
@@ -386,6 +392,9 @@ def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
                 c = grid.locate(x)
                 out = c >= N
                 strayed[alive[out | controller.unsafe[np.where(out, 0, c)]]] = True
-        keep, cell = settle(alive, x)
-        alive, x, cell = alive[keep], x[keep], cell[keep]
+        q = controller.advance(q, x)
+        keep, cell = settle(alive, x, q)
+        alive, x, cell, q = alive[keep], x[keep], cell[keep], q[keep]
+    if safety:  # survived every step
+        outcome[alive] = GOAL
     return outcome, strayed, path

@@ -156,7 +156,8 @@ def test_tra_errors_are_one_line_exit_2(tmp_path):
         f"Error: {tra}: --horizon is required: no m.pctl beside the file to take it from\n")
     res = CliRunner().invoke(cli, ["solve", str(tra), "-K", "2"])
     assert res.exit_code == 2
-    assert res.output == (f"Error: {tra.with_suffix('.lab')}:1: no label 'goal' (--goal); "
+    assert res.output == (f"Error: {tra.with_suffix('.lab')}: no label 'goal' for the goal "
+                          "states; "
                           "labels in this file: init, deadlock, reached, failed\n")
     bad = write_model(tmp_path / "bad", "3 1 2\n0 0 1 [0.3, 0.6] a\n0 0 2 [0.4,0.7] a\n")
     res = CliRunner().invoke(cli, ["solve", str(bad), "-K", "2"])

@@ -11,10 +11,12 @@ import pytest
 
 from mtimdp_cli.abstraction import build_abstraction
 from mtimdp_cli.config import load_config
-from mtimdp_cli.controller import Controller, Status, build_controller
+from mtimdp_cli.controller import Controller, Status
 from mtimdp_cli.errors import BackendError, InputError
+from mtimdp_cli.pipeline import run_problem
+from mtimdp_cli.refinement import build_controller
 from mtimdp_cli.runs import load_run, save_build
-from mtimdp_cli.solvers.bundled import solve
+from mtimdp_cli.spec.solve import solve
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
@@ -30,7 +32,7 @@ def _case(tmp_path_factory, name: str) -> Case:
     ab = build_abstraction(load_config(CONFIGS / f"{name}.yaml"))
     folder = save_build(ab, tmp_path_factory.mktemp(name) / "run")
     run = load_run(folder)
-    ctl = build_controller(run, solve(run.imdp, run.config.horizon))
+    ctl = build_controller(run, solve(run_problem(run, run.config.horizon, "imdp")))
     return Case(ab=ab, ctl=ctl, folder=folder)
 
 
@@ -298,7 +300,7 @@ def test_load_errors(cases, tmp_path):
 def test_build_controller_needs_a_policy(cases):
     case = cases["double_integrator"]
     run = load_run(case.folder)
-    sol = solve(run.imdp, 2)
+    sol = solve(run_problem(run, 2, "imdp"))
     ctl = build_controller(run, sol)
     assert ctl.horizon == 2 and ctl.policy.shape == (2, case.ab.grid.n_cells)
     with pytest.raises(BackendError, match="has no policy"):
@@ -312,7 +314,7 @@ def test_controller_of_a_lattice_build(tmp_path):
                                                           lattice=(2, 2))
     folder = save_build(build_abstraction(cfg), tmp_path / "run")
     run = load_run(folder)
-    ctl = build_controller(run, solve(run.imdp, 5))
+    ctl = build_controller(run, solve(run_problem(run, 5, "imdp")))
     cells = ctl.enabled_cells(0)
     assert len(cells) > 0
     x = ctl.grid.centres(cells)

@@ -261,13 +261,15 @@ def test_closed_loop_has_no_violated_bound(di1_run):
 
 def test_old_controller_files_without_lump_load_as_T_1(tmp_path):
     cfg = load_config(CONFIGS / "double_integrator.yaml")
-    from mtimdp_cli.controller import Controller, build_controller
+    from mtimdp_cli.controller import Controller
+    from mtimdp_cli.pipeline import run_problem
+    from mtimdp_cli.refinement import build_controller
     from mtimdp_cli.runs import load_run, save_build
-    from mtimdp_cli.solvers.bundled import solve
+    from mtimdp_cli.spec.solve import solve
 
     folder = save_build(build_abstraction(cfg, "stp"), tmp_path / "run")
     run = load_run(folder)
-    ctl = build_controller(run, solve(run.imdp, 5))
+    ctl = build_controller(run, solve(run_problem(run, 5, "imdp")))
     d = ctl.to_dict()
     d.pop("lump")
     (tmp_path / "old.json").write_text(json.dumps(d))

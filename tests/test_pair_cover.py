@@ -328,7 +328,7 @@ def test_mtp_value_is_never_below_stp():
     stp = build_abstraction(cfg, "stp")
     mtp = build_abstraction(cfg, "mtp")
     assert mtp.actions.n_choices > stp.actions.n_choices
-    K = cfg.lumped_horizon
+    K = cfg.task_horizon.lumped
     for model in ("imdp", "rmdp"):
         vs = solve(stp.imdp, K, model=model).lower
         vm = solve(mtp.imdp, K, model=model).lower

@@ -14,8 +14,9 @@ import mtimdp_cli.cli.commands  # noqa: F401  (registers the commands)
 from mtimdp_cli.abstraction import build_abstraction
 from mtimdp_cli.cli.main import cli
 from mtimdp_cli.config import load_config, parse_config
-from mtimdp_cli.controller import CONTROLLER_FILE, Controller, build_controller
+from mtimdp_cli.controller import CONTROLLER_FILE, Controller
 from mtimdp_cli.errors import MtimdpError
+from mtimdp_cli.pipeline import run_problem
 from mtimdp_cli.plot import (
     plane,
     plot_heatmap,
@@ -23,9 +24,10 @@ from mtimdp_cli.plot import (
     plot_trajectories,
     trajectory_starts,
 )
+from mtimdp_cli.refinement import build_controller
 from mtimdp_cli.runs import Run, load_run, save_build
 from mtimdp_cli.simulation import noise_source
-from mtimdp_cli.solvers.bundled import solve
+from mtimdp_cli.spec.solve import solve
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -39,7 +41,8 @@ def folder(tmp_path_factory) -> Path:
     out = save_build(build_abstraction(load_config(CONFIGS / "double_integrator.yaml")),
                      tmp_path_factory.mktemp("di") / "run")
     run = load_run(out)
-    build_controller(run, solve(run.imdp, run.config.horizon)).save(out / CONTROLLER_FILE)
+    ctl = build_controller(run, solve(run_problem(run, run.config.horizon, "imdp")))
+    ctl.save(out / CONTROLLER_FILE)
     return out
 
 
@@ -57,7 +60,7 @@ def cube() -> Controller:
     cfg = parse_config(raw, source="cube.yaml")
     ab = build_abstraction(cfg)
     run = Run(folder=Path("cube"), imdp=ab.imdp, build=ab.summary(), config=cfg)
-    return build_controller(run, solve(ab.imdp, cfg.horizon))
+    return build_controller(run, solve(run_problem(run, cfg.horizon, "imdp")))
 
 
 def assert_png(path: Path) -> None:

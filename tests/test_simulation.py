@@ -15,8 +15,10 @@ import mtimdp_cli.cli.commands  # noqa: F401  (registers the commands)
 from mtimdp_cli.abstraction import build_abstraction
 from mtimdp_cli.cli.main import cli
 from mtimdp_cli.config import load_config
-from mtimdp_cli.controller import CONTROLLER_FILE, Controller, build_controller
+from mtimdp_cli.controller import CONTROLLER_FILE, Controller
 from mtimdp_cli.errors import InputError, MtimdpError
+from mtimdp_cli.pipeline import run_problem
+from mtimdp_cli.refinement import build_controller
 from mtimdp_cli.runs import load_run, save_build
 from mtimdp_cli.simulation import (
     GOAL,
@@ -29,7 +31,7 @@ from mtimdp_cli.simulation import (
     noise_source,
     simulate,
 )
-from mtimdp_cli.solvers.bundled import solve
+from mtimdp_cli.spec.solve import solve
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
@@ -39,7 +41,7 @@ def _run_folder(tmp_path_factory, name: str, model: str = "imdp") -> Path:
     folder = save_build(build_abstraction(load_config(CONFIGS / f"{name}.yaml")),
                         tmp_path_factory.mktemp(name) / "run")
     run = load_run(folder)
-    sol = solve(run.imdp, run.config.horizon, model=model)
+    sol = solve(run_problem(run, run.config.horizon, model))
     build_controller(run, sol).save(folder / CONTROLLER_FILE)
     return folder
 

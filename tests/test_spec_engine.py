@@ -7,13 +7,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mtimdp_cli.horizon import Horizon
 from mtimdp_cli.imdp import from_entries
 from mtimdp_cli.solvers import bundled
 from mtimdp_cli.spec.engine import Layered
 from mtimdp_cli.spec.ltlf import parse, to_dfa
 from mtimdp_cli.spec.model import Spec
 from mtimdp_cli.spec.product import letters_product, plain_product
-from mtimdp_cli.spec.solve import solve_task
+from mtimdp_cli.spec.solve import config_problem, solve
+
+
+def solve_task(imdp, grid, spec, K, model="imdp"):
+    """A config's task on its abstraction, K lumped steps (None: infinite)."""
+    return solve(config_problem(imdp, grid, spec, Horizon(K), model=model))
 
 
 def model(n_states, choices, goal=(), avoid=()):

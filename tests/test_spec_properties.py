@@ -133,8 +133,9 @@ def brute_one(m):
 def test_graph_precomputation_matches_brute_force(m):
     game = Layered(m, plain_product(m, "reach_avoid"))
     plans = {0: game.plan} if len(game.states) else {}
-    zero = game.prob0_reach(plans)
-    one, pick = game.prob1_reach(plans, zero)
+    target, und = game._target(), game._undecided_mask(plans)
+    zero, _ = game.prob0(plans, target, und)
+    one, pick = game.prob1(plans, zero, target, und)
     pos = brute_positive(m)
     ones = brute_one(m)
     for s in game.states:

@@ -19,14 +19,20 @@ from mtimdp_cli.cli.main import cli
 from mtimdp_cli.config import parse_config
 from mtimdp_cli.controller import Controller
 from mtimdp_cli.errors import ConfigError
+from mtimdp_cli.horizon import Horizon
 from mtimdp_cli.pipeline import run_config
 from mtimdp_cli.solvers import bundled
 from mtimdp_cli.spec.ltlf import holds, parse, to_dfa
-from mtimdp_cli.spec.solve import solve_task
+from mtimdp_cli.spec.solve import config_problem, solve
 
 from .conftest import CONFIGS
 
 ATOMS = ["a", "b", "c"]
+
+
+def solve_task(imdp, grid, spec, K, model="imdp"):
+    """A config's task on its abstraction, K lumped steps (None: infinite)."""
+    return solve(config_problem(imdp, grid, spec, Horizon(K), model=model))
 
 
 def formulas():

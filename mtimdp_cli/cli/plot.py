@@ -64,7 +64,7 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     out = out or folder
     starts = parse_x0(x0, ctl.ndim) if x0 else None
     fixed = parse_x0((slice_,), ctl.ndim - 2)[0] if slice_ and ctl.ndim > 2 else None
-    if k and (ctl.horizon is None or getattr(ctl, "stationary", False)):
+    if k and ctl.stationary:
         raise MtimdpError(f"--k {k}: a stationary (infinite-horizon) controller has one bound")
     if k and k > ctl.horizon:
         raise MtimdpError(f"--k {k}: expected a step in 0..{ctl.horizon} (the horizon)")

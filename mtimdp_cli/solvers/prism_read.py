@@ -3,6 +3,10 @@
 Also files other tools wrote (e.g. DynAbs: ``goal_label="reached"``, ``avoid_label="failed"``),
 with strict validation: every malformed input is an :class:`~mtimdp_cli.errors.InputError`
 naming ``FILE:LINE``.
+
+Besides the MDP format (header ``states choices transitions``, lines ``src choice dst p``), the
+(interval) Markov chain format that PRISM writes for DTMCs and IDTMCs is read too: header
+``states transitions``, lines ``src dst p`` (no choice column), read as one choice per state.
 """
 
 from __future__ import annotations
@@ -48,6 +52,10 @@ class PrismModel:
     absorbing : int
         Number of states whose only choice was a sure self-loop: read as states without a
         choice (same values; no action in the policy).
+    kind : str
+        What the file holds: ``"mdp"`` / ``"imdp"`` (header with 3 numbers) or ``"dtmc"`` /
+        ``"idtmc"`` (header with 2 numbers: one choice per state, its choices unlabelled); the
+        interval kinds when some probability is written as ``[lo,hi]``.
     """
 
     imdp: IMDP
@@ -56,18 +64,29 @@ class PrismModel:
     path: Path
     absorbing: int = 0
     timings: dict = field(default_factory=dict)
+    kind: str = "mdp"
+
+    @property
+    def initial(self) -> np.ndarray:
+        """(S,) bool: the states of the ``.lab`` label ``"init"`` (all False without it)."""
+        init = self.labels.get("init")
+        return init.copy() if init is not None else np.zeros(self.imdp.n_states, bool)
 
 
-def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
+def read_prism(tra_path: str | Path, *, goal_label: str | None = "goal",
                avoid_label: str | None = "unsafe") -> PrismModel:
     """Read a PRISM explicit MDP or interval MDP (``.tra`` + ``.lab`` beside it).
+
+    Also the (interval) DTMC format (header ``states transitions``, lines ``src dst p``), as a
+    model with one unlabelled choice per state.
 
     Parameters
     ----------
     tra_path : path
         ``NAME.tra``; ``NAME.lab`` must exist beside it (``NAME.sta`` is not needed).
-    goal_label : str
-        Label of the goal states (``"reached"`` in DynAbs files).
+    goal_label : str or None
+        Label of the goal states (``"reached"`` in DynAbs files); None: no goal state (the
+        caller decides what is goal, e.g. from a property naming labels).
     avoid_label : str or None
         Label of the states to avoid (``"failed"`` in DynAbs files); None: nothing to avoid.
 
@@ -88,7 +107,9 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
     Notes
     -----
     Plain probabilities ``p`` read as ``[p,p]``. A state without a choice is absorbing (value 0
-    unless goal), as in PRISM; so is a state whose only choice is a sure self-loop.
+    unless goal), as in PRISM; so is a state whose only choice is a sure self-loop. The action
+    labels of a DTMC file's lines (PRISM writes the command's action) are not choices: read but
+    dropped.
     """
     t0 = time.perf_counter()
     tra = Path(tra_path)
@@ -100,7 +121,8 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
         raise InputError(tra, f"the labels file {lab.name} is missing (it must lie beside the "
                          ".tra file)")
     lab_size = regular_file(lab, "labels file")
-    data = _parse_tra(tra, read_bytes(tra, "PRISM model file"))
+    raw = read_bytes(tra, "PRISM model file")
+    data = _parse_tra(tra, raw)
     _check_header_size(tra, data, tra_size + lab_size)
     t1 = time.perf_counter()
     labels, head_line = _parse_lab(lab, data.n_states)
@@ -108,12 +130,25 @@ def read_prism(tra_path: str | Path, *, goal_label: str = "goal",
         if want is not None and want not in labels:
             raise InputError(lab, f"no label {want!r} ({role}); labels in this file: "
                              + ", ".join(labels), line=head_line)
-    goal = labels[goal_label]
-    avoid = labels[avoid_label] if avoid_label is not None else np.zeros(data.n_states, bool)
+    none = np.zeros(data.n_states, bool)
+    goal = labels[goal_label] if goal_label is not None else none
+    avoid = labels[avoid_label] if avoid_label is not None else none
     imdp, names, n_absorbing = _build(tra, data, goal, avoid)
     t2 = time.perf_counter()
+    kind = ("i" if _has_intervals(raw) else "") + ("dtmc" if data.dtmc else "mdp")
     return PrismModel(imdp=imdp, action_names=names, labels=labels, path=tra,
-                      absorbing=n_absorbing, timings={"parse": t1 - t0, "model": t2 - t1})
+                      absorbing=n_absorbing, timings={"parse": t1 - t0, "model": t2 - t1},
+                      kind=kind)
+
+
+_COMMENT_LINE = re.compile(rb"(?m)^[ \t]*#[^\n]*")
+
+
+def _has_intervals(raw: bytes) -> bool:
+    """Whether some probability of a ``.tra`` is written ``[lo,hi]``: a ``[`` outside the
+    ``#`` comment lines (a C-speed scan; comment lines are few)."""
+    n = raw.count(b"[")
+    return n > sum(c.count(b"[") for c in _COMMENT_LINE.findall(raw)) if n else False
 
 
 def _check_header_size(path: Path, d: _Tra, file_bytes: int) -> None:
@@ -140,6 +175,20 @@ class _Tra:
     label_names: list[str]  # "" = unlabelled
     line: np.ndarray  # (T,) 1-based line number
     compiled: bool = False  # read by the compiled pass (then checked and pooled by it too)
+    # One choice per state (no choice column; n_choices is then the number of sources): the
+    # messages speak of states, not of choices.
+    dtmc: bool = False
+
+
+#: First line that is neither blank nor a ``#`` comment (matched in C, whatever the number of
+#: comment lines before it).
+_FIRST_CONTENT = re.compile(rb"(?:[ \t\r]*(?:#[^\n]*)?\n)*[ \t\r]*([^\n]*)")
+
+
+def _header_fields(raw: bytes) -> int:
+    """Number of blank-separated fields of the header line (2: a Markov chain)."""
+    m = _FIRST_CONTENT.match(raw)
+    return len(m.group(1).split()) if m else 0
 
 
 _LINES_PER_CHUNK = 1 << 19
@@ -149,7 +198,9 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     """Tokenize and parse a ``.tra`` file: large well-formed files with the compiled fast path
     (:mod:`.prism_fast`), everything else with numpy, in chunks of lines (bounded memory)."""
     buf = np.frombuffer(raw, np.uint8)
-    if len(raw) >= prism_fast.MIN_BYTES and prism_fast.usable():
+    # The compiled pass knows the MDP format only; a 2-number header (a Markov chain, rare and
+    # small in practice) is read by numpy, without a wasted compiled attempt.
+    if len(raw) >= prism_fast.MIN_BYTES and prism_fast.usable() and _header_fields(raw) != 2:
         fast = prism_fast.parse(buf)
         if fast is not None:
             S, C, T, hline = fast["header"]
@@ -170,7 +221,7 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
             continue
         if header is None:
             header = chunk.header()
-        body = chunk.body(names)
+        body = chunk.body(names, dtmc=header[1] < 0)
         if body is not None:
             parts.append(body)
     if header is None:
@@ -182,7 +233,11 @@ def _parse_tra(path: Path, raw: bytes) -> _Tra:
     else:
         src = ch = dst = lab = line = np.zeros(0, np.int64)
         lo = hi = np.zeros(0)
-    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, _label_names(names), line)
+    dtmc = C < 0
+    if dtmc:  # one choice per source: as many choices as runs of equal sources
+        C = int(np.count_nonzero(src[1:] != src[:-1])) + 1 if len(src) else 0
+    return _Tra(S, C, T, hline, src, ch, dst, lo, hi, lab, _label_names(names), line,
+                dtmc=dtmc)
 
 
 def _label_names(names: dict[bytes, int]) -> list[str]:
@@ -251,67 +306,82 @@ class _Chunk:
         raise InputError(self.path, message.format(text=text), line=self.a + i + 1)
 
     def header(self) -> tuple[int, int, int, int]:
-        """The first non-blank line (of the file): ``states choices transitions``."""
+        """The first non-blank line (of the file): ``states choices transitions``, or
+        ``states transitions`` (a Markov chain: choices returned as -1)."""
         h = int(self.lines[0])
         self.lines = self.lines[1:]
         toks = self.first[h] + np.arange(min(int(self.count[h]), 3))
         text = b" ".join(self.raw[s:e] for s, e in zip(self.t_start[toks].tolist(),
                                                        self.t_end[toks].tolist(), strict=True))
         vals = [int(t) for t in text.split() if re.fullmatch(rb"[0-9]{1,18}", t)]
+        if self.count[h] == 2 and len(vals) == 2:
+            return vals[0], -1, vals[1], self.a + h + 1
         if self.count[h] != 3 or len(vals) != 3:
             self.fail(h, "bad header: expected 'states choices transitions' (3 integers), got "
                       "{text!r}")
         return vals[0], vals[1], vals[2], self.a + h + 1
 
-    def body(self, names: dict[bytes, int]) -> tuple[np.ndarray, ...] | None:
-        """Columns ``src, choice, dst, lo, hi, label code, line number`` of the body lines."""
+    def body(self, names: dict[bytes, int], dtmc: bool = False
+             ) -> tuple[np.ndarray, ...] | None:
+        """Columns ``src, choice, dst, lo, hi, label code, line number`` of the body lines.
+
+        ``dtmc``: lines ``src dst p [action]`` (choice 0; the action is checked for being one
+        field, then dropped: all lines unlabelled)."""
         lines = self.lines
         if len(lines) == 0:
             return None
+        k = 2 if dtmc else 3  # integer fields before the probability
         n_tok = self.count[lines]
-        bad = (n_tok < 4) | (n_tok > 5)
+        bad = (n_tok < k + 1) | (n_tok > k + 2)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            self.fail(lines[i], "expected 'src choice dst [lo,hi] action' (4 or 5 fields), got "
-                      f"{int(n_tok[i])} fields: {{text!r}}")
+            form = ("'src dst [lo,hi] action' (3 or 4 fields)" if dtmc else
+                    "'src choice dst [lo,hi] action' (4 or 5 fields)")
+            self.fail(lines[i], f"expected {form}, got {int(n_tok[i])} fields: {{text!r}}")
         f0 = self.first[lines]
-        ints = self._integers(f0)
-        lo, hi = self._probabilities(f0)
-        labels = self._labels(f0, n_tok == 5, names)
+        ints = self._integers(f0, k)
+        lo, hi = self._probabilities(f0 + k)
         lineno = (self.a + lines + 1).astype(np.int64)
+        if dtmc:
+            labels = self._labels(f0 + k + 1, np.zeros(len(f0), bool), names)
+            return ints[:, 0], np.zeros(len(f0), np.int64), ints[:, 1], lo, hi, labels, lineno
+        labels = self._labels(f0 + k + 1, n_tok == 5, names)
         return ints[:, 0], ints[:, 1], ints[:, 2], lo, hi, labels, lineno
 
-    def _integers(self, f0: np.ndarray) -> np.ndarray:
-        """(n, 3) int64: the first three fields, from a compacted copy of their bytes."""
+    def _integers(self, f0: np.ndarray, k: int = 3) -> np.ndarray:
+        """(n, k) int64: the first ``k`` fields, from a compacted copy of their bytes."""
         bs, n = self.bs, len(f0)
         i_start = self.t_start[f0] - bs
-        i_end = self.t_end[f0 + 2] - bs + 1  # keep the blank after the third as a separator
+        i_end = self.t_end[f0 + k - 1] - bs + 1  # keep the blank after the last as a separator
         nxt = np.append(i_start[1:], self.n_bytes)
         keep = np.repeat(np.tile(np.array([True, False]), n),
                          np.stack([i_end - i_start, nxt - i_end], axis=1).ravel())
         keep = np.concatenate([np.zeros(i_start[0], bool), keep])
         values = _fromstring(self.seg[keep], np.int64)
-        if len(values) != 3 * n:
-            spans = (self.t_start[f0], self.t_end[f0 + 2])
+        if len(values) != k * n:
+            spans = (self.t_start[f0], self.t_end[f0 + k - 1])
+            what = "source, choice and successor state" if k == 3 else "source and successor state"
             self.fail(self.lines[_first_bad(self.raw, *spans, _integer)], "expected "
-                      "non-negative integers for source, choice and successor state: {text!r}")
-        return values.reshape(n, 3)
+                      f"non-negative integers for {what}: {{text!r}}")
+        return values.reshape(n, k)
 
-    def _probabilities(self, f0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``[lo,hi]`` or ``p`` (read as ``[p,p]``), each distinct field text parsed once."""
-        p_start, p_end = self.t_start[f0 + 3], self.t_end[f0 + 3]
+    def _probabilities(self, fp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``[lo,hi]`` or ``p`` (read as ``[p,p]``) at tokens ``fp``, each distinct field text
+        parsed once."""
+        n = len(fp)
+        p_start, p_end = self.t_start[fp], self.t_end[fp]
         length = p_end - p_start
         width = -(-int(length.max()) // 8) * 8
         text = _gather(self.buf, p_start, length, width)
         words = text.view(np.uint64)  # (n, width / 8)
-        h = np.zeros(len(f0), np.uint64)
+        h = np.zeros(n, np.uint64)
         with np.errstate(over="ignore"):
             for j in range(words.shape[1]):
                 h = _mix(h ^ words[:, j] ^ np.uint64(j))
         _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
         inverse = inverse.ravel()
         if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
-            rep, inverse = np.arange(len(f0)), np.arange(len(f0))
+            rep, inverse = np.arange(n), np.arange(n)
         u = text[rep]
         u_len = length[rep]
         # Structure of each distinct field: "[x,y]" (one comma) or a number (no [ ] ,).
@@ -334,9 +404,10 @@ class _Chunk:
         at = np.cumsum(per) - per
         return values[at][inverse], values[at + per - 1][inverse]
 
-    def _labels(self, f0: np.ndarray, has: np.ndarray, names: dict[bytes, int]) -> np.ndarray:
-        """Label code of each line (see :func:`_label_codes`)."""
-        l_tok = np.where(has, f0 + 4, 0)
+    def _labels(self, fl: np.ndarray, has: np.ndarray, names: dict[bytes, int]) -> np.ndarray:
+        """Label code of each line, the label at token ``fl`` where ``has`` (see
+        :func:`_label_codes`)."""
+        l_tok = np.where(has, fl, 0)
         l_start = self.t_start[l_tok]
         l_len = np.where(has, self.t_end[l_tok] - l_start, 0)
         return _label_codes(self.buf, l_start, l_len, names)
@@ -573,8 +644,12 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
           f"(header: {S} states)")
     first(f_dst, lambda i: f"successor state {dst[i]} out of range 0..{S - 1} "
           f"(header: {S} states)")
-    first(f_down, lambda i: f"lines are not sorted by source state then choice: '{src[i]} "
-          f"{ch[i]} ...' after '{src[i - 1]} {ch[i - 1]} ...'")
+    if d.dtmc:
+        first(f_down, lambda i: f"lines are not sorted by source state: '{src[i]} ...' after "
+              f"'{src[i - 1]} ...'")
+    else:
+        first(f_down, lambda i: f"lines are not sorted by source state then choice: '{src[i]} "
+              f"{ch[i]} ...' after '{src[i - 1]} {ch[i - 1]} ...'")
     if n_groups != d.n_choices:
         errors.append((d.header_line, f"header says {d.n_choices} choices, the file has "
                        f"{n_groups}"))
@@ -595,15 +670,17 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
         dup = np.zeros(T, bool)
         dup[order[1:][same]] = True
         first(int(np.argmax(dup)) if dup.any() else T, lambda i: f"successor {dst[i]} listed "
-              f"twice in choice {ch[i]} of state {src[i]}")
+              "twice " + (f"for state {src[i]}" if d.dtmc else
+                          f"in choice {ch[i]} of state {src[i]}"))
     first(f_bound, lambda i: f"bounds [{float(lo[i])!r},{float(hi[i])!r}] are not an interval "
           "inside [0, 1] " + ("(lower bound > upper bound)" if lo[i] > hi[i] else
                               "(negative bound)" if min(lo[i], hi[i]) < 0 else "(bound > 1)"))
     if not errors:
         bad = (slo > 1 + FEASIBILITY_TOL) | (shi < 1 - FEASIBILITY_TOL)
-        first(int(g_start[np.argmax(bad)]) if bad.any() else T, lambda i: f"choice {ch[i]} of "
+        first(int(g_start[np.argmax(bad)]) if bad.any() else T, lambda i: (
+              "" if d.dtmc else f"choice {ch[i]} of ") + (
               f"state {src[i]} is infeasible: sum of lower bounds {slo[group_of(i)]:.12g}, "
-              f"sum of upper bounds {shi[group_of(i)]:.12g} (need sum lo <= 1 <= sum hi)")
+              f"sum of upper bounds {shi[group_of(i)]:.12g} (need sum lo <= 1 <= sum hi)"))
     if errors:
         at, message = min(errors, key=lambda e: e[0])
         raise InputError(path, message, line=at)

@@ -31,7 +31,9 @@ rounds only.
 
 from __future__ import annotations
 
+import sys
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +60,7 @@ class Plan:
     global choice ids, evaluated over the distinct pooled rows they use."""
 
     def __init__(self, imdp: IMDP, states: np.ndarray, choices: np.ndarray, counts: np.ndarray,
-                 model: str, kernel: str):
+                 model: str, kernel: str, steps: int | None = None):
         self.states = states
         self.counts = counts
         self.seg = np.cumsum(counts) - counts
@@ -74,7 +76,8 @@ class Plan:
             used = imdp.choice_row[choices]
         self.rows, gather = np.unique(used, return_inverse=True)
         self.gather = gather.astype(np.int64).ravel()
-        self.kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, self.rows, kernel)
+        self.kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, self.rows, kernel,
+                                steps=steps)
         lens = imdp.row_lengths[self.rows]
         ent = ranges(imdp.row_ptr[self.rows], lens)
         self._erow = np.repeat(np.arange(len(self.rows)), lens)
@@ -138,6 +141,21 @@ class Plan:
                              minlength=self._nrows)
         return self._per_choice_all(lo_in | (hi_out < 1))
 
+    def can_hit(self, target: np.ndarray) -> np.ndarray:
+        """(Ca,) some distribution nature may pick puts positive mass on ``target``: a
+        successor there with ``hi > 0`` (a superset test: used only to declare states
+        positive, so a rare false "can" only keeps a state out of the probability-0 set)."""
+        hit = np.bincount(self._erow, target[self._ecol] & self._ehi_pos,
+                          minlength=self._nrows) > 0
+        ok = hit[self.gather]
+        if self.sub_starts is not None:  # nature picks the sub-region too: some row suffices
+            ok = np.logical_or.reduceat(ok, self.sub_starts)
+        return ok
+
+    def all_state(self, ok: np.ndarray) -> np.ndarray:
+        """Per state: every choice ok."""
+        return np.logical_and.reduceat(ok, self.seg)
+
     def any_state(self, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per state: some choice ok, and the first such choice's position (or -1)."""
         first = np.minimum.reduceat(np.where(ok, self.pos, len(self.pos)), self.seg)
@@ -145,9 +163,11 @@ class Plan:
         return has, np.where(has, first, -1)
 
 
-def full_plan(imdp: IMDP, states: np.ndarray, model: str, kernel: str) -> Plan:
+def full_plan(imdp: IMDP, states: np.ndarray, model: str, kernel: str,
+              steps: int | None = None) -> Plan:
     counts = np.diff(imdp.state_ptr)[states]
-    return Plan(imdp, states, ranges(imdp.state_ptr[states], counts), counts, model, kernel)
+    return Plan(imdp, states, ranges(imdp.state_ptr[states], counts), counts, model, kernel,
+                steps)
 
 
 def policy_plan(imdp: IMDP, states: np.ndarray, choice: np.ndarray, model: str,
@@ -163,15 +183,18 @@ class LayerSolution:
     """Values of every post state ``(q, s)`` and the policy.
 
     ``lower``/``upper`` (Q, S); ``policy`` (K, Q, S) action labels (K = 1 for a stationary
-    policy), ``choice`` (K, Q, S) global choice ids; infinite horizon: ``iterations``, ``gap``
-    (largest ``upper - lower`` over undecided states), ``converged``, ``verified`` (the upper bound
-    came from an accepted optimistic guess), ``prob0``/``prob1`` counts.
+    policy); ``choice`` (1, Q, S) global choice ids of the stationary policy (None for a finite
+    horizon); ``table`` (K+1, Q, S) every step's lower values when asked for. Infinite horizon:
+    ``iterations``, ``gap`` (largest ``upper - lower`` over undecided states), ``converged``,
+    ``verified`` (the upper bound came from an accepted optimistic guess), ``prob0``/``prob1``
+    counts.
     """
 
     lower: np.ndarray
     upper: np.ndarray
     policy: np.ndarray
-    choice: np.ndarray
+    choice: np.ndarray | None
+    table: np.ndarray | None = None
     iterations: int = 0
     gap: float = 0.0
     converged: bool = True
@@ -181,107 +204,184 @@ class LayerSolution:
     seconds: float = 0.0
 
 
+#: The controller's and nature's directions.
+CONTROLLERS = ("max", "min")
+NATURES = ("min", "max")
+
+
 class Layered:
-    """The product game over an iMDP (see the module docstring)."""
+    """The product game over an iMDP (see the module docstring).
+
+    ``controller`` ("max" | "min") and ``nature`` ("min": pessimistic, against the controller
+    when it maximizes; "max": optimistic) are the directions of the *objective's* value: the
+    probability of reaching an accepting layer, or of never entering ``fail`` (safety). Safety
+    is solved as its dual, the reach-fail game with both directions flipped.
+    """
 
     def __init__(self, imdp: IMDP, product: Product, model: str = "imdp",
-                 kernel: str = "auto"):
+                 kernel: str = "auto", controller: str = "max", nature: str = "min"):
         if model not in ("imdp", "rmdp"):
             raise ModelError(f"unknown model {model!r}: expected imdp or rmdp")
+        if controller not in CONTROLLERS or nature not in NATURES:
+            raise ModelError(f"unknown directions controller {controller!r}, nature {nature!r}: "
+                             "expected max or min each")
         self.imdp, self.prod, self.model, self.kernel = imdp, product, model, kernel
+        self.controller, self.nature = controller, nature
         self.S, self.Q = imdp.n_states, product.n_layers
         n_choices = np.diff(imdp.state_ptr)
         self.active = (n_choices > 0) & ~product.fail  # states that choose
-        self.states = np.flatnonzero(self.active)
         self.live = product.live & ~product.accept  # layers that need iteration
         self.layers = np.flatnonzero(self.live)
+        # dead layers (the accepting ones cannot be reached from them): value 0 whatever is
+        # chosen, so the first choice is optimal there, as an iteration would find
+        self.dead = np.flatnonzero(~product.live & ~product.accept)
+        # states that choose in some non-accepting layer they can be in (a goal cell of
+        # reach-avoid is only ever in the accepting layer: it costs nothing)
+        steer = np.concatenate([self.layers, self.dead])
+        occupied = product.succ[:, :, steer].any(axis=(0, 2)) if len(steer) else \
+            np.zeros(self.S, bool)
+        self.states = np.flatnonzero(self.active & occupied)
         self._plan: Plan | None = None
+        self._steps: int | None = None
 
     @property
     def plan(self) -> Plan:
         if self._plan is None:
-            self._plan = full_plan(self.imdp, self.states, self.model, self.kernel)
+            self._plan = full_plan(self.imdp, self.states, self.model, self.kernel, self._steps)
         return self._plan
+
+    @property
+    def reach(self) -> bool:
+        return self.prod.objective == "reach"
 
     # -- terminal values ---------------------------------------------------------------------
     def fixed(self) -> tuple[np.ndarray, np.ndarray]:
         """(Q, S) bool mask of post states with a fixed value, and that value (fail first:
-        entering a fail state fails even if the automaton would accept)."""
+        entering a fail state fails even if the automaton would accept). A state without a
+        choice keeps the value of staying where it is: 1 on accepting layers; for safety 0
+        (``stuck="fail"``: a cell that cannot be steered) or 1 (``stuck="absorb"``: a model
+        file's deadlock stays forever)."""
         Q, S = self.Q, self.S
         fixed = np.ones((Q, S), bool)
         fixed[np.ix_(self.layers, self.states)] = False
         value = np.zeros((Q, S))
-        if self.prod.objective == "reach":
+        if self.reach:
             value[self.prod.accept, :] = 1.0
+        elif self.prod.stuck == "absorb":
+            value[:, ~self.active] = 1.0
         value[:, self.prod.fail] = 0.0
         return fixed, value
 
     # -- finite horizon ----------------------------------------------------------------------
-    def finite(self, horizon: int) -> LayerSolution:
-        """Exact K-step values: pessimistic (certified) and optimistic, time-dependent policy.
+    def finite(self, horizon: int, progress: bool = False,
+               keep_table: bool = False) -> LayerSolution:
+        """Exact K-step values for the controller's direction: ``lower`` with nature
+        pessimistic (min), ``upper`` optimistic (max); the time-dependent policy is optimal
+        for the requested nature (ties: the first choice, i.e. the lowest action label).
 
         Reach: ``W_K`` = 1 on accepting layers. Safety: ``W_K`` = 1 off ``fail`` (at the last step
-        nothing is left to steer); before it states without a choice fail.
+        nothing is left to steer); before it states without a choice fail (``stuck="fail"``).
+        ``keep_table``: also return every step's lower values, ``table`` (K+1, Q, S) (row t:
+        K - t steps left).
         """
         t0 = time.perf_counter()
         K, Q, S = int(horizon), self.Q, self.S
+        self._steps = K
         fixed, value = self.fixed()
         lo = value.copy()
-        if self.prod.objective == "safety":
+        if not self.reach:
             lo[:, ~self.prod.fail] = 1.0
         hi = lo.copy()
         policy = np.full((K, Q, S), NO_ACTION, np.int64)
-        choice = np.full((K, Q, S), -1, np.int64)
-        plan = self.plan if len(self.layers) else None
-        for t in range(K - 1, -1, -1):
+        table = np.empty((K + 1, Q, S)) if keep_table else None
+        if table is not None:
+            table[K] = lo
+        plan = self.plan if len(self.layers) or len(self.dead) else None
+        if plan is not None and not plan.empty and self.reach:
+            policy[:, self.dead[:, None], plan.states[None, :]] = plan.labels[plan.seg]
+        maximize, by_lower = self.controller == "max", self.nature == "min"
+        red = np.maximum if maximize else np.minimum
+        for t in steps_down(K, progress):
             vx, vy = self.prod.resolve(lo), self.prod.resolve(hi, "max")
             lo, hi = value.copy(), value.copy()
             for q in self.layers:
                 if plan.empty:
                     break
                 a, b = plan.choice_values(vx[q], vy[q])
-                best, first = plan.best(a, True)
-                best_hi = np.maximum.reduceat(b, plan.seg)
-                lo[q, plan.states] = np.minimum(best, 1.0)
+                if by_lower:
+                    best_lo, first = plan.best(a, maximize)
+                    best_hi = red.reduceat(b, plan.seg)
+                else:
+                    best_hi, first = plan.best(b, maximize)
+                    best_lo = red.reduceat(a, plan.seg)
+                lo[q, plan.states] = np.minimum(best_lo, 1.0)
                 hi[q, plan.states] = np.minimum(best_hi, 1.0)
                 policy[t, q, plan.states] = plan.labels[first]
-                choice[t, q, plan.states] = plan.choices[first]
-        return LayerSolution(lower=lo, upper=np.maximum(hi, lo), policy=policy, choice=choice,
-                             seconds=time.perf_counter() - t0)
+            if table is not None:
+                table[t] = lo
+        return LayerSolution(lower=lo, upper=np.maximum(hi, lo), policy=policy, choice=None,
+                             table=table, seconds=time.perf_counter() - t0)
 
-    # -- graph precomputation ----------------------------------------------------------------
+    # -- the reach game of the infinite horizon ----------------------------------------------
+    @property
+    def _game(self) -> tuple[bool, bool]:
+        """(controller maximizes, nature minimizes) in the reach game: the task's own
+        directions for reach-type tasks, both flipped for safety (solved as reach-fail)."""
+        c_max, n_min = self.controller == "max", self.nature == "min"
+        return (c_max, n_min) if self.reach else (not c_max, not n_min)
+
     def _target(self) -> np.ndarray:
-        """(Q, S) post states counted as reached: accepting layers (reach) / fail or
-        choice-less states (the reach-fail game of safety)."""
+        """(Q, S) post states counted as reached: accepting layers (reach) / fail states, and
+        choice-less ones unless they absorb (the reach-fail game of safety)."""
         fixed, value = self.fixed()
-        if self.prod.objective == "reach":
+        if self.reach:
             return fixed & (value == 1.0)
-        return np.broadcast_to(~self.active, (self.Q, self.S)).copy()
+        hit = self.prod.fail if self.prod.stuck == "absorb" else ~self.active
+        return np.broadcast_to(hit, (self.Q, self.S)).copy()
 
-    def prob0_reach(self, plans: dict) -> np.ndarray:
-        """(Q, S) post states of the reach game with value 0: the complement of the positive
-        attractor (a choice whose every distribution puts mass on states already in it),
-        computed with the superset test ``may_hit``, so only true zeros are declared."""
-        pos = self._target()
+    def prob0(self, plans: dict, target: np.ndarray, und: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, S) undecided post states whose reach value is 0, and for a minimizing
+        controller the choice (global id) that keeps it there (-1 elsewhere).
+
+        The complement of the positive attractor: a choice is positive when nature cannot
+        avoid (pessimistic nature: ``may_hit``) or can reach (optimistic: ``can_hit``) states
+        already positive; a state when some (maximizing) or every (minimizing) choice is.
+        Both tests are supersets, so only true zeros are declared."""
+        c_max, n_min = self._game
+        pos = target.copy()
         while True:
-            pre = self.prod.resolve(pos, "min")  # nature picks the label: all must be positive
+            pre = self.prod.resolve(pos, "min" if n_min else "max")
             new = pos.copy()
             for q, plan in plans.items():
-                has, _ = plan.any_state(plan.may_hit(pre[q]))
+                ok = plan.may_hit(pre[q]) if n_min else plan.can_hit(pre[q])
+                has = plan.any_state(ok)[0] if c_max else plan.all_state(ok)
                 new[q, plan.states] |= has
             if np.array_equal(new, pos):
                 break
             pos = new
-        zero = ~pos
-        zero[~self._undecided_mask(plans)] = False
-        return zero
+        zero = ~pos & und
+        pick = np.full((self.Q, self.S), -1, np.int64)
+        if not c_max:
+            pre = self.prod.resolve(pos, "min" if n_min else "max")
+            for q, plan in plans.items():
+                ok = plan.may_hit(pre[q]) if n_min else plan.can_hit(pre[q])
+                has, first = plan.any_state(~ok)
+                keep = has & zero[q, plan.states]
+                pick[q, plan.states[keep]] = plan.choices[first[keep]]
+        return zero, pick
 
-    def prob1_reach(self, plans: dict, zero: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Q, S) post states that reach the target almost surely against nature (nested
-        fixed point nu Y. mu X: a choice keeps every possible successor in Y and surely puts
-        mass into X), and the attractor choice (global id) of each."""
-        target = self._target()
-        und = self._undecided_mask(plans)
+    def prob1(self, plans: dict, zero: np.ndarray, target: np.ndarray, und: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, S) post states that reach the target almost surely against a pessimistic nature
+        (nested fixed point nu Y. mu X: a choice keeps every possible successor in Y and surely
+        puts mass into X; some choice for a maximizing controller, every choice for a
+        minimizing one), and the attractor choice (global id) of each. Empty for an optimistic
+        nature: the set only speeds convergence, and leaving it out is sound."""
+        c_max, n_min = self._game
+        none = np.zeros((self.Q, self.S), bool), np.full((self.Q, self.S), -1, np.int64)
+        if not n_min:
+            return none
         Y = (und & ~zero) | target
         while True:
             X = target.copy()
@@ -292,6 +392,8 @@ class Layered:
                 for q, plan in plans.items():
                     ok = plan.stays(ypre[q]) & plan.surely_hits(xpre[q])
                     has, first = plan.any_state(ok)
+                    if not c_max:
+                        has = plan.all_state(ok)
                     add = has & ~X[q, plan.states] & Y[q, plan.states]
                     new[q, plan.states[add]] = True
                     pick[q, plan.states[add]] = plan.choices[first[add]]
@@ -303,23 +405,6 @@ class Layered:
             Y = X
         one = X & und
         return one, np.where(one, pick, -1)
-
-    def sure_safe(self, plans: dict) -> tuple[np.ndarray, np.ndarray]:
-        """Safety: (Q, S) states with a choice that keeps every possible successor (hi > 0)
-        inside the set forever (reach-fail value 0), and that choice."""
-        und = self._undecided_mask(plans)
-        Z = und.copy()
-        while True:
-            new = np.zeros_like(Z)
-            pick = np.full((self.Q, self.S), -1, np.int64)
-            for q, plan in plans.items():
-                has, first = plan.any_state(plan.stays(Z[q]))
-                keep = has & Z[q, plan.states]
-                new[q, plan.states[keep]] = True
-                pick[q, plan.states[keep]] = plan.choices[first[keep]]
-            if np.array_equal(new, Z):
-                return Z, pick
-            Z = new
 
     def _undecided_mask(self, plans: dict) -> np.ndarray:
         m = np.zeros((self.Q, self.S), bool)
@@ -334,15 +419,16 @@ class Layered:
         """Interval iteration to ``tolerance``; with ``policy_choice`` (Q, S) global choice ids
         (-1: none), the values of that stationary policy instead of the optimum.
 
-        Returns values of the objective's *reach* game: for safety the caller takes
-        ``1 - upper`` as the certified value.
+        Returns values of the objective's *reach* game (see :attr:`_game`): for safety the
+        caller takes ``1 - upper`` / ``1 - lower``.
 
-        ``upper_start`` (Q, S), reach only: a pre-fixed point of the optimal operator ``F``
-        (the optimum's upper sequence) to start the policy's upper sequence from: ``F_pi <= F``,
-        so it is a pre-fixed point of ``F_pi`` too, hence above the policy's value.
+        ``upper_start`` (Q, S), maximizing reach game only: a pre-fixed point of the optimal
+        operator ``F`` (the optimum's upper sequence) to start the policy's upper sequence
+        from: ``F_pi <= F``, so it is a pre-fixed point of ``F_pi`` too, hence above the
+        policy's value.
         """
         t0 = time.perf_counter()
-        reach = self.prod.objective == "reach"
+        c_max, n_min = self._game
         plans: dict[int, Plan] = {}
         for q in self.layers:
             p = self.plan if policy_choice is None else policy_plan(
@@ -351,30 +437,26 @@ class Layered:
                 plans[int(q)] = p
         target = self._target()
         und = self._undecided_mask(plans)
-        # decided states: reach: 1 on the target, else 0; reach-fail (safety): every state that
-        # does not choose (fail, no choice, no policy action) has reached "fail"
-        fixed_value = target.astype(np.float64) if reach else (~und).astype(np.float64)
-        pick0 = np.full((self.Q, self.S), -1, np.int64)
-        if reach:
-            zero = self.prob0_reach(plans)
-            one, pick1 = self.prob1_reach(plans, zero)
-        else:
-            zero, pick0 = self.sure_safe(plans)
-            one, pick1 = np.zeros_like(zero), np.full((self.Q, self.S), -1, np.int64)
+        # decided states: 1 on the target, else 0; in the reach-fail game of safety every
+        # state that does not choose (no choice, no policy action) has failed unless it absorbs
+        reached = target | (~und if not self.reach and self.prod.stuck == "fail" else False)
+        fixed_value = reached.astype(np.float64)
+        zero, pick0 = self.prob0(plans, target, und)
+        one, pick1 = self.prob1(plans, zero, target, und)
         free = und & ~zero & ~one
         lo = fixed_value.copy()
         lo[one] = 1.0
         hi = lo.copy()
         hi[free] = 1.0
-        if upper_start is not None and reach:
+        if upper_start is not None and c_max:
             hi[free] = np.maximum(np.minimum(1.0, upper_start[free]), lo[free])
-        # policy: the attractor choice on probability-1 states, the safe choice on sure-safe
-        # states, otherwise (below) the last strictly improving choice
+        # policy: the attractor choice on probability-1 states, the avoiding choice on
+        # probability-0 states of a minimizing controller, otherwise (below) the last strictly
+        # improving choice
         choice = np.full((self.Q, self.S), -1, np.int64)
         choice[one] = pick1[one]
-        if not reach:
+        if not c_max:
             choice[zero] = pick0[zero]
-        label_worst = "min" if reach else "max"
         it, gaps, verified, converged = 0, [], False, True
         # automaton states in reverse topological order of their components: a layer only reads
         # layers it can move to, so each component converges with the later ones already fixed
@@ -387,8 +469,7 @@ class Layered:
             mask = np.zeros(self.Q, bool)
             mask[group] = True
             gfree = free & mask[:, None]
-            n, gap, ok, ver = self._iterate(gp, gfree, lo, hi, choice, reach, label_worst, tol,
-                                            max_iterations)
+            n, gap, ok, ver = self._iterate(gp, gfree, lo, hi, choice, tol, max_iterations)
             it += n
             gaps.append(gap)
             converged &= ok
@@ -425,18 +506,19 @@ class Layered:
         return out
 
     def _iterate(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 choice: np.ndarray, reach: bool, label_worst: str, tolerance: float,
-                 max_iterations: int) -> tuple[int, float, bool, bool]:
+                 choice: np.ndarray, tolerance: float, max_iterations: int
+                 ) -> tuple[int, float, bool, bool]:
         """Interval iteration of the layers in ``plans`` (``lo``, ``hi``, ``choice`` updated in
         place). Returns (iterations, gap, converged, verified)."""
+        c_max, _ = self._game
         it, verified, last_try = 0, False, -OVI_EVERY
         gap = float(np.max((hi - lo)[free], initial=0.0))
         converged = gap <= tolerance
         started = np.zeros((self.Q, self.S), bool)
         while not converged and it < max_iterations:
             it += 1
-            new_lo, new_hi, best_choice = self._step(plans, lo, hi, reach, label_worst)
-            improve = free & ((new_lo > lo) if reach else (new_hi < hi))
+            new_lo, new_hi, best_choice = self._step(plans, lo, hi)
+            improve = free & ((new_lo > lo) if c_max else (new_hi < hi))
             pick = free & (improve | ~started)
             choice[pick] = best_choice[pick]
             started |= free
@@ -449,15 +531,15 @@ class Layered:
                 break
             if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
                 last_try = it
-                guess = self._verify(plans, free, lo, hi, reach, label_worst, tolerance)
+                guess = self._verify(plans, free, lo, hi, tolerance)
                 if guess is not None:
                     hi[free], verified = guess[free], True
                     gap = float(np.max((hi - lo)[free], initial=0.0))
                     converged = gap <= tolerance
         return it, gap, converged, verified
 
-    def _verify(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray, reach: bool,
-                label_worst: str, tolerance: float) -> np.ndarray | None:
+    def _verify(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                tolerance: float) -> np.ndarray | None:
         """Optimistic verification phase: from the guess ``G = min(hi, lo + tol/2)`` apply the
         upper Bellman step up to ``VERIFY_STEPS`` times (never above the known upper bound) and
         return the first iterate ``U`` with ``F(U) <= U`` on every free state, or None.
@@ -466,30 +548,42 @@ class Layered:
         point); how ``U`` was reached does not matter."""
         u = np.where(free, np.minimum(hi, lo + tolerance / 2), hi)
         for _ in range(VERIFY_STEPS):
-            _, f_hi, _ = self._step(plans, lo, u, reach, label_worst)
+            _, f_hi, _ = self._step(plans, lo, u)
             if np.all(f_hi[free] <= u[free]):
                 return u
             u = np.where(free, np.minimum(f_hi, hi), u)
         return None
 
-    def _step(self, plans: dict, lo: np.ndarray, hi: np.ndarray, reach: bool,
-              label_worst: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One Bellman step of both sequences of the reach game (or reach-fail game)."""
+    def _step(self, plans: dict, lo: np.ndarray, hi: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One Bellman step of both sequences of the reach game; the policy follows the lower
+        sequence of a maximizing controller and the upper one of a minimizing controller (the
+        side that certifies its value)."""
+        c_max, n_min = self._game
+        label_worst = "min" if n_min else "max"
         vlo, vhi = self.prod.resolve(lo, label_worst), self.prod.resolve(hi, label_worst)
         new_lo, new_hi = lo.copy(), hi.copy()
         best_choice = np.full((self.Q, self.S), -1, np.int64)
         for q, plan in plans.items():
-            if reach:  # controller max, nature min: min p.lo and min p.hi = -max p.(-hi)
+            if n_min:  # min p.lo and min p.hi = -max p.(-hi)
                 a, b = plan.choice_values(vlo[q], -vhi[q])
                 c_lo, c_hi = a, -b
-            else:  # controller min, nature max: max p.lo = -min p.(-lo), max p.hi
+            else:  # max p.lo = -min p.(-lo), max p.hi
                 a, b = plan.choice_values(-vlo[q], vhi[q])
                 c_lo, c_hi = -a, b
-            b_lo, _ = plan.best(c_lo, reach)
-            b_hi, first = plan.best(c_hi, reach)
-            if reach:
-                _, first = plan.best(c_lo, True)
+            b_lo, first_lo = plan.best(c_lo, c_max)
+            b_hi, first_hi = plan.best(c_hi, c_max)
             new_lo[q, plan.states] = np.clip(b_lo, 0.0, 1.0)
             new_hi[q, plan.states] = np.clip(b_hi, 0.0, 1.0)
-            best_choice[q, plan.states] = plan.choices[first]
+            best_choice[q, plan.states] = plan.choices[first_lo if c_max else first_hi]
         return new_lo, new_hi, best_choice
+
+
+def steps_down(horizon: int, progress: bool) -> Iterable[int]:
+    """Time indices K-1 .. 0, optionally with a progress bar on stderr."""
+    steps = range(horizon - 1, -1, -1)
+    if not progress:
+        return steps
+    from tqdm import tqdm
+
+    return tqdm(steps, total=horizon, desc="value iteration", unit="step", file=sys.stderr)

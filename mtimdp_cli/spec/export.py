@@ -195,25 +195,22 @@ def check_backend(imdp: IMDP, sol: SpecSolution, backend: str, prism: str | None
                            "--model imdp")
     from .engine import Layered
 
+    p = sol.problem
+    if (p.controller, p.nature) != ("max", "min"):
+        raise BackendError(f"the {backend} check of a task covers the certified value "
+                           f"(Pmaxmin), not {p.directions}: use the bundled solver")
+    K = p.horizon.lumped
     game = Layered(imdp, sol.product, "imdp")
     pm = product_model(imdp, sol.product, game.active)
-    vals = (storm_values(pm, sol.horizon) if backend == "storm" else
-            prism_values(pm, sol.horizon, prism=prism))[pm.initial]
+    vals = (storm_values(pm, K) if backend == "storm" else
+            prism_values(pm, K, prism=prism))[pm.initial]
     N = len(sol.lower) - 1
-    if sol.horizon is None:
-        opt = game.infinite(sol.spec.tolerance, sol.spec.max_iterations)
-        worst = "min" if sol.product.objective == "reach" else "max"
-        if sol.product.objective == "reach":
-            lo = sol.product.resolve(opt.lower, worst)[sol.product.initial]
-            hi = sol.product.resolve(opt.upper, worst)[sol.product.initial]
-        else:
-            lo = 1 - sol.product.resolve(opt.upper, worst)[sol.product.initial]
-            hi = 1 - sol.product.resolve(opt.lower, worst)[sol.product.initial]
+    if K is None:  # the optimum's bracket (the returned policy is only checked to lie in it)
+        lo, hi = sol.lower, sol.upper
         diff = np.maximum(np.maximum(lo - vals, vals - hi), 0.0)[:N]
     else:
         diff = np.abs(vals - sol.lower)[:N]
-    prop = pm.property_text(sol.horizon) if backend == "storm" else \
-        prism_property(pm, sol.horizon)
+    prop = pm.property_text(K) if backend == "storm" else prism_property(pm, K)
     return {"property": prop, "model_states": pm.imdp.n_states,
             "model_choices": pm.imdp.n_choices, "uncertain_label_states": pm.uncertain_states,
             "max_abs_diff": float(diff.max(initial=0.0)), "values": vals[:N]}

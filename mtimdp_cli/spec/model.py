@@ -54,11 +54,6 @@ class Spec:
     dfa_raw: dict | None = None
     dfa: DFA | None = None
 
-    @property
-    def is_default(self) -> bool:
-        """Today's finite-horizon reach-avoid task (the path whose outputs must not change)."""
-        return self.type == "reach_avoid" and not self.infinite
-
     def to_raw(self) -> dict:
         out: dict[str, Any] = {"type": self.type, "tolerance": self.tolerance,
                                "max_iterations": self.max_iterations, "steps": self.steps}

@@ -46,6 +46,10 @@ class Product:
         The automaton of a temporal task (None for the plain tasks).
     uncertain : (S,) bool
         Cells whose label is uncertain.
+    stuck : str
+        What a state without a choice does: ``"fail"`` (a cell of an abstraction that cannot
+        be steered: the task fails there) or ``"absorb"`` (a deadlock of a model file: it stays
+        forever, as PRISM and Storm read it). Only safety tells them apart.
     """
 
     succ: np.ndarray
@@ -55,6 +59,7 @@ class Product:
     objective: str
     dfa: DFA | None = None
     uncertain: np.ndarray | None = None
+    stuck: str = "fail"
 
     def __post_init__(self) -> None:
         # Most (q, s) have one possible q': resolve those by a gather, the rest by a min.
@@ -121,19 +126,33 @@ class Product:
 
 
 def plain_product(imdp: IMDP, spec_type: str) -> Product:
-    """Reach-avoid / reach (two layers: running, done) and safety (one layer)."""
-    S = imdp.n_states
+    """Reach-avoid / reach (two layers: running, done) and safety (one layer) over the
+    model's own goal / avoid labels."""
     if spec_type == "safety":
-        return Product(succ=np.ones((1, S, 1), bool), accept=np.zeros(1, bool),
-                       fail=imdp.avoid.copy(), initial=0, objective="safety")
+        return safety_product(imdp.avoid)
+    return reach_avoid_product(imdp.goal, imdp.avoid)
+
+
+def reach_avoid_product(goal: np.ndarray, avoid: np.ndarray, stuck: str = "fail") -> Product:
+    """Reach ``goal`` (S,) bool without entering ``avoid`` first: two layers, running and
+    done. A state in both counts as goal: the accepting layer is read before the fail set
+    (reaching it completes the task before the violation matters)."""
+    goal, avoid = np.asarray(goal, bool), np.asarray(avoid, bool)
+    S = len(goal)
     succ = np.zeros((2, S, 2), bool)
-    succ[0, :, 1] = imdp.goal
-    succ[0, :, 0] = ~imdp.goal
+    succ[0, :, 1] = goal
+    succ[0, :, 0] = ~goal
     succ[1, :, 1] = True
-    # goal wins over avoid (as in the bundled reach-avoid solver): the accepting layer is read
-    # before the fail set.
-    return Product(succ=succ, accept=np.array([False, True]), fail=imdp.avoid & ~imdp.goal,
-                   initial=0, objective="reach")
+    return Product(succ=succ, accept=np.array([False, True]), fail=avoid & ~goal,
+                   initial=0, objective="reach", stuck=stuck)
+
+
+def safety_product(unsafe: np.ndarray, stuck: str = "fail") -> Product:
+    """Never enter ``unsafe`` (S,) bool: one layer."""
+    unsafe = np.asarray(unsafe, bool)
+    S = len(unsafe)
+    return Product(succ=np.ones((1, S, 1), bool), accept=np.zeros(1, bool), fail=unsafe.copy(),
+                   initial=0, objective="safety", stuck=stuck)
 
 
 def cell_letters(grid: Grid, dfa: DFA, regions: dict) -> tuple[np.ndarray, np.ndarray]:

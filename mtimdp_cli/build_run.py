@@ -1,0 +1,188 @@
+"""Build a config into a run folder: the abstraction, its PRISM files, a geometry check.
+
+What ``mtimdp build`` does, as one library call (the command only parses its options and prints
+the summary)::
+
+    from mtimdp_cli import build_run, load_config
+
+    summary = build_run(load_config("configs/double_integrator.yaml"), "runs/di")
+
+The run folder (``abstraction.npz``, ``build.json``, ``config.yaml`` and ``prism/``) appears all
+at once: a failed build leaves no partial folder and nothing outside it. A folder that is in the
+way and not ours is refused *before* the work (see :func:`mtimdp_cli.output.check_replaceable`).
+
+This module imports nothing heavy at load time (``import mtimdp_cli`` imports it): the
+abstraction, numpy and scipy come in when :func:`build_run` runs.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .errors import InputError, ModelError, MtimdpError
+
+if TYPE_CHECKING:
+    from .budget import Budget
+    from .config import Config
+
+#: The PRISM files' folder inside a run folder (unless ``prism_dir`` says otherwise).
+PRISM_SUBDIR = "prism"
+
+#: How the refusals of :func:`build_run` name their remedies: by this function's arguments.
+#: Keys: ``out`` (the run folder), ``prism_dir``, ``force``, ``budget`` (the memory limit) and
+#: ``no_budget`` (no limit at all). ``mtimdp build`` passes its options instead.
+HINTS: Mapping[str, str] = {"out": "`out`", "prism_dir": "`prism_dir`", "force": "force=True",
+                            "budget": "`budget`", "no_budget": "budget='none'"}
+
+# The words of the lower layers (mtimdp_cli.output, mtimdp_cli.budget) for the remedies, and
+# the key of HINTS each becomes; longer phrases first.
+_WORDS = (("--max-memory none", "no_budget"), ("--max-memory", "budget"), ("--out", None),
+          ("--force", "force"))
+_WORDS_RE = re.compile("|".join(re.escape(w) for w, _ in _WORDS))
+
+
+def build_run(config: Config | str | Path, out: str | Path | None = None, *,
+              method: str | None = None, prism: bool = True, prism_dir: str | Path | None = None,
+              verify_geometry: int = 0, force: bool = False, progress: bool = False,
+              budget: Budget | str | int | None = None,
+              hints: Mapping[str, str] | None = None) -> dict:
+    """Build the interval MDP abstraction of ``config`` into the run folder ``out``.
+
+    Parameters
+    ----------
+    config : Config or path
+        A validated config (e.g. ``load_config(...).replace(...)``) or a YAML file.
+    out : path, optional
+        The run folder (default ``runs/<name>-<method>``). An existing folder is replaced only
+        if it is a run folder of mtimdp, or empty, or ``force``; else refused before the work.
+    method : "stp" | "mtp", optional
+        Default: the config's ``method``.
+    prism : bool
+        Also write the PRISM explicit model (``out/prism/``). Only a finite-horizon
+        reach-avoid task has build PRISM files; other tasks are exported as their product by
+        ``mtimdp solve --backend prism``.
+    prism_dir : path, optional
+        Write the PRISM folder ``<name>-<method>/`` here instead of ``out/prism/``; files of
+        the same names there are replaced only if mtimdp wrote them (or ``force``), checked
+        before the work. Written first: a folder that cannot be written leaves no run folder.
+    verify_geometry : int
+        Re-decide this many enabled and as many random (cell, target) pairs with the slow
+        reference geometry (shapely / LP); any disagreement is a :class:`ModelError`.
+    force : bool
+        Replace what is in the way even if mtimdp did not write it.
+    progress : bool
+        Progress bars on stderr.
+    budget : Budget, size or None
+        Memory limit of the build's stages (:class:`~mtimdp_cli.budget.Budget`, or a size such
+        as ``"4g"`` / ``"none"``); default a share of the available RAM.
+    hints : mapping, optional
+        How refusals name their remedies (the keys of :data:`HINTS`); default: by this
+        function's arguments.
+
+    Returns
+    -------
+    dict
+        The contents of ``build.json`` (the seconds of writing included) and ``out`` (the run
+        folder), ``prism`` (the PRISM folder, or None) and ``geometry_checked_pairs``: what
+        ``mtimdp build --json`` prints.
+
+    Raises
+    ------
+    ConfigError, InputError
+        A bad config or samples file.
+    OutputError
+        ``out`` or a file in ``prism_dir`` is in the way (before the work), or cannot be
+        written (nothing is left behind).
+    BudgetError
+        A stage would not fit the memory limit (refused from the sizes, before allocating).
+    ModelError
+        The geometry check disagrees with the reference.
+    """
+    from .abstraction import build_abstraction
+    from .budget import Budget
+    from .config import Config, load_config
+    from .output import check_replaceable, read_json
+    from .runs import BUILD_FILE, save_build
+    from .solvers.prism_export import check_export_build, export_build
+
+    words = {**HINTS, **(hints or {})}
+    if budget is not None and not isinstance(budget, Budget):
+        try:
+            budget = Budget.of(budget)
+        except ValueError as exc:
+            raise MtimdpError(f"budget: {exc}") from None
+    cfg = config if isinstance(config, Config) else load_config(config)
+    # the build's PRISM files state finite-horizon reach-avoid; other tasks are exported as
+    # their product by `solve --backend prism`
+    prism = prism and cfg.spec.type == "reach_avoid" and cfg.horizon is not None
+    out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
+    prism_dir = Path(prism_dir) if prism_dir is not None else None
+    with _worded(words, "out"):
+        check_replaceable(out, force)  # before the work, not after it
+    if prism and prism_dir is not None:
+        with _worded(words, "prism_dir"):
+            check_export_build(prism_dir, cfg.name, method or cfg.method, force)
+    with _worded(words, "out"):
+        ab = build_abstraction(cfg, method, progress=progress, budget=budget)
+    if verify_geometry:
+        from .geometry_check import verify_sample
+
+        problems = verify_sample(ab, verify_geometry, cfg.seed)
+        if problems:
+            raise ModelError(f"geometry check: {len(problems)} disagreements with the reference, "
+                             f"first: {problems[0]}")
+    inside = prism and prism_dir is None
+    K = cfg.task_horizon.lumped  # the abstraction's steps (lumped steps when system.lump > 1)
+    # prism_dir first: a folder that cannot be written then leaves no run folder behind.
+    cells = tuple(int(c) for c in ab.grid.cells)
+    t0 = time.perf_counter()
+    exported = None
+    if prism and prism_dir is not None:
+        with _worded(words, "prism_dir"):
+            exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir,
+                                    cells=cells, force=force)
+    with _worded(words, "out"):
+        save_build(ab, out, force=force, extra=(lambda tmp: export_build(
+            ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
+            if inside else None, seconds={"export": time.perf_counter() - t0}
+            if exported else None)
+    prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
+    s = read_json(out / BUILD_FILE)  # the summary with the seconds of writing it
+    return {**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
+            "geometry_checked_pairs": 2 * verify_geometry}
+
+
+@contextmanager
+def _worded(words: Mapping[str, str], folder: str) -> Iterator[None]:
+    """Re-raise a refusal of the lower layers with its remedies named by ``words``; ``folder``
+    is the key (``out`` / ``prism_dir``) of the folder the refusal is about."""
+    from .budget import BudgetError
+
+    try:
+        yield
+    except (InputError, BudgetError) as exc:
+        new = _reworded(exc, words, folder)
+        if new is exc:
+            raise
+        raise new.with_traceback(exc.__traceback__) from None
+
+
+def _reworded(exc: MtimdpError, words: Mapping[str, str], folder: str) -> MtimdpError:
+    """``exc`` with the remedies it names in ``words`` (itself when nothing changes)."""
+    table = {w: words[key or folder] for w, key in _WORDS}
+
+    def sub(text: str) -> str:
+        return _WORDS_RE.sub(lambda m: table[m.group()], text)
+
+    if isinstance(exc, InputError):  # OutputError among them: the path stays as it is
+        message = sub(exc.message)
+        return exc if message == exc.message else type(exc)(exc.path, message, exc.line)
+    if type(exc).__init__ is not MtimdpError.__init__ or len(exc.args) != 1:
+        return exc
+    text = sub(str(exc.args[0]))
+    return exc if text == exc.args[0] else type(exc)(text)

@@ -1,0 +1,194 @@
+"""Solving a model file: a PRISM explicit model (``.tra`` + ``.lab`` [+ ``.sta``]) or a Storm
+DRN, for a property in PRISM's syntax, through the one engine.
+
+A property ``P<controller><nature>=? [ path ]`` becomes a :class:`~.spec.solve.Problem` over
+the file's iMDP: ``phi1 U phi2`` (``F phi`` is ``true U phi``) is the reach-avoid product with
+goal ``phi2`` and avoid ``!phi1 & !phi2``; ``G phi`` the safety product with unsafe ``!phi``;
+a step bound is the finite horizon. A state without a choice (a deadlock, or a sure self-loop
+read as one) stays where it is forever, as PRISM and Storm read it.
+
+Unbounded properties on models with zero lower bounds, which PRISM and Storm refuse (``lower
+bound of 0``, ``requires graph-preservation``), are answered by interval iteration after the
+graph precomputation, soundly: ``value`` is the end of the bracket on the controller's side.
+
+The shorthand of earlier versions (goal and avoid labels, a horizon K, or the ``U<=K`` of the
+``.pctl`` beside the file) is the property ``Pmaxmin=? [ !"avoid" U<=K "goal" ]``; with it the
+PRISM and Storm backends solve the file themselves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .budget import Budget, check_solve
+from .errors import BackendError, InputError
+from .horizon import Horizon
+from .output import check_reports, marked_files, write_json
+from .pipeline import POLICY_FILE, SOLUTION_FILE, run_backend, summary, with_policy
+from .solvers.foreign import ForeignModel, read_model
+from .solvers.prism_meta import pctl_horizon, sta_cells
+from .spec.model import DEFAULT_TOLERANCE
+from .spec.pctl import TRUE, Label, Not, Property, evaluate, parse_property, read_properties
+from .spec.product import reach_avoid_product, safety_product
+from .spec.solve import Problem, SpecSolution, solve
+
+
+def property_problem(fm: ForeignModel, prop: Property, *, horizon: int | None = None,
+                     tolerance: float = DEFAULT_TOLERANCE,
+                     max_iterations: int = 100000) -> Problem:
+    """The problem of ``prop`` on the file's model (``horizon`` replaces the property's step
+    bound)."""
+    S = fm.imdp.n_states
+
+    def states(f) -> np.ndarray:
+        return evaluate(f, fm.labels, fm.variables, S)
+
+    if prop.kind == "globally":
+        product = safety_product(~states(prop.left), stuck="absorb")
+    else:
+        goal = states(prop.right)
+        product = reach_avoid_product(goal, ~states(prop.left) & ~goal, stuck="absorb")
+    bound = prop.bound if horizon is None else horizon
+    return Problem(imdp=fm.imdp, product=product, horizon=Horizon(bound),
+                   controller=prop.controller, nature=prop.nature, model="imdp",
+                   tolerance=tolerance, max_iterations=max_iterations)
+
+
+def shorthand_property(goal: str, avoid: str | None, horizon: int) -> Property:
+    """``Pmaxmin=? [ !"avoid" U<=K "goal" ]`` (``F<=K`` without an avoid label)."""
+    text = f'Pmaxmin=? [ F<={horizon} "{goal}" ]' if avoid is None else \
+        f'Pmaxmin=? [ !"{avoid}" U<={horizon} "{goal}" ]'
+    return Property(text=text, controller="max", nature="min", kind="until",
+                    left=TRUE if avoid is None else Not(Label(avoid)), right=Label(goal),
+                    bound=horizon, operator="maxmin")
+
+
+def properties_of(text: str) -> list[Property]:
+    """``text`` as one property, or the properties of the file it names."""
+    path = Path(text)
+    if text.strip().endswith(("]", "];")) or not path.suffix or not path.exists():
+        return [parse_property(text)]
+    return read_properties(path)
+
+
+def solve_property(fm: ForeignModel, prop: Property, *, horizon: int | None = None,
+                   progress: bool = False, tolerance: float = DEFAULT_TOLERANCE
+                   ) -> tuple[SpecSolution, dict]:
+    """Solve one property; returns the solution and its solution.json fields."""
+    problem = property_problem(fm, prop, horizon=horizon, tolerance=tolerance)
+    sol = solve(problem, progress=progress)
+    fields = {"property": prop.text, "directions": problem.directions,
+              "path": prop.kind, "bound": problem.horizon.json(), **_initial(fm, sol.value),
+              "policy_source": sol.policy_source,
+              **({"interval_iteration": sol.info} if sol.info else {})}
+    return sol, fields
+
+
+def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = None,
+               goal: str = "goal", avoid: str | None = "unsafe", backend: str = "bundled",
+               out: Path | None = None, prism: str | None = None, javamaxmem: str | None = None,
+               progress: bool = False, budget: Budget | None = None,
+               force: bool = False, tolerance: float | None = None) -> dict:
+    """Solve a model file; writes ``solution.json`` and ``policy.npy`` into ``out`` (default
+    ``<stem>-solution/`` beside the file), replacing files of those names only if mtimdp wrote
+    them or ``force`` (checked before the work).
+
+    Parameters
+    ----------
+    prop : str or None
+        A property (or a ``.props`` / ``.pctl`` file of them: each is solved, the first one's
+        figures and policy at the top level, every one under ``properties``); None: the
+        shorthand ``goal`` / ``avoid`` labels within ``horizon`` steps (default the ``U<=K`` of
+        the ``.pctl`` beside the file).
+    horizon : int or None
+        Replaces the property's step bound.
+    tolerance : float or None
+        Stopping gap of interval iteration (unbounded properties; default 1e-6).
+    """
+    t0 = time.perf_counter()
+    out = out or path.with_name(f"{path.stem}-solution")
+    check_reports([out / SOLUTION_FILE, out / POLICY_FILE], force)
+    props = None if prop is None else properties_of(prop)
+    if props is None and horizon is None:
+        horizon_from = path.with_suffix(".pctl").name
+        horizon = pctl_horizon(path)
+    else:
+        horizon_from = "--horizon" if horizon is not None else "property"
+    fm = read_model(path)
+    S = fm.imdp.n_states
+    if props is None:
+        labels_file = path.with_suffix(".lab") if path.suffix == ".tra" else path
+        for role, want in (("goal", goal), ("avoid", avoid)):
+            if want is not None and want not in fm.labels:
+                raise InputError(labels_file, f"no label {want!r} for the {role} states; labels "
+                                 "in this file: " + ", ".join(fm.labels))
+        props = [shorthand_property(goal, avoid, horizon)]
+        horizon_override = None
+    else:
+        horizon_override = horizon
+    budget = budget or Budget.default()
+    is_cell = sta_cells(path, S) if path.suffix == ".tra" else None
+    results, sols = [], []
+    for p in props:
+        K = p.bound if horizon_override is None else horizon_override
+        check_solve(fm.imdp, 1 if K is None else K, budget, f"{path}: ", backend, "imdp")
+        if backend != "bundled":
+            if prop is not None:
+                raise BackendError(f"backend {backend} solves a model file's shorthand task "
+                                   "(goal and avoid labels within K steps); a property is "
+                                   "solved by the bundled engine")
+            labelled = _labelled(fm, goal, avoid)
+            bs = run_backend(labelled, K, backend, "imdp", prism=prism, javamaxmem=javamaxmem,
+                             progress=progress)
+            bs, extra = with_policy(labelled, bs, progress)
+            sols.append((bs.lower, bs.upper, bs.policy))
+            results.append({**summary(bs, S, is_cell), **extra, "property": p.text,
+                            "directions": "Pmaxmin", "bound": K, **_initial(fm, bs.lower),
+                            "values": bs.lower})
+            continue
+        sol, fields = solve_property(fm, p, horizon=horizon_override, progress=progress,
+                                     tolerance=tolerance or DEFAULT_TOLERANCE)
+        policy = sol.state_policy()
+        sols.append((sol.lower, sol.upper, policy))
+        results.append({**summary(sol, S, is_cell), **fields, "values": sol.value})
+    first = results[0]
+    result = {**{k: v for k, v in first.items() if k != "values"},
+              "horizon_from": horizon_from, "source": str(path), "model_kind": fm.kind,
+              "goal_label": goal if prop is None else None,
+              "avoid_label": avoid if prop is None else None,
+              "absorbing_self_loops": fm.absorbing, "action_names": fm.action_names,
+              "files": [SOLUTION_FILE, POLICY_FILE]}
+    if len(results) > 1:
+        result["properties"] = [{k: r[k] for k in ("property", "directions", "bound",
+                                                   "value_initial") if k in r}
+                                for r in results]
+    lower, upper, policy = sols[0]
+    with marked_files(out) as tmp:
+        np.save(tmp / POLICY_FILE, np.asarray(policy, np.int64))
+        result["timings"] = {**fm.timings, "total": time.perf_counter() - t0}
+        write_json(tmp / SOLUTION_FILE, {**result, "values": first["values"], "lower": lower,
+                                         "upper": upper,
+                                         **({"property_values": [r["values"] for r in results]}
+                                            if len(results) > 1 else {})})
+    result["out"] = str(out)
+    return result
+
+
+def _initial(fm: ForeignModel, values: np.ndarray) -> dict:
+    """The (first) initial state and its value, as PRISM prints it (None without one)."""
+    init = np.flatnonzero(fm.initial)
+    return {"initial_state": int(init[0]) if len(init) else None,
+            "value_initial": float(values[init[0]]) if len(init) else None}
+
+
+def _labelled(fm: ForeignModel, goal: str, avoid: str | None):
+    """The file's iMDP with ``goal`` / ``avoid`` as its reach-avoid labels (for PRISM and
+    Storm, which take the model with its labels)."""
+    S = fm.imdp.n_states
+    g = fm.labels[goal]
+    a = fm.labels[avoid] if avoid is not None else np.zeros(S, bool)
+    return dataclasses.replace(fm.imdp, goal=g, avoid=a)
