@@ -255,8 +255,8 @@ def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: st
     choices), never on the listed transitions: it holds the ``K x states`` policy, per-choice
     (or per sub-region pair) arrays, per-row values and, for the numpy kernel, a padded copy of
     the entries (24 bytes each, at most ~20 % padding) plus one chunk of temporaries; a task
-    with ``layers`` automaton layers holds ``K x layers x states`` policy entries and two
-    value arrays per layer. PRISM and
+    with ``layers`` automaton layers holds ``K x layers x states`` int32 policy entries and
+    value arrays per layer (reach-avoid: two layers, the memory of one int64 table). PRISM and
     Storm get the model expanded into listed transitions (``imdp.n_transitions``), about 48 bytes
     each on our side, and the bundled solver still runs for the policy.
     """
@@ -266,11 +266,12 @@ def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: st
     pairs = imdp.n_choices
     if model == "rmdp" and imdp.has_subregions:
         pairs += len(imdp.sub_rows)
-    nbytes = (horizon * layers * S * 8.0 + layers * S * 64.0 + pairs * 72.0 + R * 40.0
+    nbytes = (horizon * layers * S * 4.0 + layers * S * 32.0 + pairs * 72.0 + R * 40.0
               + E * 32.0 + _NUMPY_CHUNK_ENTRIES * 6 * 8.0)
     ops = float(horizon) * (E + pairs) * 8 * max(layers - 1, 1)
-    what = (f"policy of {horizon} steps x {layers} layers x {S} states, {E} pooled entries, "
-            f"{pairs} choices")
+    grid = f"{horizon} steps x {S} states" if layers <= 2 else \
+        f"{horizon} steps x {layers} automaton layers x {S} states"
+    what = f"policy of {grid}, {E} pooled entries, {pairs} choices"
     if backend != "bundled":
         T = imdp.n_transitions
         nbytes += T * 48.0

@@ -80,8 +80,8 @@ def solve(imdp: IMDP, horizon: int, *, model: str = "imdp", kernel: str = "auto"
     start = time.perf_counter()
     sol = solve_problem(_problem(imdp, horizon, model), kernel=kernel, progress=progress)
     return Solution(backend="bundled", model=model, horizon=int(horizon), lower=sol.lower,
-                    upper=sol.upper, policy=sol.state_policy(), policy_source="optimal",
-                    timings={"solve": time.perf_counter() - start})
+                    upper=sol.upper, policy=sol.state_policy().astype(np.int64),
+                    policy_source="optimal", timings={"solve": time.perf_counter() - start})
 
 
 def value_table(imdp: IMDP, horizon: int, *, model: str = "imdp",

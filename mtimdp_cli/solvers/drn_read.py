@@ -45,7 +45,7 @@ from ..arrays import ranges
 from ..errors import InputError
 from ..files import read_bytes
 from ..imdp import IMDP
-from .prism_read import _build, _fromstring, _gather, _Tra
+from .prism_read import _build, _fromstring, _gather, _mix, _Tra
 
 __all__ = ["DrnModel", "read_drn"]
 
@@ -324,23 +324,83 @@ def _spans(seg: np.ndarray, offset: int, solid: np.ndarray) -> tuple[np.ndarray,
     return edges[0::2] + offset, edges[1::2] + offset
 
 
-def _per_token(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, table: np.ndarray
-               ) -> np.ndarray:
-    """(n,) bool: every byte of token ``i`` is allowed by the 256-entry ``table``."""
+def _uints(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Tokens read as non-negative integers of at most 18 digits (exact in int64), from a
+    gathered copy of their bytes: (values, ok); ``ok`` False for any other token."""
+    n = len(starts)
     lens = ends - starts
-    idx = ranges(starts, lens)
-    bad = ~table[buf[idx]]
-    owner = np.repeat(np.arange(len(starts)), lens)
-    return np.bincount(owner[bad], minlength=len(starts)) == 0
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, bool)
+    width = int(min(max(int(lens.max()), 1), 19))
+    digits = _gather(buf, starts, np.minimum(lens, width), width).astype(np.int64) - 48
+    inside = np.arange(width)[None, :] < lens[:, None]
+    ok = (lens <= 18) & np.all(~inside | ((digits >= 0) & (digits <= 9)), axis=1)
+    power = np.where(inside, lens[:, None] - 1 - np.arange(width)[None, :], 0)
+    values = np.where(inside & ok[:, None], digits * _POW10[np.clip(power, 0, 18)], 0).sum(1)
+    return values, ok
 
 
-def _joined(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """The tokens' bytes, each followed by a blank (for ``np.fromstring``)."""
+_POW10 = 10 ** np.arange(19, dtype=np.int64)
+
+
+def _values(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The value fields ``p`` / ``[lo, hi]`` (their delimiters already checked), each DISTINCT
+    text parsed once (built models repeat a few intervals many times): (lo, hi), or None when
+    some number does not read (the caller then finds the line)."""
     lens = ends - starts
-    out = np.full(int(lens.sum()) + len(starts), 32, np.uint8)
-    dest = ranges(np.cumsum(lens + 1) - (lens + 1), lens)
-    out[dest] = buf[ranges(starts, lens)]
-    return out
+    long = np.flatnonzero(lens > _LONG_FIELD)
+    if len(long):
+        # A few very long fields (a hostile or odd file) would make the gathered copy of every
+        # field that wide: they are read one by one, the others as usual.
+        lo, hi = np.zeros(len(starts)), np.zeros(len(starts))
+        for i in long.tolist():
+            text = bytes(buf[starts[i]:ends[i]]).decode("ascii", "replace").strip()
+            m = _INTERVAL.fullmatch(text) or _POINT.fullmatch(text)
+            if m is None:
+                return None
+            lo[i], hi[i] = (float(m.group(1)), float(m.group(2))) if m.re is _INTERVAL else (
+                float(text), float(text))
+        short = np.flatnonzero(lens <= _LONG_FIELD)
+        if len(short):
+            got = _values(buf, starts[short], ends[short])
+            if got is None:
+                return None
+            lo[short], hi[short] = got
+        return lo, hi
+    n = len(starts)
+    width = -(-max(int(lens.max()), 1) // 8) * 8
+    text = _gather(buf, starts, lens, width)
+    words = text.view(np.uint64)  # (n, width / 8)
+    h = np.zeros(n, np.uint64)
+    with np.errstate(over="ignore"):
+        for j in range(words.shape[1]):
+            h = _mix(h ^ words[:, j] ^ np.uint64(j))
+    _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
+        rep, inverse = np.arange(n), np.arange(n)
+    u, u_len = text[rep], lens[rep]
+    interval = u[:, 0] == ord("[")
+    inside = np.arange(width)[None, :] < u_len[:, None]
+    chars_ok = np.all(~inside | _VALUE_CHAR[u], axis=1)
+    per = np.where(interval, 2, 1)
+    flat = np.concatenate([u, np.full((len(u), 1), 32, np.uint8)], axis=1)
+    flat = flat.tobytes().replace(b"\0", b"").translate(_BLANK_DELIMS)
+    values = _fromstring(np.frombuffer(flat, np.uint8), np.float64)
+    if not chars_ok.all() or len(values) != int(per.sum()):
+        return None
+    at = np.cumsum(per) - per
+    return values[at][inverse], values[at + per - 1][inverse]
+
+
+_BLANK_DELIMS = bytes.maketrans(b"[],", b"   ")
+#: Bytes of a value field: number characters, [ , ] and the blanks strtod skips (not NUL).
+_VALUE_CHAR = _NUMBER_CHAR.copy()
+_VALUE_CHAR[np.frombuffer(b"[,] \t\n\x0b\x0c\r", np.uint8)] = True
+#: Value fields longer than this are read one by one (see :func:`_values`).
+_LONG_FIELD = 256
 
 
 def _texts(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[list[str], np.ndarray]:
@@ -495,7 +555,8 @@ class _Chunk:
         # Delimiters, counted and located per line (one of each at most, where it matters).
         code = _DELIM[seg]
         at = np.flatnonzero(code)
-        line_of = np.searchsorted(self.ls, at + bs, side="right") - 1
+        # The line of each delimiter: newlines before it (cheaper than a search per byte).
+        line_of = np.cumsum(seg == 10, dtype=np.int32)[at]
         n_lines = len(self.ls)
         counts = np.bincount(line_of * 7 + code[at], minlength=n_lines * 7).reshape(n_lines, 7)
         where = np.full((n_lines, 7), -1, np.int64)
@@ -517,20 +578,20 @@ class _Chunk:
         ok &= (e2[t0] <= colon) & (colon < s2[t1])
         ok &= ~interval | ((colon < lb) & (lb < s2[t1]) & (e2[t1] <= comma) & (comma < s2[t2])
                            & (e2[t2] <= rb))
-        ok &= (e2[t0] - s2[t0] <= 18) & _per_token(buf, s2[t0], e2[t0], _DIGIT)
-        ok &= _per_token(buf, s2[t1], e2[t1], _NUMBER_CHAR)
-        ok &= ~interval | _per_token(buf, s2[t2], e2[t2], _NUMBER_CHAR)
+        dst, dst_ok = _uints(buf, s2[t0], e2[t0])
+        ok &= dst_ok
         if not ok.all():
             self._transition_error(lines[np.argmax(~ok)])
-        dst = _fromstring(_joined(buf, s2[t0], e2[t0]), np.int64)
-        vt = np.stack([t1, np.where(interval, t2, t1)], axis=1).ravel()
-        values = _fromstring(_joined(buf, s2[vt], e2[vt]), np.float64)
-        if len(dst) != n or len(values) != 2 * n:  # malformed numbers: find the line
-            for i in range(n):  # error path only
+        # The value field: from '[' to ']' (an interval) or the one number.
+        v_start = np.where(interval, lb, s2[t1])
+        v_end = np.where(interval, rb + 1, e2[t1])
+        read = _values(buf, v_start, v_end)
+        if read is None:  # a malformed number: find its line (error path only)
+            for i in range(n):
                 self._transition_error(lines[i], quiet=True)
             self._transition_error(lines[0])  # pragma: no cover
-        values = values.reshape(n, 2)
-        return dst, values[:, 0], values[:, 1], interval
+        lo, hi = read
+        return dst, lo, hi, interval
 
     def _transition_error(self, i: int, quiet: bool = False) -> None:
         """Raise the precise InputError of transition line ``i`` (unless ``quiet`` and the
@@ -545,11 +606,10 @@ class _Chunk:
 
     def _integers(self, lines: np.ndarray, tok: np.ndarray, message: str) -> np.ndarray:
         """The non-negative integers (at most 18 digits) of tokens ``tok`` of ``lines``."""
-        s, e = self.t_start[tok], self.t_end[tok]
-        ok = (e - s <= 18) & _per_token(self.buf, s, e, _DIGIT)
+        values, ok = _uints(self.buf, self.t_start[tok], self.t_end[tok])
         if not ok.all():
             self.fail(lines[np.argmax(~ok)], message)
-        return _fromstring(_joined(self.buf, s, e), np.int64)
+        return values
 
 
 # Storm's label syntax: "quoted label" (no quote inside) or a bare word.

@@ -292,7 +292,8 @@ class Layered:
         if not self.reach:
             lo[:, ~self.prod.fail] = 1.0
         hi = lo.copy()
-        policy = np.full((K, Q, S), NO_ACTION, np.int64)
+        # int32 labels: a two-layer task holds the memory of one int64 (K, S) table
+        policy = np.full((K, Q, S), NO_ACTION, np.int32)
         table = np.empty((K + 1, Q, S)) if keep_table else None
         if table is not None:
             table[K] = lo
@@ -361,14 +362,15 @@ class Layered:
                 break
             pos = new
         zero = ~pos & und
+        # the choice that keeps a zero there: any (the first) for a maximizing controller,
+        # whose every choice is zero; a non-positive one for a minimizing controller
         pick = np.full((self.Q, self.S), -1, np.int64)
-        if not c_max:
-            pre = self.prod.resolve(pos, "min" if n_min else "max")
-            for q, plan in plans.items():
-                ok = plan.may_hit(pre[q]) if n_min else plan.can_hit(pre[q])
-                has, first = plan.any_state(~ok)
-                keep = has & zero[q, plan.states]
-                pick[q, plan.states[keep]] = plan.choices[first[keep]]
+        pre = self.prod.resolve(pos, "min" if n_min else "max")
+        for q, plan in plans.items():
+            ok = plan.may_hit(pre[q]) if n_min else plan.can_hit(pre[q])
+            has, first = plan.any_state(~ok if not c_max else np.ones_like(ok))
+            keep = has & zero[q, plan.states]
+            pick[q, plan.states[keep]] = plan.choices[first[keep]]
         return zero, pick
 
     def prob1(self, plans: dict, zero: np.ndarray, target: np.ndarray, und: np.ndarray
@@ -450,13 +452,11 @@ class Layered:
         hi[free] = 1.0
         if upper_start is not None and c_max:
             hi[free] = np.maximum(np.minimum(1.0, upper_start[free]), lo[free])
-        # policy: the attractor choice on probability-1 states, the avoiding choice on
-        # probability-0 states of a minimizing controller, otherwise (below) the last strictly
-        # improving choice
+        # policy: the attractor choice on probability-1 states, the choice that keeps a
+        # probability-0 state at 0, otherwise (below) the last strictly improving choice
         choice = np.full((self.Q, self.S), -1, np.int64)
         choice[one] = pick1[one]
-        if not c_max:
-            choice[zero] = pick0[zero]
+        choice[zero] = pick0[zero]
         it, gaps, verified, converged = 0, [], False, True
         # automaton states in reverse topological order of their components: a layer only reads
         # layers it can move to, so each component converges with the later ones already fixed

@@ -43,8 +43,8 @@ from ..errors import MtimdpError
 from ..files import read_bytes
 
 __all__ = [
-    "MAX_BOUND", "MAX_DEPTH", "MAX_LENGTH", "And", "Compare", "Const", "Formula", "Iff",
-    "Implies", "Label", "Not", "Or", "Property", "PropertyError", "Var", "evaluate",
+    "MAX_BOUND", "MAX_DEPTH", "MAX_FILE", "MAX_LENGTH", "And", "Compare", "Const", "Formula",
+    "Iff", "Implies", "Label", "Not", "Or", "Property", "PropertyError", "Var", "evaluate",
     "format_formula", "format_property", "parse_property", "read_properties",
 ]
 
@@ -54,6 +54,8 @@ MAX_LENGTH = 10_000
 MAX_DEPTH = 100
 #: Largest step bound ``K``.
 MAX_BOUND = 100_000_000
+#: Longest properties file read (characters).
+MAX_FILE = 100 * MAX_LENGTH
 
 #: Directions of each query form: (controller, nature).
 DIRECTIONS = {"maxmin": ("max", "min"), "maxmax": ("max", "max"), "minmax": ("min", "max"),
@@ -685,10 +687,13 @@ def read_properties(path: str | Path) -> list[Property]:
     PropertyError
         ``FILE:LINE: property 'TEXT': WHAT at position P`` (P within the property), e.g. for a
         ``const`` or ``label`` definition (not supported), a bound instead of a query, a syntax
-        error; or a file without any property.
+        error; a file without any property, or longer than :data:`MAX_FILE` characters.
     """
     path = Path(path)
     source = read_bytes(path, "properties file").decode("utf-8", "replace")
+    if len(source) > MAX_FILE:
+        raise PropertyError(source[:80], f"properties file longer than {MAX_FILE} characters",
+                            MAX_FILE + 1, path=path, line=source.count("\n", 0, MAX_FILE) + 1)
     start = [0]  # where the current property starts (errors are relative to it)
 
     def fail(what: str, pos: int) -> None:

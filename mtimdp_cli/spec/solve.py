@@ -107,7 +107,7 @@ class SpecSolution:
     layer_lower, layer_upper : (Q, S) float64
         ``lower`` / ``upper`` per post state ``(q, s)`` (automaton in ``q`` after reading
         ``s``'s label).
-    policy : (K, Q, S) int64
+    policy : (K, Q, S) int32 (finite horizon) or int64 (stationary)
         Action label per step, automaton state and state (K = 1 and ``stationary`` for an
         infinite horizon), -1 = none.
     info : dict
