@@ -43,6 +43,7 @@ import numpy as np
 
 from .enabled_actions import NUM_TOL, SHRINK
 from .errors import InputError, ModelError
+from .horizon import INF, Horizon
 from .lumping import lumped_system, row_rank
 from .partition import Grid
 from .system import LinearSystem
@@ -176,7 +177,8 @@ class Controller:
     task : str
         "reach_avoid", "reach", "safety" or "temporal".
     stationary : bool
-        Infinite horizon: ``policy`` has one row, used at every step (``horizon`` is 0).
+        Infinite horizon: ``policy`` has one row, used at every step (``horizon`` is 0 in
+        memory and ``"inf"`` in the file, see :attr:`task_horizon`).
     automaton : dict or None
         Temporal tasks: the DFA (``atoms``, ``states``, ``initial``, ``accepting``, ``delta``
         ``(Q, 2^atoms)``) and the ``regions`` (name -> list of [lower, upper] boxes); the policy
@@ -284,8 +286,13 @@ class Controller:
 
     @property
     def horizon_steps(self) -> int:
-        """The horizon in time steps, ``horizon * lump``."""
+        """The horizon in time steps, ``horizon * lump`` (0 for a stationary policy)."""
         return self.horizon * self.lump
+
+    @property
+    def task_horizon(self) -> Horizon:
+        """The horizon as every file writes it (infinite for a stationary policy)."""
+        return Horizon(None if self.stationary else self.horizon, self.lump)
 
     @property
     def ndim(self) -> int:
@@ -612,6 +619,7 @@ class Controller:
             v = getattr(self, f.name)
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else \
                 list(v) if isinstance(v, tuple) else v
+        out["horizon"] = self.task_horizon.json()  # "inf" for a stationary policy
         order = ["format_version"] + [k for k in out if k != "format_version"]
         return {k: out[k] for k in order}
 
@@ -674,6 +682,11 @@ class Controller:
                 except ValueError as exc:
                     raise InputError(path, f"field '{name}': {exc}") from None
         kinds = dict(_FIELD_KINDS, **(_TASK_FIELDS if version == FORMAT_VERSION_TASK else {}))
+        if raw.get("horizon") == INF:  # a stationary policy (older files: 0 and stationary)
+            if version != FORMAT_VERSION_TASK or raw.get("stationary") is not True:
+                raise InputError(path, "field 'horizon': \"inf\" needs format_version 2 and "
+                                 "stationary true")
+            raw = {**raw, "horizon": 0}
         for name, kind in kinds.items():
             if name not in raw:
                 raise InputError(path, f"missing field '{name}'")

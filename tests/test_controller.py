@@ -322,3 +322,25 @@ def test_controller_of_a_lattice_build(tmp_path):
     assert np.all(res.status == Status.OK)
     nxt = x @ cfg.A.T + res.u @ cfg.B.T + cfg.q
     assert np.allclose(nxt, res.reference, atol=1e-9)
+
+
+def test_a_stationary_controller_writes_inf_and_older_files_still_load(tmp_path):
+    from mtimdp_cli.pipeline import run_config
+
+    run_config(CONFIGS / "double_integrator_inf.yaml", tmp_path / "run", simulate_starts=False)
+    path = tmp_path / "run" / "controller.json"
+    raw = json.loads(path.read_text())
+    assert raw["horizon"] == "inf" and raw["stationary"] is True
+    ctl = Controller.load(path)
+    assert ctl.stationary and ctl.task_horizon.infinite and str(ctl.task_horizon) == "K = inf"
+    old = tmp_path / "old.json"  # as earlier versions wrote it
+    old.write_text(json.dumps({**raw, "horizon": 0}))
+    assert np.array_equal(Controller.load(old).policy, ctl.policy)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**raw, "stationary": False}))
+    with pytest.raises(InputError, match="needs format_version 2 and stationary true"):
+        Controller.load(bad)
+    sol = json.loads((tmp_path / "run" / "solution.json").read_text())
+    build = json.loads((tmp_path / "run" / "build.json").read_text())
+    for d in (sol, build):
+        assert d["horizon"] == d["horizon_lumped"] == d["horizon_steps"] == "inf"
