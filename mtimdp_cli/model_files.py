@@ -14,6 +14,16 @@ graph precomputation, soundly: ``value`` is the end of the bracket on the contro
 The shorthand of earlier versions (goal and avoid labels, a horizon K, or the ``U<=K`` of the
 ``.pctl`` beside the file) is the property ``Pmaxmin=? [ !"avoid" U<=K "goal" ]``; with it the
 PRISM and Storm backends solve the file themselves.
+
+A property with ``--backend storm`` (:func:`solve_property_storm`): Storm checks the same
+problem (:func:`~.solvers.storm.check_problem`: labels ``goal`` / ``avoid`` from our own
+evaluation of the state formulas, ``Pmax`` / ``Pmin`` with robust or cooperative resolution,
+``G`` as ``1 - F`` with both directions flipped), and solution.json's ``values``,
+``value_initial``, ``lower`` / ``upper`` are Storm's; the policy is the engine's (Storm gives no
+scheduler for bounded properties), and ``storm_check`` records Storm's property text and its
+largest difference from the engine's values. An unbounded property on a model with zero lower
+bounds is refused before any work (Storm requires graph preservation). PRISM's check of a
+property is not supported (a one-line error).
 """
 
 from __future__ import annotations
@@ -35,6 +45,10 @@ from .spec.model import DEFAULT_TOLERANCE
 from .spec.pctl import TRUE, Label, Not, Property, evaluate, parse_property, read_properties
 from .spec.product import reach_avoid_product, safety_product
 from .spec.solve import Problem, SpecSolution, solve
+
+#: policy_source with --backend storm: why the policy is the engine's.
+STORM_NO_SCHEDULER = "Storm gives no scheduler for bounded properties"
+STORM_SCHEDULER_UNUSED = "Storm's scheduler is not read"
 
 
 def property_problem(fm: ForeignModel, prop: Property, *, horizon: int | None = None,
@@ -88,6 +102,48 @@ def solve_property(fm: ForeignModel, prop: Property, *, horizon: int | None = No
     return sol, fields
 
 
+def solve_property_storm(fm: ForeignModel, prop: Property, *, horizon: int | None = None,
+                         progress: bool = False, tolerance: float = DEFAULT_TOLERANCE
+                         ) -> tuple[SpecSolution, dict]:
+    """Storm's values of one property, the engine's policy; returns the solution (values,
+    ``lower`` / ``upper`` from Storm, ``backend="storm"``) and its solution.json fields, with
+    ``storm_check``: Storm's property text and its largest difference from the engine.
+
+    Storm runs first, so that what it refuses (an unbounded property on a model with zero lower
+    bounds) is refused before the engine's work.
+    """
+    from .solvers.storm import check_problem
+
+    problem = property_problem(fm, prop, horizon=horizon, tolerance=tolerance)
+    sc = check_problem(problem)
+    sol = solve(problem, progress=progress)
+    finite = problem.horizon.lumped is not None
+    why = STORM_NO_SCHEDULER if finite else STORM_SCHEDULER_UNUSED
+    source = f"bundled engine ({sol.policy_source}); {why}"
+    ssol = dataclasses.replace(sol, lower=sc.lower, upper=sc.upper, value=sc.value,
+                               backend="storm", policy_source=source,
+                               timings={**sol.timings, "storm": sc.timings})
+    fields = {"property": prop.text, "directions": problem.directions, "path": prop.kind,
+              "bound": problem.horizon.json(), **_initial(fm, sc.value),
+              "policy_source": source,
+              "storm_check": sc.summary(sol.value, sol.lower, sol.upper, finite),
+              **({"interval_iteration": sol.info} if sol.info else {})}
+    return ssol, fields
+
+
+def _check_property_backend(backend: str) -> None:
+    """Refuse, before any work, a backend that cannot check a model file's property."""
+    if backend == "prism":
+        raise BackendError("PRISM's IMDP check of a model file's property is not supported: "
+                           "use the bundled engine (--backend bundled) or Storm "
+                           "(--backend storm)")
+    if backend == "storm":
+        from .solvers.storm import import_stormpy
+        import_stormpy()
+    elif backend != "bundled":
+        raise BackendError(f"unknown backend {backend!r} for a model file's property")
+
+
 def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = None,
                goal: str = "goal", avoid: str | None = "unsafe", backend: str = "bundled",
                out: Path | None = None, prism: str | None = None, javamaxmem: str | None = None,
@@ -113,6 +169,8 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
     out = out or path.with_name(f"{path.stem}-solution")
     check_reports([out / SOLUTION_FILE, out / POLICY_FILE], force)
     props = None if prop is None else properties_of(prop)
+    if props is not None and backend != "bundled":
+        _check_property_backend(backend)
     if props is None and horizon is None:
         horizon_from = path.with_suffix(".pctl").name
         horizon = pctl_horizon(path)
@@ -136,11 +194,14 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
     for p in props:
         K = p.bound if horizon_override is None else horizon_override
         check_solve(fm.imdp, 1 if K is None else K, budget, f"{path}: ", backend, "imdp")
+        if backend == "storm" and prop is not None:
+            ssol, fields = solve_property_storm(fm, p, horizon=horizon_override,
+                                                progress=progress,
+                                                tolerance=tolerance or DEFAULT_TOLERANCE)
+            sols.append((ssol.lower, ssol.upper, ssol.state_policy()))
+            results.append({**summary(ssol, S, is_cell), **fields, "values": ssol.value})
+            continue
         if backend != "bundled":
-            if prop is not None:
-                raise BackendError(f"backend {backend} solves a model file's shorthand task "
-                                   "(goal and avoid labels within K steps); a property is "
-                                   "solved by the bundled engine")
             labelled = _labelled(fm, goal, avoid)
             bs = run_backend(labelled, K, backend, "imdp", prism=prism, javamaxmem=javamaxmem,
                              progress=progress)
@@ -164,7 +225,7 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
               "files": [SOLUTION_FILE, POLICY_FILE]}
     if len(results) > 1:
         result["properties"] = [{k: r[k] for k in ("property", "directions", "bound",
-                                                   "value_initial") if k in r}
+                                                   "value_initial", "storm_check") if k in r}
                                 for r in results]
     lower, upper, policy = sols[0]
     with marked_files(out) as tmp:
