@@ -74,18 +74,30 @@ class Plan:
             self.sub_starts = np.cumsum(n_sub) - n_sub
         else:
             used = imdp.choice_row[choices]
-        self.rows, gather = np.unique(used, return_inverse=True)
-        self.gather = gather.astype(np.int64).ravel()
+        if np.all(used[1:] > used[:-1]):
+            # every (choice, row) pair has its own row, in pool order (an STP build): no gather
+            self.rows, self.gather = used.astype(np.int64), None
+        else:
+            self.rows, gather = np.unique(used, return_inverse=True)
+            self.gather = gather.astype(np.int64).ravel()
         self.kern = make_kernel(imdp.row_ptr, imdp.cols, imdp.lo, imdp.hi, self.rows, kernel,
                                 steps=steps)
-        lens = imdp.row_lengths[self.rows]
-        ent = ranges(imdp.row_ptr[self.rows], lens)
-        self._erow = np.repeat(np.arange(len(self.rows)), lens)
-        self._ecol = imdp.cols[ent]
-        self._elo_pos = imdp.lo[ent] > 0
-        self._ehi_pos = imdp.hi[ent] > 0
-        self._ehi = imdp.hi[ent]
+        self._imdp = imdp
         self._nrows = len(self.rows)
+        self._entries: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def entries(self) -> tuple[np.ndarray, ...]:
+        """(row, successor, lo > 0, hi > 0, hi) of every entry of the evaluated rows: only the
+        graph precomputation of an infinite horizon needs them, so they are made on first use
+        (a finite horizon keeps the memory of the kernel alone)."""
+        if self._entries is None:
+            m = self._imdp
+            lens = m.row_lengths[self.rows]
+            ent = ranges(m.row_ptr[self.rows], lens)
+            self._entries = (np.repeat(np.arange(self._nrows), lens), m.cols[ent],
+                             m.lo[ent] > 0, m.hi[ent] > 0, m.hi[ent])
+        return self._entries
 
     @property
     def empty(self) -> bool:
@@ -94,7 +106,8 @@ class Plan:
     def choice_values(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per choice ``(min_p p.x, max_p p.y)``, nature also picking the sub-region."""
         a, b = self.kern.evaluate(x, y)
-        a, b = a[self.gather], b[self.gather]
+        if self.gather is not None:
+            a, b = a[self.gather], b[self.gather]
         if self.sub_starts is not None:
             a = np.minimum.reduceat(a, self.sub_starts)
             b = np.maximum.reduceat(b, self.sub_starts)
@@ -110,7 +123,7 @@ class Plan:
 
     # -- exact support tests (graph precomputation) -----------------------------------------
     def _per_choice_all(self, row_ok: np.ndarray) -> np.ndarray:
-        ok = row_ok[self.gather]
+        ok = row_ok if self.gather is None else row_ok[self.gather]
         if self.sub_starts is not None:  # nature picks the sub-region: must hold for all
             ok = np.logical_and.reduceat(ok, self.sub_starts)
         return ok
@@ -118,36 +131,34 @@ class Plan:
     def stays(self, inside: np.ndarray) -> np.ndarray:
         """(Ca,) no possible successor (``hi > 0``) outside ``inside`` (S,) bool, whatever
         nature does."""
-        out = np.bincount(self._erow, ~inside[self._ecol] & self._ehi_pos,
-                          minlength=self._nrows) > 0
+        erow, ecol, _, ehi_pos, _ = self.entries
+        out = np.bincount(erow, ~inside[ecol] & ehi_pos, minlength=self._nrows) > 0
         return self._per_choice_all(~out)
 
     def surely_hits(self, target: np.ndarray) -> np.ndarray:
         """(Ca,) every distribution nature may pick puts positive mass on ``target``: some
         successor there has ``lo > 0``, or the upper bounds elsewhere sum to less than 1."""
-        lo_in = np.bincount(self._erow, target[self._ecol] & self._elo_pos,
-                            minlength=self._nrows) > 0
-        hi_out = np.bincount(self._erow, np.where(target[self._ecol], 0.0, self._ehi),
-                             minlength=self._nrows)
+        erow, ecol, elo_pos, _, ehi = self.entries
+        lo_in = np.bincount(erow, target[ecol] & elo_pos, minlength=self._nrows) > 0
+        hi_out = np.bincount(erow, np.where(target[ecol], 0.0, ehi), minlength=self._nrows)
         return self._per_choice_all(lo_in | (hi_out < 1 - SUM_TOL))
 
     def may_hit(self, target: np.ndarray) -> np.ndarray:
         """(Ca,) :meth:`surely_hits` without its rounding margin, for the probability-0 test
         (which fixes upper values only: a rounding-level misclassification can move the upper
         sequence by rounding-level amounts, never the certified lower one)."""
-        lo_in = np.bincount(self._erow, target[self._ecol] & self._elo_pos,
-                            minlength=self._nrows) > 0
-        hi_out = np.bincount(self._erow, np.where(target[self._ecol], 0.0, self._ehi),
-                             minlength=self._nrows)
+        erow, ecol, elo_pos, _, ehi = self.entries
+        lo_in = np.bincount(erow, target[ecol] & elo_pos, minlength=self._nrows) > 0
+        hi_out = np.bincount(erow, np.where(target[ecol], 0.0, ehi), minlength=self._nrows)
         return self._per_choice_all(lo_in | (hi_out < 1))
 
     def can_hit(self, target: np.ndarray) -> np.ndarray:
         """(Ca,) some distribution nature may pick puts positive mass on ``target``: a
         successor there with ``hi > 0`` (a superset test: used only to declare states
         positive, so a rare false "can" only keeps a state out of the probability-0 set)."""
-        hit = np.bincount(self._erow, target[self._ecol] & self._ehi_pos,
-                          minlength=self._nrows) > 0
-        ok = hit[self.gather]
+        erow, ecol, _, ehi_pos, _ = self.entries
+        hit = np.bincount(erow, target[ecol] & ehi_pos, minlength=self._nrows) > 0
+        ok = hit if self.gather is None else hit[self.gather]
         if self.sub_starts is not None:  # nature picks the sub-region too: some row suffices
             ok = np.logical_or.reduceat(ok, self.sub_starts)
         return ok
