@@ -46,13 +46,26 @@ def test_a_properties_file_solves_every_property(tmp_path):
 
 
 def test_zero_lower_bounds_unbounded_is_answered_where_storm_and_prism_refuse(tmp_path):
-    # coin2_int has lower bounds of 0; PRISM and Storm need graph preservation for F.
-    res = CliRunner().invoke(cli, ["solve", str(PEER_MODELS / "prism_coin2_int/coin2_int.tra"),
-                                   "--property", 'Pmaxmin=? [ F "finished"&!"agree" ]',
-                                   "--out", str(tmp_path / "o"), "--json"])
-    assert res.exit_code == 0, res.output
-    it = json.loads(res.output)["interval_iteration"]
-    assert it["converged"] and it["gap"] <= it["tolerance"]
+    # None of the peer models has a zero lower bound; this one does (s0's self-loop, an end
+    # component nature may keep). s1 goal, s2 a trap. Nature min: p = (1/4, 1/4, 1/2) gives
+    # V = 1/4 + V/4 = 1/3 (the other vertex, (1/2, 1/4, 1/4), gives 1/2); nature max: p(s1) =
+    # 1/2 and the rest split so that V = 1/2 + V/4 = 2/3.
+    tra = tmp_path / "m.tra"
+    tra.write_text("3 1 3\n0 0 0 [0,0.5]\n0 0 1 [0.25,0.5]\n0 0 2 [0.25,0.5]\n")
+    tra.with_suffix(".lab").write_text('0="init" 1="goal"\n0: 0\n1: 1\n')
+    for prop, want in (('Pmaxmin=? [ F "goal" ]', 1 / 3), ('Pmaxmax=? [ F "goal" ]', 2 / 3)):
+        res = CliRunner().invoke(cli, ["solve", str(tra), "--property", prop, "--out",
+                                       str(tmp_path / "o"), "--force", "--json",
+                                       "--tolerance", "1e-12"])
+        assert res.exit_code == 0, res.output
+        out = json.loads(res.output)
+        assert out["value_initial"] == pytest.approx(want, abs=1e-11)
+        assert out["interval_iteration"]["converged"]
+    pytest.importorskip("stormpy")
+    res = CliRunner().invoke(cli, ["solve", str(tra), "--property", 'Pmaxmin=? [ F "goal" ]',
+                                   "--backend", "storm", "--out", str(tmp_path / "s")])
+    assert res.exit_code == 2 and "graph preservation" in res.output, res.output
+    assert not (tmp_path / "s").exists()
 
 
 def test_a_bad_property_is_one_line_exit_2(tmp_path):
