@@ -355,6 +355,53 @@ def case_like_for_like() -> dict:
     res["load_after"] = load_note()
     return res
 
+def case_unbounded() -> dict:
+    """Unbounded ``Pmaxmin=? [ !"unsafe" U "goal" ]`` on the 5M-transition model: mtimdp's
+    interval iteration on the exported ``.tra`` (whose zero lower bounds PRISM's format raises
+    to 1e-12, so it is graph-preserving) and Storm on two DRNs: the exact model (zero lower
+    bounds: Storm refuses) and the graph-preserving copy read back from the ``.tra`` (like for
+    like), each one whole process."""
+    from benchmarks.whole import MTIMDP, child_env, load_note, timed
+    from mtimdp_cli.solvers.prism_export import export_prism
+    from mtimdp_cli.solvers.prism_read import read_prism
+    from mtimdp_cli.solvers.storm import export_drn
+
+    d = _out_dir("unbounded")
+    m = _solver_model()
+    exp = export_prism(m, d, "big", 1, force=True)
+    exact = export_drn(m, d / "exact.drn", 1, force=True)
+    zeros = int(np.sum(m.lo == 0))
+    del m
+    preserving = export_drn(read_prism(exp.tra).imdp, d / "preserving.drn", 1, force=True)
+    res: dict = {"load_before": load_note(), "states": exp.states,
+                 "transitions": exp.transitions, "zero_lower_bounds_exact": zeros}
+    r = timed(MTIMDP + ["solve", str(exp.tra), "--property", 'Pmaxmin=? [ !"unsafe" U "goal" ]',
+                        "--out", str(d / "sol"), "--force", "--json"], env=child_env())
+    if r["rc"] == 0:
+        out = json.loads(r["stdout"])
+        it = out["interval_iteration"]
+        values = np.array(json.loads((d / "sol" / "solution.json").read_text())["values"])
+        res["mtimdp"] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"],
+                         "solver_s": out["timings"].get("total"),
+                         "iterations": it["iterations"], "policy_iterations":
+                         it["policy_iterations"], "gap": it["gap"], "verified_upper":
+                         it["verified_upper"], "mean_value": float(values.mean()),
+                         "what": "interval iteration to 1e-6 + the stationary policy's own"}
+    else:
+        res["mtimdp"] = {"error": r["stderr"].strip().splitlines()[-1:]}
+    for key, drn in (("storm_exact", exact), ("storm_preserving", preserving)):
+        r = timed([sys.executable, "-m", "benchmarks.storm_drn", str(drn), "inf"],
+                  env=child_env())
+        if r["rc"] == 0:
+            j = json.loads(r["stdout"].strip().splitlines()[-1])
+            res[key] = {"whole_s": r["wall_s"], "peak_mb": r["peak_mb"],
+                        "solver_s": round(j["check_s"], 3), "mean_value": j["mean_lower"]}
+        else:
+            res[key] = {"refused": (r["stderr"].strip().splitlines() or ["?"])[-1][:300]}
+    res["load_after"] = load_note()
+    return res
+
+
 def _paper_di_stp(cells: int, folder: Path) -> Path:
     """``configs/double_integrator_paper.yaml`` at ``cells`` x ``cells``, STP, without its
     ``paper:`` section (the model DynAbs builds; ``benchmarks/dynabs/paper_di_models.py``)."""
@@ -475,7 +522,7 @@ from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 #: Cases that time child processes (no in-process warm-up of their own).
 WHOLE_PROCESS = {"startup", "cli", "numba_cache", "like_for_like", "npz_200", "parse_sizes",
-                 "dynabs_di"}
+                 "dynabs_di", "unbounded"}
 
 
 def main(argv: list[str]) -> None:

@@ -19,8 +19,11 @@ Configs: :func:`load_config`, :func:`parse_config`, :class:`Config`. Building:
 :func:`config_problem`, :func:`solve`, :class:`Horizon`, :func:`reach_avoid_product`,
 :func:`safety_product`. Controllers: :func:`build_controller`, :class:`Controller`,
 :func:`simulate`, :func:`noise_source`. Models and files: :class:`IMDP`, :func:`from_entries`,
-:func:`read_prism`, :func:`export_prism`, :func:`export_drn`. Errors: :class:`MtimdpError`
-and its subclasses.
+:func:`read_prism`, :func:`export_prism`, :func:`export_drn`. Model files and properties:
+:func:`read_model` (PRISM explicit, Storm DRN), :func:`parse_property`,
+:func:`read_properties`, :func:`property_problem` (a property as a :class:`Problem`),
+:func:`solve_file` (what ``mtimdp solve FILE --property`` does). Errors:
+:class:`MtimdpError` and its subclasses.
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ _LAZY = {
     "read_prism": "solvers.prism_read",
     "export_prism": "solvers.prism_export",
     "export_drn": "solvers.storm",
+    "read_model": "solvers.foreign", "parse_property": "spec.pctl",
+    "read_properties": "spec.pctl", "property_problem": "model_files", "solve_file": "model_files",
     "OutputError": "output",
     "BudgetError": "budget",
 }
@@ -75,6 +80,8 @@ __all__ = [
     "Controller", "build_controller", "simulate", "noise_source",
     # models and files
     "IMDP", "from_entries", "read_prism", "export_prism", "export_drn",
+    # model files and PRISM properties
+    "read_model", "parse_property", "read_properties", "property_problem", "solve_file",
     # errors
     "MtimdpError", "ConfigError", "InputError", "ModelError", "BackendError", "OutputError",
     "BudgetError",

@@ -296,8 +296,11 @@ def error_record(task: Task, exc: BaseException, seconds: float | None) -> dict:
 
 
 def one_line(exc: BaseException) -> str:
-    """The exception's message on one line (its lines joined by `` | ``), or its type."""
-    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    """The exception's message on one line (its lines joined by `` | ``), or its type; a
+    library error names its remedies as the ``batch`` / ``sweep`` commands' reports do, by
+    the command line's flags."""
+    text = exc.cli_message() if isinstance(exc, MtimdpError) else str(exc)
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     return " | ".join(lines) or type(exc).__name__
 
 

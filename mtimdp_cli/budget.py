@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import MtimdpError
+from .errors import MtimdpError, option
 
 if TYPE_CHECKING:
     from .enabled_actions import CandidateCount
@@ -94,11 +94,11 @@ class Budget:
         if self.memory is None:
             return
         if nbytes > self.memory:
-            origin = "--max-memory" if self.given else \
-                f"--max-memory; default {DEFAULT_SHARE:.0%} of the available RAM"
+            origin = option("budget") if self.given else \
+                f"{option('budget')}; default {DEFAULT_SHARE:.0%} of the available RAM"
             raise BudgetError(f"{stage}: needs about {human(nbytes)} of memory ({what}), more "
                               f"than the limit of {human(self.memory)} ({origin}): make the "
-                              "model smaller, or raise --max-memory")
+                              f"model smaller, or raise {option('budget')}")
         if ops > self.work:
             if rate:
                 took = f", about {_minutes(ops / rate)} at {rate:.2g}/s"
@@ -107,7 +107,7 @@ class Budget:
                 took, limit = "", "many minutes of work"
             raise BudgetError(f"{stage}: about {ops:.2g} elementary operations{took} ({what}), "
                               f"more than the limit of {self.work:.2g} ({limit}): make the "
-                              "model smaller, or --max-memory none to run it anyway")
+                              f"model smaller, or {option('no_budget')} to run it anyway")
 
 
 def _minutes(seconds: float) -> str:

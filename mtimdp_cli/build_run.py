@@ -17,14 +17,11 @@ abstraction, numpy and scipy come in when :func:`build_run` runs.
 
 from __future__ import annotations
 
-import re
 import time
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import InputError, ModelError, MtimdpError
+from .errors import ModelError, MtimdpError
 
 if TYPE_CHECKING:
     from .budget import Budget
@@ -33,24 +30,10 @@ if TYPE_CHECKING:
 #: The PRISM files' folder inside a run folder (unless ``prism_dir`` says otherwise).
 PRISM_SUBDIR = "prism"
 
-#: How the refusals of :func:`build_run` name their remedies: by this function's arguments.
-#: Keys: ``out`` (the run folder), ``prism_dir``, ``force``, ``budget`` (the memory limit) and
-#: ``no_budget`` (no limit at all). ``mtimdp build`` passes its options instead.
-HINTS: Mapping[str, str] = {"out": "`out`", "prism_dir": "`prism_dir`", "force": "force=True",
-                            "budget": "`budget`", "no_budget": "budget='none'"}
-
-# The words of the lower layers (mtimdp_cli.output, mtimdp_cli.budget) for the remedies, and
-# the key of HINTS each becomes; longer phrases first.
-_WORDS = (("--max-memory none", "no_budget"), ("--max-memory", "budget"), ("--out", None),
-          ("--force", "force"))
-_WORDS_RE = re.compile("|".join(re.escape(w) for w, _ in _WORDS))
-
-
 def build_run(config: Config | str | Path, out: str | Path | None = None, *,
               method: str | None = None, prism: bool = True, prism_dir: str | Path | None = None,
               verify_geometry: int = 0, force: bool = False, progress: bool = False,
-              budget: Budget | str | int | None = None,
-              hints: Mapping[str, str] | None = None) -> dict:
+              budget: Budget | str | int | None = None) -> dict:
     """Build the interval MDP abstraction of ``config`` into the run folder ``out``.
 
     Parameters
@@ -80,9 +63,6 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
     budget : Budget, size or None
         Memory limit of the build's stages (:class:`~mtimdp_cli.budget.Budget`, or a size such
         as ``"4g"`` / ``"none"``); default a share of the available RAM.
-    hints : mapping, optional
-        How refusals name their remedies (the keys of :data:`HINTS`); default: by this
-        function's arguments.
 
     Returns
     -------
@@ -110,7 +90,6 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
     from .runs import BUILD_FILE, save_build
     from .solvers.prism_export import check_export_build, export_build
 
-    words = {**HINTS, **(hints or {})}
     if budget is not None and not isinstance(budget, Budget):
         try:
             budget = Budget.of(budget)
@@ -122,13 +101,10 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
     prism = prism and cfg.spec.type == "reach_avoid" and cfg.horizon is not None
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
     prism_dir = Path(prism_dir) if prism_dir is not None else None
-    with _worded(words, "out"):
-        check_replaceable(out, force)  # before the work, not after it
+    check_replaceable(out, force)  # before the work, not after it
     if prism and prism_dir is not None:
-        with _worded(words, "prism_dir"):
-            check_export_build(prism_dir, cfg.name, method or cfg.method, force)
-    with _worded(words, "out"):
-        ab = build_abstraction(cfg, method, progress=progress, budget=budget)
+        check_export_build(prism_dir, cfg.name, method or cfg.method, force)
+    ab = build_abstraction(cfg, method, progress=progress, budget=budget)
     if verify_geometry:
         from .geometry_check import verify_sample
 
@@ -143,46 +119,12 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
     t0 = time.perf_counter()
     exported = None
     if prism and prism_dir is not None:
-        with _worded(words, "prism_dir"):
-            exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir,
-                                    cells=cells, force=force)
-    with _worded(words, "out"):
-        save_build(ab, out, force=force, extra=(lambda tmp: export_build(
-            ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
-            if inside else None, seconds={"export": time.perf_counter() - t0}
-            if exported else None)
+        exported = export_build(ab.imdp, cfg.name, ab.method, K, root=prism_dir, cells=cells,
+                                force=force)
+    save_build(ab, out, force=force, extra=(lambda tmp: export_build(
+        ab.imdp, cfg.name, ab.method, K, folder=tmp / PRISM_SUBDIR, cells=cells))
+        if inside else None, seconds={"export": time.perf_counter() - t0} if exported else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     s = read_json(out / BUILD_FILE)  # the summary with the seconds of writing it
     return {**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,
             "geometry_checked_pairs": 2 * verify_geometry}
-
-
-@contextmanager
-def _worded(words: Mapping[str, str], folder: str) -> Iterator[None]:
-    """Re-raise a refusal of the lower layers with its remedies named by ``words``; ``folder``
-    is the key (``out`` / ``prism_dir``) of the folder the refusal is about."""
-    from .budget import BudgetError
-
-    try:
-        yield
-    except (InputError, BudgetError) as exc:
-        new = _reworded(exc, words, folder)
-        if new is exc:
-            raise
-        raise new.with_traceback(exc.__traceback__) from None
-
-
-def _reworded(exc: MtimdpError, words: Mapping[str, str], folder: str) -> MtimdpError:
-    """``exc`` with the remedies it names in ``words`` (itself when nothing changes)."""
-    table = {w: words[key or folder] for w, key in _WORDS}
-
-    def sub(text: str) -> str:
-        return _WORDS_RE.sub(lambda m: table[m.group()], text)
-
-    if isinstance(exc, InputError):  # OutputError among them: the path stays as it is
-        message = sub(exc.message)
-        return exc if message == exc.message else type(exc)(exc.path, message, exc.line)
-    if type(exc).__init__ is not MtimdpError.__init__ or len(exc.args) != 1:
-        return exc
-    text = sub(str(exc.args[0]))
-    return exc if text == exc.args[0] else type(exc)(text)

@@ -2,9 +2,55 @@
 
 from __future__ import annotations
 
+#: The remedies a message may name, by key: how Python callers and how the command line say
+#: it. A library message names a remedy with :func:`option`; ``str(exc)`` gives the Python
+#: words, :meth:`MtimdpError.cli_message` the command line's (the CLI adds its flags).
+OPTIONS: dict[str, tuple[str, str]] = {
+    "out": ("another `out`", "another --out"),
+    # --prism-dir's files are refused as --out's were (the command's words stay as they were)
+    "prism_dir": ("another `prism_dir`", "another --out"),
+    "force": ("force=True", "--force"),
+    "budget": ("`budget`", "--max-memory"),
+    "no_budget": ("budget='none'", "--max-memory none"),
+    "horizon": ("a horizon", "--horizon"),
+    "goal": ("the goal label", "--goal"),
+    "avoid": ("the avoid label", "--avoid"),
+    "bundled": ("the bundled engine (backend='bundled')", "the bundled engine (--backend bundled)"),
+    "storm": ("Storm (backend='storm')", "Storm (--backend storm)"),
+    "model_imdp": ("model='imdp'", "--model imdp"),
+    "prism": ("the PRISM executable (`prism`)", "--prism PATH"),
+}
+_MARK = "\x1f"
+
+
+def option(key: str) -> str:
+    """A remedy named in a message, rendered by context (see :data:`OPTIONS`)."""
+    if key not in OPTIONS:
+        raise KeyError(key)
+    return f"{_MARK}{key}{_MARK}"
+
+
+def rendered(text: str, cli: bool = False) -> str:
+    """``text`` with every :func:`option` mark in the words of Python or of the CLI."""
+    if _MARK not in text:
+        return text
+    parts = text.split(_MARK)
+    for i in range(1, len(parts), 2):
+        parts[i] = OPTIONS[parts[i]][1 if cli else 0]
+    return "".join(parts)
+
 
 class MtimdpError(Exception):
-    """Base class: a problem the user can fix (bad input, missing tool), never a bug."""
+    """Base class: a problem the user can fix (bad input, missing tool), never a bug.
+
+    ``str(exc)`` names remedies in Python's words; :meth:`cli_message` in the command line's.
+    """
+
+    def __str__(self) -> str:
+        return rendered(super().__str__())
+
+    def cli_message(self) -> str:
+        return rendered(super().__str__(), cli=True)
 
 
 class ConfigError(MtimdpError):

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .budget import Budget, check_solve
-from .errors import BackendError, InputError
+from .errors import BackendError, InputError, option
 from .horizon import Horizon
 from .output import check_reports, marked_files, write_json
 from .pipeline import POLICY_FILE, SOLUTION_FILE, run_backend, summary, with_policy
@@ -135,8 +135,7 @@ def _check_property_backend(backend: str) -> None:
     """Refuse, before any work, a backend that cannot check a model file's property."""
     if backend == "prism":
         raise BackendError("PRISM's IMDP check of a model file's property is not supported: "
-                           "use the bundled engine (--backend bundled) or Storm "
-                           "(--backend storm)")
+                           f"use {option('bundled')} or {option('storm')}")
     if backend == "storm":
         from .solvers.storm import import_stormpy
         import_stormpy()

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, option
 
 #: Keys that mark a ``build.json`` as written by mtimdp (see :func:`is_run_folder`).
 BUILD_KEYS = frozenset({"name", "method", "cells", "state_actions", "alpha_union", "guarantee"})
@@ -96,7 +96,7 @@ def resolve_out(path: str | Path) -> Path:
         target = Path(os.path.realpath(path))
         if not target.exists():
             raise OutputError(path, f"is a broken symbolic link (to {os.readlink(path)}): "
-                              "remove it or give another --out")
+                              f"remove it or give {option('out')}")
         return target
     return path
 
@@ -108,11 +108,13 @@ REPORTS_MARK = ".mtimdp-reports"
 _MARK_TEXT = "files of mtimdp: reports, solve results, exports\n"
 
 
-def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
+def check_reports(paths: Iterable[str | Path], force: bool = False,
+                  folder: str = "out") -> None:
     """Refuse early (before any work) to overwrite report files this tool did not write.
 
     A report file is ours when :data:`REPORTS_MARK` stands beside it (see
-    :func:`write_reports_marked`).
+    :func:`write_reports_marked`); ``folder`` is the :func:`~mtimdp_cli.errors.option` the
+    refusal names for choosing another place.
 
     Raises
     ------
@@ -125,7 +127,7 @@ def check_reports(paths: Iterable[str | Path], force: bool = False) -> None:
         if force or not (p.exists() or p.is_symlink()) or (p.parent / REPORTS_MARK).is_file():
             continue
         raise OutputError(p, "exists and was not written by mtimdp: refusing to overwrite it; "
-                          "choose another --out, or --force to overwrite it")
+                          f"choose {option(folder)}, or {option('force')} to overwrite it")
 
 
 def write_reports_marked(folder: Path, files: dict[str, str]) -> None:
@@ -166,8 +168,8 @@ def check_replaceable(path: str | Path, force: bool = False) -> Path:
             raise os_error(exc, given) from None
         if not (force or empty or is_run_folder(path)):
             raise OutputError(given, "exists and is not a run folder of mtimdp (no build.json "
-                              "of ours): refusing to replace it; choose another --out, or "
-                              "--force to replace it")
+                              "of ours): refusing to replace it; choose "
+                              f"{option('out')}, or {option('force')} to replace it")
     return path
 
 

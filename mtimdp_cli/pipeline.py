@@ -11,16 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .abstraction import grid_of
+from .abstraction import build_abstraction, grid_of
 from .budget import Budget, check_solve
 from .config import Config, load_config
 from .controller import CONTROLLER_FILE, Controller
 from .errors import InputError, ModelError
 from .horizon import Horizon
 from .imdp import IMDP
-from .output import atomic_files, write_json
+from .output import atomic_files, check_replaceable, write_json
 from .refinement import build_controller
-from .runs import CONFIG_FILE, Run, load_run
+from .runs import CONFIG_FILE, Run, load_run, save_build
 from .simulation import default_starts, fresh_seed, noise_source, simulate
 from .solvers import BACKENDS, bundled
 from .solvers.solution import Solution
@@ -273,10 +273,6 @@ def run_config(config_path: Path | Config, out: Path | None = None, *,
     the simulation verdict, the ``expect`` checks of the config (see
     :func:`check_expectations`) and where time went.
     """
-    from .abstraction import build_abstraction
-    from .output import check_replaceable
-    from .runs import save_build
-
     t0 = time.perf_counter()
     if isinstance(config_path, Config):
         cfg, config_path = config_path, config_path.source

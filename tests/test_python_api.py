@@ -218,20 +218,21 @@ def test_budget_refusals_name_the_budget_argument(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_hints_give_the_commands_words_back():
+def test_errors_name_remedies_in_python_words_and_the_cli_in_its_flags():
     from mtimdp_cli.budget import BudgetError
-    from mtimdp_cli.build_run import HINTS, _reworded
-    from mtimdp_cli.cli.build import HINTS as CLI
+    from mtimdp_cli.errors import OPTIONS, option, rendered
     from mtimdp_cli.output import OutputError
 
-    text = ("exists and is not a run folder of mtimdp (no build.json of ours): refusing to "
-            "replace it; choose another --out, or --force to replace it")
-    exc = OutputError("U", text)
-    assert _reworded(exc, CLI, "out") is exc  # the command's words: the very exception
-    budget = BudgetError("c.yaml: x: limit (--max-memory): or --max-memory none to run it")
-    assert _reworded(budget, CLI, "out") is budget
-    assert str(_reworded(budget, HINTS, "out")) == \
-        "c.yaml: x: limit (`budget`): or budget='none' to run it"
+    exc = OutputError("U", f"refusing; choose {option('out')}, or {option('force')} to replace it")
+    assert str(exc) == "U: refusing; choose another `out`, or force=True to replace it"
+    assert exc.cli_message() == "U: refusing; choose another --out, or --force to replace it"
+    budget = BudgetError(f"x: limit ({option('budget')}): or {option('no_budget')} to run it")
+    assert str(budget) == "x: limit (`budget`): or budget='none' to run it"
+    assert budget.cli_message() == "x: limit (--max-memory): or --max-memory none to run it"
+    assert rendered("no mark") == "no mark"
+    assert all("--" not in py and "--" in cli for py, cli in OPTIONS.values())
+    with pytest.raises(KeyError):
+        option("no such option")
 
 
 def test_force_replaces_a_foreign_folder_and_a_failed_check_leaves_nothing(tmp_path,

@@ -17,10 +17,6 @@ from .main import (
     warn,
 )
 
-#: How the library's refusals name their remedies here: by this command's options.
-HINTS = {"out": "--out", "prism_dir": "--out", "force": "--force", "budget": "--max-memory",
-         "no_budget": "--max-memory none"}
-
 
 @cli.command()
 @click.argument("config", type=click.Path(path_type=Path))
@@ -57,7 +53,7 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     budget = budget_of(max_memory)
     s = build_run(config, out, method=method, prism=prism, prism_dir=prism_dir,
                   verify_geometry=verify_geometry, force=force,
-                  progress=show_progress(quiet, as_json), budget=budget, hints=HINTS)
+                  progress=show_progress(quiet, as_json), budget=budget)
     warn(s["warnings"], quiet or as_json)
     where = f"\nPRISM model: {Path(s['prism']) / SCRIPT_NAME}" if s["prism"] else ""
     p = s.get("paper")

@@ -35,7 +35,7 @@ def common_options(f: Callable) -> Callable:
         try:
             return f(*args, **kwargs)
         except MtimdpError as exc:
-            message = str(exc)
+            message = exc.cli_message()  # remedies named by this command's flags
         except OSError as exc:  # one line naming the path, whatever the library missed
             from ..output import short_path
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..horizon import Horizon
 from ..imdp import IMDP
+from ..spec.engine import Layered
 from ..spec.product import reach_avoid_product
 from ..spec.solve import MODELS, Problem
 from ..spec.solve import solve as solve_problem
@@ -94,8 +95,6 @@ def value_table(imdp: IMDP, horizon: int, *, model: str = "imdp",
         Row ``t`` is ``V_t`` (``K - t`` steps left): row 0 equals ``solve(...).lower`` and row
         K is the goal indicator.
     """
-    from ..spec.engine import Layered
-
     p = _problem(imdp, horizon, model)
     table = Layered(imdp, p.product, model, kernel).finite(p.horizon.lumped,
                                                           keep_table=True).table

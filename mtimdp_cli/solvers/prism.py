@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BackendError, InputError, ModelError
+from ..errors import BackendError, InputError, ModelError, option
 from ..imdp import IMDP
 from .explicit import DEFAULT_EPS, MODELS, Explicit, explicit_model
 from .prism_export import EXPORT_ROOT, PrismExport, export_build, export_name, export_prism
@@ -48,9 +48,10 @@ def find_prism(prism: str | Path | None = None) -> str:
     BackendError
         Not found, with what to do about it.
     """
-    hint = ("install PRISM (>= 4.8, https://www.prismmodelchecker.org) and pass --prism PATH, "
-            f"set {PRISM_ENV}, or put `prism` on PATH")
-    for given, source in ((prism, "--prism"), (os.environ.get(PRISM_ENV) or None, PRISM_ENV)):
+    hint = ("install PRISM (>= 4.8, https://www.prismmodelchecker.org) and pass "
+            f"{option('prism')}, set {PRISM_ENV}, or put `prism` on PATH")
+    for given, source in ((prism, option("prism")), (os.environ.get(PRISM_ENV) or None,
+                                                     PRISM_ENV)):
         if given is not None:
             found = shutil.which(str(given))
             if found is None:

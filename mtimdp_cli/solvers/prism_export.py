@@ -166,7 +166,7 @@ def export_build(imdp: IMDP, name: str, method: str, horizon: int, *,
 def check_export_build(root: str | Path, name: str, method: str, force: bool = False) -> None:
     """Refuse early (before the build) what :func:`export_build` into ``root`` would refuse."""
     base = export_name(name, method)
-    check_reports(export_files(Path(root) / base, base), force)
+    check_reports(export_files(Path(root) / base, base), force, folder="prism_dir")
 
 
 def write_tra(m: IMDP, path: Path) -> None:

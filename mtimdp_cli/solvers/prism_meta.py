@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, option
 from ..files import read_bytes, regular_file
 from .prism_export import STA_CELL
 from .prism_read import _fromstring
@@ -40,8 +40,8 @@ def pctl_horizon(tra: Path) -> int:
     """
     pctl = tra.with_suffix(".pctl")
     if not pctl.exists():
-        raise InputError(tra, f"--horizon is required: no {pctl.name} beside the file to take "
-                         "it from")
+        raise InputError(tra, f"{option('horizon')} is required: no {pctl.name} beside the "
+                         "file to take it from")
     regular_file(pctl, "property file")
     found = _BOUND.findall(read_bytes(pctl, "property file")[:1 << 20])
     for digits in found:
@@ -53,8 +53,8 @@ def pctl_horizon(tra: Path) -> int:
                              f"{MAX_PCTL_BOUND})")
     bounds = {int(b) for b in found}
     if len(bounds) != 1:
-        raise InputError(pctl, "--horizon is required: expected one step bound 'U<=K' in the "
-                         f"property, found {len(bounds) or 'none'}")
+        raise InputError(pctl, f"{option('horizon')} is required: expected one step bound "
+                         f"'U<=K' in the property, found {len(bounds) or 'none'}")
     return bounds.pop()
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from ..arrays import ranges
-from ..errors import InputError, ModelError
+from ..errors import InputError, ModelError, option
 from ..files import read_bytes, regular_file
 from ..imdp import FEASIBILITY_TOL, IMDP
 from . import prism_fast
@@ -126,7 +126,7 @@ def read_prism(tra_path: str | Path, *, goal_label: str | None = "goal",
     _check_header_size(tra, data, tra_size + lab_size)
     t1 = time.perf_counter()
     labels, head_line = _parse_lab(lab, data.n_states)
-    for role, want in (("--goal", goal_label), ("--avoid", avoid_label)):
+    for role, want in ((option("goal"), goal_label), (option("avoid"), avoid_label)):
         if want is not None and want not in labels:
             raise InputError(lab, f"no label {want!r} ({role}); labels in this file: "
                              + ", ".join(labels), line=head_line)

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from ..arrays import ranges
-from ..errors import BackendError, ModelError
+from ..errors import BackendError, ModelError, option
 from ..imdp import IMDP, from_entries
 from ..output import check_reports, marked_files
 from .explicit import Explicit, choice_labels, choice_text, entry_texts, explicit_model
@@ -271,7 +271,8 @@ def check_problem(problem: Any, *, precision: float = PROPERTY_PRECISION,
     """
     stormpy = import_stormpy()
     if problem.model == "rmdp" and problem.imdp.has_subregions:
-        raise BackendError("Storm checks a property on the interval hull only: use --model imdp")
+        raise BackendError("Storm checks a property on the interval hull only: use "
+                           + option("model_imdp"))
     t0 = time.perf_counter()
     goal, avoid = product_labels(problem.product)
     K = problem.horizon.lumped
@@ -280,8 +281,8 @@ def check_problem(problem: Any, *, precision: float = PROPERTY_PRECISION,
     if K is None and zero:
         raise BackendError(f"Storm checks unbounded properties of interval models only without "
                            f"zero lower bounds (it requires graph preservation); this model has "
-                           f"{zero} outside the property's goal and avoid states: the bundled "
-                           "engine answers it (--backend bundled)")
+                           f"{zero} outside the property's goal and avoid states: "
+                           f"{option('bundled')} answers it")
     objective = problem.product.objective
     quantifier, resolution, complement = storm_query(problem.controller, problem.nature,
                                                      objective)

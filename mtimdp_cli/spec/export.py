@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import BackendError
+from ..errors import BackendError, option
 from ..imdp import IMDP, from_entries
+from .engine import Layered
 from .product import Product
 from .solve import SpecSolution
 
@@ -192,9 +193,7 @@ def check_backend(imdp: IMDP, sol: SpecSolution, backend: str, prism: str | None
         raise BackendError(f"unknown backend {backend!r} for checking a task")
     if sol.model == "rmdp" and imdp.has_subregions:
         raise BackendError("the Storm check of a task uses the interval hull: solve with "
-                           "--model imdp")
-    from .engine import Layered
-
+                           + option("model_imdp"))
     p = sol.problem
     if (p.controller, p.nature) != ("max", "min"):
         raise BackendError(f"the {backend} check of a task covers the certified value "
