@@ -257,7 +257,7 @@ def _blank(task: Task, seconds: float) -> dict:
     # Every record has every key, in this order: summary.json rows line up, csv columns exist.
     return {"config": task.config, "name": task.name, "method": task.method or None,
             "out": task.out or None, "status": "error", "message": "", "error_type": None,
-            "reach_fraction": None, "mean_lower": None, "alpha_union": None,
+            "reach_fraction": None, "mean_lower": None, "alpha_union": None, "guarantee": None,
             "state_actions": None, "transitions": None, "violations": None, "expect": [],
             "warnings": [], "traceback": None, "seconds": round(seconds, 4)}
 
@@ -266,11 +266,13 @@ def run_record(task: Task, result: dict, seconds: float) -> dict:
     """The record of a config that ran: "passed" or "failed" (a missed ``expect`` check)."""
     rec = _blank(task, seconds)
     b, s = result["build"], result["solve"]
-    failed = [e for e in result["expect"] if not e["ok"]]
+    failed = [e for e in result["expect"] if e["ok"] is False]
+    skipped = [e for e in result["expect"] if e["ok"] is None]  # a note, not a failure
     rec.update(status="failed" if failed else "passed",
-               message="; ".join(check_text(e) for e in failed),
+               message="; ".join(check_text(e) for e in failed + skipped),
                reach_fraction=s["reach_fraction"], mean_lower=s["mean_lower"],
-               alpha_union=b["alpha_union"], state_actions=b["state_actions"],
+               alpha_union=b["alpha_union"], guarantee=b["guarantee"],
+               state_actions=b["state_actions"],
                transitions=b["transitions"],
                violations=result["simulation"]["violations"] if "simulation" in result else None,
                expect=result["expect"],
@@ -305,10 +307,18 @@ def one_line(exc: BaseException) -> str:
 
 
 def check_text(e: dict) -> str:
-    """``expect CHECK [at X]: want W, got G`` for one expect check."""
+    """``expect CHECK [at X]: want W, got G`` for one expect check (``..., skipped: WHY`` for
+    one that was not made)."""
     at = f" at {e['at']}" if "at" in e else ""
+    if e.get("skipped"):
+        return f"expect {e['check']}{at}: want {_num(e['want'])}, skipped: {e['skipped']}"
     got = "nothing (not simulated)" if e["got"] is None else _num(e["got"])
     return f"expect {e['check']}{at}: want {_num(e['want'])}, got {got}"
+
+
+def verdict(e: dict) -> str:
+    """``ok``, ``FAILED`` or ``skipped`` (a check that needs a simulation, simulation off)."""
+    return "skipped" if e["ok"] is None else "ok" if e["ok"] else "FAILED"
 
 
 def _num(x: Any) -> str:
@@ -463,8 +473,7 @@ def summary_csv(records: list[dict]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
     for r in records:
-        row = {**r, "checks": "; ".join(f"{e['check']} {'ok' if e['ok'] else 'FAILED'}"
-                                        for e in r["expect"])}
+        row = {**r, "checks": "; ".join(f"{e['check']} {verdict(e)}" for e in r["expect"])}
         w.writerow(["" if row.get(c) is None else row[c] for c in CSV_COLUMNS])
     return buf.getvalue()
 
@@ -490,7 +499,7 @@ def junit_xml(records: list[dict]) -> str:
         case.set("name", _xml(name))
         case.set("time", f"{r['seconds'] or 0.0:.3f}")
         if r["status"] == "failed":
-            failed = [check_text(e) for e in r["expect"] if not e["ok"]]
+            failed = [check_text(e) for e in r["expect"] if e["ok"] is False]
             el = ET.SubElement(case, "failure")
             el.set("message", _xml("; ".join(failed)))
             el.set("type", "expect")
@@ -523,9 +532,11 @@ def _case_out(r: dict) -> str:
         lines.append(f"reach fraction {r['reach_fraction']:.4f}, mean lower bound "
                      f"{r['mean_lower']:.4f}, alpha_union {r['alpha_union']:.3g}, "
                      f"{r['state_actions']} state-actions, {r['transitions']} transitions")
+    if r.get("guarantee") not in (None, "covered"):  # vacuous, or not covered (paper mode)
+        lines.append(f"guarantee: {r['guarantee']}")
     if r["violations"] is not None:
         lines.append(f"simulation: {r['violations']} violations of the bound")
-    lines += [f"{check_text(e)} -> {'ok' if e['ok'] else 'FAILED'}" for e in r["expect"]]
+    lines += [f"{check_text(e)} -> {verdict(e)}" for e in r["expect"]]
     lines += [f"warning: {w}" for w in r["warnings"]]
     return "\n".join(lines)
 

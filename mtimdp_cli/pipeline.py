@@ -176,7 +176,8 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
                                     progress=progress)
     cells = int(run.build.get("sink_state", run.imdp.n_states - 1))
     result = {**summary(sol, cells), **task_fields(sol), **extra, "sink_state": cells}
-    for key in ("name", "method", "alpha_union", "alpha_paper", "guarantee", "paper"):
+    for key in ("name", "method", "alpha_union", "alpha_paper", "suggested_beta", "guarantee",
+                "paper"):
         if key in run.build:
             result[key] = run.build[key]
     result.update(H.fields())
@@ -296,8 +297,9 @@ def run_config(config_path: Path | Config, out: Path | None = None, *,
         sim, warnings = simulate_run(out, runs=runs, noise=spec, progress=progress)
         result["simulation"] = {k: v for k, v in sim.items() if k != "per_start"}
         result["warnings"] += warnings
-    result["expect"] = check_expectations(cfg, out, solved, result.get("simulation"))
-    result["ok"] = all(e["ok"] for e in result["expect"])
+    result["expect"] = check_expectations(cfg, out, solved, result.get("simulation"),
+                                          simulated=simulate_starts)
+    result["ok"] = all(e["ok"] is not False for e in result["expect"])  # skipped: not failed
     result["seconds"] = round(time.perf_counter() - t0, 4)
     return result
 
@@ -321,12 +323,21 @@ def sample_starts(starts: np.ndarray, k: int | str, seed: int) -> np.ndarray:
     return starts[np.sort(pick)]
 
 
+#: Why a check that needs a simulation was not made (``expect`` entries' ``skipped``).
+NOT_SIMULATED = "not simulated (simulation off)"
+
+
 def check_expectations(cfg: Config, folder: Path, solved: dict,
-                       simulation: dict | None) -> list[dict]:
+                       simulation: dict | None, simulated: bool = True) -> list[dict]:
     """Evaluate the config's ``expect`` block against a solved (and simulated) run.
 
     Keys: ``min_reach_fraction``; ``min_lower_bound`` at state ``at`` (the certified bound of
     the cell containing it, at time 0); ``max_violations`` of the simulation.
+
+    Each check has ``ok`` True or False; with ``simulated=False`` (simulation switched off)
+    the checks that need a simulation (``max_violations``) are skipped instead: ``ok`` None
+    and ``skipped`` says why. A run meant to be simulated that could not be (no noise to
+    simulate with) still fails ``max_violations``.
     """
     ex = cfg.expect
     out = []
@@ -341,7 +352,10 @@ def check_expectations(cfg: Config, folder: Path, solved: dict,
         out.append({"check": "min_lower_bound", "at": list(map(float, ex["at"])),
                     "want": ex["min_lower_bound"], "got": got,
                     "ok": got >= ex["min_lower_bound"]})
-    if "max_violations" in ex:
+    if "max_violations" in ex and not simulated and simulation is None:
+        out.append({"check": "max_violations", "want": ex["max_violations"], "got": None,
+                    "ok": None, "skipped": NOT_SIMULATED})
+    elif "max_violations" in ex:
         got = None if simulation is None else simulation["violations"]
         out.append({"check": "max_violations", "want": ex["max_violations"], "got": got,
                     "ok": got is not None and got <= ex["max_violations"]})

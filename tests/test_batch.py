@@ -264,16 +264,32 @@ def test_expect_lower_bound_and_violations(tmp_path):
         [("min_lower_bound", False), ("max_violations", True)]
     assert f["message"] == "expect min_lower_bound at [9.0, 9.0]: want 0.5, got 0"
 
-    # Without a simulation max_violations cannot hold; both failed checks are listed.
-    r = batch.run_batch([failing], tmp_path / "nosim", simulate=False)
-    (f,) = r.records
-    assert f["message"] == ("expect min_lower_bound at [9.0, 9.0]: want 0.5, got 0; "
-                            "expect max_violations: want 0, got nothing (not simulated)")
-    failure = junit(r.junit)[0].find("./testcase/failure")
-    assert failure.get("message") == f["message"] and failure.text.count("\n") == 1
-    row = next(csv.DictReader((tmp_path / "nosim" / "summary.csv").open(newline="")))
-    assert row["checks"] == "min_lower_bound FAILED; max_violations FAILED"
-    assert row["violations"] == ""
+    # With the simulation off max_violations is skipped, with a note: not a failure.
+    r = batch.run_batch([passing, failing], tmp_path / "nosim", simulate=False)
+    p, f = r.records
+    skip = "expect max_violations: want 0, skipped: not simulated (simulation off)"
+    assert p["status"] == "passed" and p["message"] == skip
+    assert f["status"] == "failed"
+    assert f["message"] == f"expect min_lower_bound at [9.0, 9.0]: want 0.5, got 0; {skip}"
+    assert p["expect"][1] == {"check": "max_violations", "want": 0, "got": None, "ok": None,
+                              "skipped": "not simulated (simulation off)"}
+    suite = junit(r.junit)[0]
+    assert (suite.get("failures"), suite.get("skipped")) == ("1", "0")
+    cases = suite.findall("./testcase")
+    assert cases[0].find("failure") is None and f"{skip} -> skipped" in \
+        cases[0].find("system-out").text
+    failure = cases[1].find("failure")
+    assert failure.get("message") == "expect min_lower_bound at [9.0, 9.0]: want 0.5, got 0"
+    assert failure.text.count("\n") == 0
+    rows = list(csv.DictReader((tmp_path / "nosim" / "summary.csv").open(newline="")))
+    assert [x["checks"] for x in rows] == ["min_lower_bound ok; max_violations skipped",
+                                           "min_lower_bound FAILED; max_violations skipped"]
+    assert rows[0]["violations"] == ""
+
+    # A run meant to be simulated but without noise to simulate with still fails the check.
+    cfg = load_config(passing).replace(expect={"max_violations": 0})
+    assert pipeline.check_expectations(cfg, tmp_path, {}, None) == \
+        [{"check": "max_violations", "want": 0, "got": None, "ok": False}]
 
 
 @pytest.mark.parametrize("args", [

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import xml.etree.ElementTree as ET
 
 import numpy as np
+import pytest
 import yaml
 from click.testing import CliRunner
 
@@ -67,3 +69,45 @@ def test_run_bad_config_is_exit_2(tmp_path):
     assert res.exit_code == 2
     assert res.output.startswith(f"Error: {tmp_path / 'missing.yaml'}: file: expected a "
                                  "readable YAML file")
+
+
+SKIP_LINE = "expect max_violations: want 0, skipped: not simulated (simulation off)"
+
+
+@pytest.mark.parametrize("command", ["run", "batch"])
+def test_no_simulate_skips_max_violations_in_run_and_batch(tmp_path, command):
+    # --no-simulate: the check that needs a simulation is skipped with a note, the others
+    # still count, and the exit status says so (run: 0; batch: 0 when nothing failed).
+    cfg = small_config(tmp_path, min_reach_fraction=0.3, max_violations=0)
+    out = tmp_path / "o"
+    res = CliRunner().invoke(cli, [command, str(cfg), "--out", str(out), "--no-simulate"])
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    assert "FAILED" not in res.stdout
+    if command == "run":
+        assert SKIP_LINE in lines
+        assert not (out / "simulation.json").exists()
+    else:
+        assert lines[0].split()[:2] == ["double_integrator", "PASSED"]
+        assert lines[0].endswith(SKIP_LINE)
+        assert not (out / "double_integrator-mtp" / "simulation.json").exists()
+        suite = ET.parse(out / "junit.xml").getroot().find("testsuite")
+        assert (suite.get("failures"), suite.get("errors")) == ("0", "0")
+        assert f"{SKIP_LINE} -> skipped" in suite.find("testcase/system-out").text
+    data = json.loads(CliRunner().invoke(
+        cli, [command, str(cfg), "--out", str(tmp_path / "j"), "--no-simulate", "--json"]
+    ).stdout)
+    expect = data["expect"] if command == "run" else data["runs"][0]["expect"]
+    assert data["ok"] is True and [(e["check"], e["ok"]) for e in expect] == \
+        [("min_reach_fraction", True), ("max_violations", None)]
+    assert expect[1]["skipped"] == "not simulated (simulation off)"
+
+
+@pytest.mark.parametrize("command", ["run", "batch"])
+def test_no_simulate_still_fails_the_other_checks(tmp_path, command):
+    cfg = small_config(tmp_path, min_reach_fraction=0.99, max_violations=0)
+    out = tmp_path / "o"
+    res = CliRunner().invoke(cli, [command, str(cfg), "--out", str(out), "--no-simulate"])
+    assert res.exit_code == (0 if command == "run" else 1), res.output
+    assert "expect min_reach_fraction: want 0.99, got " in res.stdout
+    assert SKIP_LINE in res.stdout

@@ -38,7 +38,9 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
     Leaves a run folder with abstraction.npz, build.json, solution.json, policy.npy,
     controller.json and simulation.json, and prints a short summary.
     """
+    from ..abstraction import pilot_text
     from ..pipeline import run_config
+    from ..simulation import false_alarm_note
 
     r = run_config(config, out, method=method, backend=backend, runs=runs,
                    simulate_starts=not no_simulate, progress=show_progress(quiet, as_json),
@@ -50,14 +52,19 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
              f"certified ({s['model']}, K = {s['horizon']}, alpha_union {b['alpha_union']:.2g}): "
              f"reach fraction {s['reach_fraction']:.3f}, mean lower bound "
              f"{s['mean_lower']:.4f}, max {s['max_lower']:.4f}; guarantee: {b['guarantee']}"]
+    if pilot_text(b):
+        lines.insert(1, pilot_text(b))
     if "simulation_skipped" in r:
         lines.append(f"simulation: {r['simulation_skipped']}")
     if "simulation" in r:
         sim = r["simulation"]
         lines.append(f"simulation: {sim['starts']} starts x {sim['runs']} runs, "
                      f"{sim['violations']} violations of the bound")
-    lines += [f"expect {e['check']}: want {e['want']}, got {e['got']} -> "
-              f"{'ok' if e['ok'] else 'FAILED'}" for e in r["expect"]]
+        if false_alarm_note(sim["starts"], sim["delta"]):
+            lines.append(f"simulation: {false_alarm_note(sim['starts'], sim['delta'])}")
+    lines += [f"expect {e['check']}: want {e['want']}, "
+              + (f"skipped: {e['skipped']}" if e.get("skipped") else
+                 f"got {e['got']} -> {'ok' if e['ok'] else 'FAILED'}") for e in r["expect"]]
     lines.append(f"time: build {b['timings']['total']:.3f} s, solve "
                  f"{s['timings']['total']:.3f} s, total {r['seconds']:.3f} s -> {r['out']}")
     emit(r, as_json, "\n".join(lines), quiet)
