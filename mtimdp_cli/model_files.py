@@ -24,6 +24,21 @@ scheduler for bounded properties), and ``storm_check`` records Storm's property 
 largest difference from the engine's values. An unbounded property on a model with zero lower
 bounds is refused before any work (Storm requires graph preservation). PRISM's check of a
 property is not supported (a one-line error).
+
+The reach fraction of a model file (:func:`file_reach`) reads PRISM's floor for a zero lower
+bound as 0: ``mtimdp build`` exports a zero lower bound as ``min(1e-12, hi, slack / n0)``
+(PRISM rejects 0), so a lower bound in ``(0, 1e-12]`` that equals 1e-12, or its upper bound,
+or sits in a row whose lower bounds sum to 1 (the raise used the slack) is a floor. A state
+counts as reached when its lower bound is positive in the model with the floors at 0, so that a
+run folder and its exported ``.tra`` give the same reach fraction. A file does not say which
+bounds were raised: a genuine bound of one of these forms is read as 0 too, which can only
+lower the count of a robust value (its interval set grows); genuine tiny bounds of other forms
+(PAC bounds of 1e-17 occur) are kept. The values themselves (``values``, ``lower``,
+``upper``) stay the file's. States whose lower bound exceeds ``reach_threshold`` = K x the
+largest sum of floors in one row (the most the floors move any value in K steps, see
+:mod:`~.solvers.explicit`) are reached whatever the floors; only the states between 0 and it
+are re-decided, by one more solve with the floors at 0 (for an unbounded property, where no
+such bound exists, every state with a positive lower bound is).
 """
 
 from __future__ import annotations
@@ -39,6 +54,7 @@ from .errors import BackendError, InputError, option
 from .horizon import Horizon
 from .output import check_reports, marked_files, write_json
 from .pipeline import POLICY_FILE, SOLUTION_FILE, run_backend, summary, with_policy
+from .solvers.explicit import DEFAULT_EPS
 from .solvers.foreign import ForeignModel, read_model
 from .solvers.prism_meta import pctl_horizon, sta_cells
 from .spec.model import DEFAULT_TOLERANCE
@@ -46,6 +62,8 @@ from .spec.pctl import TRUE, Label, Not, Property, evaluate, parse_property, rea
 from .spec.product import reach_avoid_product, safety_product
 from .spec.solve import Problem, SpecSolution, solve
 
+#: PRISM's floor for a zero lower bound, read as 0 by :func:`file_reach` (module docstring).
+REACH_FLOOR = DEFAULT_EPS
 #: policy_source with --backend storm: why the policy is the engine's.
 STORM_NO_SCHEDULER = "Storm gives no scheduler for bounded properties"
 STORM_SCHEDULER_UNUSED = "Storm's scheduler is not read"
@@ -189,6 +207,11 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
         horizon_override = horizon
     budget = budget or Budget.default()
     is_cell = sta_cells(path, S) if path.suffix == ".tra" else None
+
+    def reach(p: Property, lower: np.ndarray) -> dict:
+        return file_reach(fm, p, lower, is_cell, horizon=horizon_override,
+                          tolerance=tolerance or DEFAULT_TOLERANCE, progress=progress)
+
     results, sols = [], []
     for p in props:
         K = p.bound if horizon_override is None else horizon_override
@@ -198,7 +221,8 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
                                                 progress=progress,
                                                 tolerance=tolerance or DEFAULT_TOLERANCE)
             sols.append((ssol.lower, ssol.upper, ssol.state_policy()))
-            results.append({**summary(ssol, S, is_cell), **fields, "values": ssol.value})
+            results.append({**summary(ssol, S, is_cell), **reach(p, ssol.lower), **fields,
+                            "values": ssol.value})
             continue
         if backend != "bundled":
             labelled = _labelled(fm, goal, avoid)
@@ -206,7 +230,8 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
                              progress=progress)
             bs, extra = with_policy(labelled, bs, progress)
             sols.append((bs.lower, bs.upper, bs.policy))
-            results.append({**summary(bs, S, is_cell), **extra, "property": p.text,
+            results.append({**summary(bs, S, is_cell), **reach(p, bs.lower), **extra,
+                            "property": p.text,
                             "directions": "Pmaxmin", "bound": K, **_initial(fm, bs.lower),
                             "values": bs.lower})
             continue
@@ -214,7 +239,8 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
                                      tolerance=tolerance or DEFAULT_TOLERANCE)
         policy = sol.state_policy()
         sols.append((sol.lower, sol.upper, policy))
-        results.append({**summary(sol, S, is_cell), **fields, "values": sol.value})
+        results.append({**summary(sol, S, is_cell), **reach(p, sol.lower), **fields,
+                        "values": sol.value})
     first = results[0]
     result = {**{k: v for k, v in first.items() if k != "values"},
               "horizon_from": horizon_from, "source": str(path), "model_kind": fm.kind,
@@ -236,6 +262,49 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
                                             if len(results) > 1 else {})})
     result["out"] = str(out)
     return result
+
+
+def file_reach(fm: ForeignModel, prop: Property, lower: np.ndarray,
+               is_cell: np.ndarray | None = None, *, horizon: int | None = None,
+               tolerance: float = DEFAULT_TOLERANCE, progress: bool = False) -> dict:
+    """The reach fraction of a model file's solution, PRISM's floors for a zero lower bound
+    read as 0 (:func:`floor_entries`, module docstring): ``reach_fraction`` over the states of
+    :func:`~.pipeline.summary` (``is_cell``, else all), ``reach_threshold`` (None: unbounded
+    property), ``reach_floor`` and ``reach_fraction_as_written`` (``lower > 0`` on the file's
+    bounds as they are). A file without such bounds keeps ``lower > 0`` (threshold 0)."""
+    m = fm.imdp
+    low = lower[:m.n_states] if is_cell is None else lower[is_cell]
+    written = float(np.mean(low > 0)) if len(low) else 0.0
+    floor = floor_entries(m)
+    out = {"reach_fraction": written, "reach_threshold": 0.0, "reach_floor": REACH_FLOOR,
+           "reach_fraction_as_written": written}
+    if not floor.any() or not len(low):
+        return out
+    row = np.repeat(np.arange(m.n_rows), np.diff(m.row_ptr))
+    raised = float(np.bincount(row, weights=np.where(floor, m.lo, 0.0),
+                               minlength=m.n_rows).max())
+    steps = prop.bound if horizon is None else horizon
+    threshold = None if steps is None else float(steps) * raised
+    reached = low > (np.inf if threshold is None else threshold)
+    unsure = (low > 0) & ~reached
+    if unsure.any():
+        exact = dataclasses.replace(fm, imdp=dataclasses.replace(m, lo=np.where(floor, 0.0, m.lo)))
+        again = solve(property_problem(exact, prop, horizon=horizon, tolerance=tolerance),
+                      progress=progress).lower
+        again = again[:m.n_states] if is_cell is None else again[is_cell]
+        reached |= unsure & (again > 0)
+    out.update(reach_fraction=float(np.mean(reached)), reach_threshold=threshold)
+    return out
+
+
+def floor_entries(m) -> np.ndarray:
+    """The entries of ``m`` (an IMDP) whose lower bound looks like PRISM's floor for 0:
+    ``0 < lo <= REACH_FLOOR`` and ``lo == REACH_FLOOR``, ``lo == hi``, or the row's lower bounds
+    summing to 1 (the forms of ``min(eps, hi, slack / n0)``)."""
+    row = np.repeat(np.arange(m.n_rows), np.diff(m.row_ptr))
+    full = np.bincount(row, weights=m.lo, minlength=m.n_rows) >= 1.0 - 1e-12
+    return (m.lo > 0) & (m.lo <= REACH_FLOOR) & (
+        (m.lo == REACH_FLOOR) | (m.lo == m.hi) | full[row])
 
 
 def _initial(fm: ForeignModel, values: np.ndarray) -> dict:

@@ -203,3 +203,70 @@ def test_solve_with_real_prism(run_dir):
     np.testing.assert_allclose(data["lower"], ref.lower, atol=2 * data["prism_eps_value_bound"],
                                rtol=0)
     assert json.loads((run_dir / "controller.json").read_text())["backend"] == "prism"
+
+
+# -- reach fraction of an exported model: PRISM's 1e-12 floors for 0 are not "reached" ------
+@pytest.mark.parametrize("config, options", [
+    ("double_integrator", []),                    # MTP: the rmdp encoding, two steps per step
+    ("double_integrator", ["--method", "stp"]),   # one row per choice
+    ("double_integrator_1input", []),             # lumped
+    ("rotation", []),
+])
+def test_run_folder_and_its_exported_tra_give_the_same_reach_fraction(tmp_path, config,
+                                                                      options):
+    from .conftest import CONFIGS
+
+    out = tmp_path / "run"
+    assert run("build", CONFIGS / f"{config}.yaml", "--out", out, "-q", *options).exit_code == 0
+    folder = json.loads(run("solve", out, "--json").stdout)
+    (tra,) = (out / "prism").glob("*.tra")
+    res = run("solve", tra, "--json")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["reach_fraction"] == folder["reach_fraction"]
+    saved = json.loads((tra.parent / f"{tra.stem}-solution" / "solution.json").read_text())
+    assert saved["reach_fraction"] == folder["reach_fraction"]
+    assert saved["reach_floor"] == DEFAULT_EPS and saved["reach_threshold"] > 0
+    assert saved["reach_fraction_as_written"] >= saved["reach_fraction"]
+
+
+FLOOR_TRA = """4 4 6
+0 0 0 [0.5,1] a0
+0 0 1 [1e-12,0.5] a0
+1 0 1 1
+2 0 2 1
+3 0 1 [1e-17,0.5] a0
+3 0 3 [0.5,1] a0
+"""
+FLOOR_LAB = '0="init" 1="goal" 2="unsafe"\n0: 0\n1: 1\n2: 2\n'
+
+
+@pytest.mark.parametrize("prop, threshold", [
+    ('Pmaxmin=? [ F<=3 "goal" ]', 3e-12),
+    ('Pmaxmin=? [ F "goal" ]', None),             # unbounded: no bound of the floors' effect
+])
+def test_reach_fraction_reads_the_floor_as_zero_and_keeps_tiny_bounds(tmp_path, prop,
+                                                                      threshold):
+    # State 0 reaches the goal only through a floor (1e-12 for a zero lower bound): not
+    # reached. State 3 through a genuine tiny bound (1e-17, as PAC bounds have): reached.
+    # Unbounded, both reach it almost surely as written (nature must move 1e-12 each step).
+    tra = write_model(tmp_path, FLOOR_TRA, FLOOR_LAB)
+    res = run("solve", tra, "--property", prop)
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    assert "reach fraction 0.500 of 4 cells; lower bound mean " in lines[2]
+    assert lines[3] == ("reach fraction 0.750 as written: lower bounds of 1e-12 (PRISM's floor "
+                        "for 0) read as 0")
+    data = json.loads((tmp_path / "m-solution" / "solution.json").read_text())
+    assert data["lower"][0] > 0 and data["lower"][3] > 0
+    assert (data["reach_fraction"], data["reach_fraction_as_written"]) == (0.5, 0.75)
+    assert data["reach_threshold"] == (None if threshold is None else pytest.approx(threshold))
+
+
+def test_a_file_without_floors_counts_positive_bounds(tmp_path):
+    tra = write_model(tmp_path, FLOOR_TRA.replace("1e-12", "0"), FLOOR_LAB)
+    res = run("solve", tra, "--property", 'Pmaxmin=? [ F<=3 "goal" ]', "--json")
+    data = json.loads(res.stdout)
+    assert (data["reach_fraction"], data["reach_threshold"]) == (0.5, 0.0)
+    assert "as written" not in run("solve", tra, "--property", 'Pmaxmin=? [ F<=3 "goal" ]',
+                                   "--force").stdout

@@ -86,9 +86,12 @@ def solve(target: Path, backend: str, horizon: int | None, prop: str | None,
         where, what = Path(r["out"]), target.name
     value = f"\n{r['property']}: {r['value_initial']:.6g} at the initial state " \
         f"{r['initial_state']}" if r.get("value_initial") is not None else ""
+    written = r.get("reach_fraction_as_written", r["reach_fraction"])
+    floors = f"\nreach fraction {written:.3f} as written: lower bounds of {r['reach_floor']:g} " \
+        "(PRISM's floor for 0) read as 0" if written != r["reach_fraction"] else ""
     emit(r, as_json,
          f"solved {what}: {r['model']} model, K = {r['horizon']}, backend {r['backend']}{value}\n"
          f"reach fraction {r['reach_fraction']:.3f} of {r['cells']} cells; lower bound mean "
-         f"{r['mean_lower']:.4f}, min {r['min_lower']:.4f}, max {r['max_lower']:.4f}\n"
+         f"{r['mean_lower']:.4f}, min {r['min_lower']:.4f}, max {r['max_lower']:.4f}{floors}\n"
          f"policy: {r['policy_source']}\n"
          f"time: {r['timings']['total']:.3f} s -> {where}/{', '.join(r['files'])}", quiet)
