@@ -1,6 +1,7 @@
 """The DynAbs benchmark suite (issue 9): ``python -m benchmarks.suite [MODEL ...]``.
 
-For every config of ``configs/dynabs/`` and both methods (STP, MTP with the interval hull), in a
+For every config of ``configs/dynabs/`` and both methods (STP, MTP with the interval hull), at
+DynAbs's own confidence (:data:`DYNABS_BETA`, where the config ships a smaller beta), in a
 fresh process each (so peak memory is the run's own):
 
 * in-process: ``build_abstraction`` + bundled ``solve`` (cells, enabled pairs, transitions as a
@@ -50,6 +51,11 @@ MODELS = ("robot", "building_1room", "spacecraft_1d", "uav_2d", "shuttle", "spac
           "building_2room", "uav_3d", "spacecraft")
 #: Per-run limit: a model that does not finish in this time is reported as the measured limit.
 TIMEOUT_S = 1800
+#: DynAbs's confidence parameter where the shipped config uses a smaller one (DynAbs's 0.01
+#: gives alpha_union 1, a vacuous confidence, on the buildings and UAV 2D, and 0.16-0.18 on
+#: shuttle and spacecraft_2D): the side-by-side figures are measured at DynAbs's settings.
+DYNABS_BETA = {"building_1room": 0.01, "building_2room": 0.01, "shuttle": 0.01,
+               "spacecraft_2d": 0.01, "uav_2d": 0.01}
 
 
 def parse_spec(spec: str) -> tuple[str, dict]:
@@ -64,13 +70,16 @@ def parse_spec(spec: str) -> tuple[str, dict]:
 
 
 def effective_config(spec: str, tmp: Path):
-    """Write the config with its overrides to ``tmp`` and return (Config, path)."""
+    """Write the config with its overrides (and DynAbs's beta, :data:`DYNABS_BETA`) to
+    ``tmp`` and return (Config, path)."""
     import yaml
 
     from mtimdp_cli.config import load_config
 
     name, over = parse_spec(spec)
     raw = yaml.safe_load((SUITE / f"{name}.yaml").read_text())
+    if name in DYNABS_BETA:  # DynAbs's own confidence, not the config's sound one
+        raw["confidence"]["beta"] = DYNABS_BETA[name]
     if "cells" in over:
         raw["partition"]["cells"] = over["cells"]
     if "shapes" in over:  # MTP pair shapes only along the listed axes

@@ -3,13 +3,14 @@ actions -> PAC intervals -> iMDP (with per-sub-region rows for multiple-target m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .arrays import distance_to_boxes, ranges
 from .budget import Budget, check_build, check_rows
-from .config import Config
+from .config import Config, pilot_size
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .errors import InputError
 from .imdp import IMDP
@@ -23,6 +24,19 @@ from .target_sets import TargetSets
 from .timing import Stages
 
 STAGES = ["noise", "partition", "target_sets", "actions", "intervals", "imdp"]
+#: A build whose ``alpha_union`` exceeds this is warned about (a confidence below 95 %), with
+#: the ``confidence.beta`` that brings it to this level (``suggested_beta``).
+ALPHA_WARN = 0.05
+
+
+def beta_for(alpha: float, events: int) -> float:
+    """The largest beta of two significant digits with ``beta * events <= alpha``."""
+    x = alpha / events
+    unit = 10.0 ** (math.floor(math.log10(x)) - 1)
+    beta = float(f"{math.floor(x / unit * (1 + 1e-12)) * unit:.2g}")
+    while beta * events > alpha:  # floating-point rounding of the digits
+        beta = float(f"{beta - unit:.2g}")
+    return beta
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,8 +76,40 @@ class Abstraction:
         return min(1.0, self.config.beta * self.rows.events)
 
     @property
+    def vacuous(self) -> bool:
+        """The confidence ``1 - alpha_union`` is 0 (``alpha_union`` is capped at 1): the bounds
+        certify nothing."""
+        return self.alpha_union >= 1.0
+
+    @property
+    def suggested_beta(self) -> float | None:
+        """The ``confidence.beta`` that gives ``alpha_union <= ALPHA_WARN`` on these events
+        (two significant digits, rounded down), when the config's gives more; else None."""
+        if self.alpha_union <= ALPHA_WARN or not self.rows.events:
+            return None
+        return beta_for(ALPHA_WARN, self.rows.events)
+
+    def confidence_text(self) -> str:
+        """``alpha_union = ...`` with how it arises (the warnings' and the guarantee's words)."""
+        c, e = self.config, self.rows.events
+        if self.vacuous:
+            return f"alpha_union = min(1, beta {c.beta:g} x {e} events) = 1"
+        return f"alpha_union = beta {c.beta:g} x {e} events = {self.alpha_union:.2g}"
+
+    def confidence_fix(self) -> str:
+        b = self.suggested_beta
+        return f"confidence.beta {b:g} gives alpha_union {b * self.rows.events:.2g}"
+
+    def confidence_remedy(self) -> str:
+        b = self.suggested_beta
+        return f"set confidence.beta to {b:g} (alpha_union {b * self.rows.events:.2g})"
+
+    @property
     def guarantee(self) -> str:
         notes = []
+        if self.vacuous:
+            notes.append(f"vacuous: {self.confidence_text()}, confidence 1 - alpha = 0 "
+                         f"({self.confidence_fix()})")
         if self.config.unseen == "drop":
             notes.append("unseen: drop (the paper's rule) — NOT covered by the PAC guarantee")
         if self.config.goal_rule == "overlap" and self.labels.goal_partial:
@@ -94,7 +140,18 @@ class Abstraction:
                 "alpha": self.alpha_reported, "note": self.config.paper.note()}
 
     def warnings(self) -> list[str]:
-        return self.labels.warnings()
+        out = self.labels.warnings()
+        if self.vacuous:
+            out.append(f"confidence is vacuous: {self.confidence_text()}, so the bounds hold "
+                       f"with confidence 1 - alpha = 0 and certify nothing; "
+                       f"{self.confidence_remedy()}")
+        elif self.alpha_union > ALPHA_WARN:
+            out.append(f"confidence is weak: {self.confidence_text()} > {ALPHA_WARN}: the "
+                       f"bounds hold with confidence only {1 - self.alpha_union:.2g}; "
+                       f"{self.confidence_remedy()}")
+        if not self.actions.n_choices:
+            out.append(no_action_reason(self))
+        return out
 
     def summary(self) -> dict:
         """The contents of build.json."""
@@ -131,6 +188,7 @@ class Abstraction:
             "alpha_paper": self.alpha_paper,
             "alpha_union": self.alpha_union,
             "events": self.rows.events,
+            **({"suggested_beta": self.suggested_beta} if self.suggested_beta else {}),
             "guarantee": self.guarantee,
             **({"paper": self.paper_summary()} if c.paper.active else {}),
             "horizon": c.task_horizon.json(),
@@ -186,11 +244,18 @@ def build_abstraction(config: Config, method: str | None = None,
             samples = step_samples(config.noise, config.ndim, config.lump)
         n_step = len(samples)
         samples = lumped_samples(samples, config.A, config.lump)
+        # unseen.pilot, or by default a share of the samples (config.pilot_size)
+        pilot = pilot_size(len(samples)) if config.pilot is None else config.pilot
         if config.unseen == "window" and config.window is None and \
-                config.pilot >= len(samples) and config.noise.samples_file is not None:
+                pilot >= len(samples) and config.noise.samples_file is not None:
             raise InputError(config.noise.samples_file, f"{n_step} samples give {len(samples)} "
                              f"(lumped, system.lump = {config.lump}) samples, not more than "
-                             f"unseen.pilot = {config.pilot}: none would be left to count")
+                             f"unseen.pilot = {pilot}: none would be left to count")
+        if config.unseen == "window" and config.window is None and pilot < 1:
+            raise InputError(config.noise.samples_file or config.source, f"{n_step} samples "
+                             f"give {len(samples)} (lumped, system.lump = {config.lump}): the "
+                             "default unseen.pilot needs at least 2 to choose the window from "
+                             "and count the rest; give more samples or an unseen.window")
     with st.stage("partition"):
         grid = grid_of(config)
         system = system_of(config)
@@ -208,8 +273,7 @@ def build_abstraction(config: Config, method: str | None = None,
         model_actions = both_cells_subregions(actions, targets) \
             if paper.mtp_rows == "both" and method == "mtp" else actions
     with st.stage("intervals"):
-        oc = offset_counts(samples, grid, config.unseen, config.window, config.pilot,
-                           config.margin)
+        oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
         refs = np.unique(model_actions.sub_refs)
         check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
         rows = reference_rows(grid, oc, refs, config.beta)
@@ -225,6 +289,50 @@ def build_abstraction(config: Config, method: str | None = None,
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
                        timings=timings, step_samples=n_step)
+
+
+def pilot_text(summary: dict) -> str | None:
+    """The summary line of a build whose window a pilot split chose (None without one)."""
+    if not summary.get("pilot_samples"):
+        return None
+    return (f"samples: {summary['pilot_samples']} of {summary['samples_lumped']} set aside as "
+            f"the pilot that chose the offset window (unseen.pilot), {summary['samples']} "
+            f"counted by the PAC intervals")
+
+
+def no_action_reason(ab: Abstraction) -> str:
+    """The warning of a build without any enabled action: why, and what to change.
+
+    A cell Q can only be steered onto one reference point if, along every state axis, the
+    spread of its image ``A Q`` (``|A| w``, w the cell widths) is no more than the reach of the
+    inputs ``B U`` (``|B| (u_upper - u_lower)``); the axes where it is not are named. Else no
+    Pre set of a target set (or union of them) covers a whole cell, for another reason (the
+    reference points the inputs reach are goal, unsafe or outside the domain).
+    """
+    c, grid, system = ab.config, ab.grid, ab.system
+    n = ab.actions.candidates
+    head = "no state-action is enabled" + (f" (0 of {n} candidate (cell, target set) pairs)"
+                                           if n else "")
+    active = ~(ab.labels.goal | ab.labels.unsafe)
+    if not active.any():
+        return f"{head}; every cell is goal or unsafe, no cell has an action to choose"
+    names = list(c.state_names) if c.state_names else [f"x{k + 1}" for k in range(grid.ndim)]
+    spread = np.abs(system.A) @ grid.width
+    reach = np.abs(system.B) @ (system.u_upper - system.u_lower)
+    short = np.flatnonzero(spread > reach * (1 + 1e-9))
+    lumped = f" (the {c.lump}-step A and B)" if c.lump > 1 else ""
+    # STP: a target set's union of Pre sets (MTP) may cover a cell that no single one does
+    mtp = " or method mtp" if ab.method == "stp" else ""
+    if len(short):
+        axes = " and ".join(f"{names[k]} ({spread[k]:.3g} > {reach[k]:.3g})" for k in short)
+        return (f"{head}; a cell's image A Q spreads wider than the inputs B U reach{lumped} "
+                f"along {axes}, so no input steers a whole cell onto one reference point: "
+                f"widen inputs.lower/upper, use smaller cells along "
+                f"{', '.join(names[k] for k in short)} (more partition.cells), more steps per "
+                f"abstraction step (system.lump){mtp}")
+    return (f"{head}; no cell lies wholly in the Pre set of a target set (the states the inputs "
+            f"steer onto its reference point){lumped}: widen inputs.lower/upper, change "
+            f"partition.cells{mtp}, or check the domain, drift and goal and unsafe sets")
 
 
 def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,

@@ -114,8 +114,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rule": F("choice", default="window", choices=("window", "drop"),
                   doc="window: sound; drop: the paper's rule (not covered by the guarantee)"),
         "window": F("window", doc="offset window per axis, [[lo, hi], ...] in cells"),
-        "pilot": F("int", default=1000, low=1,
-                   doc="samples set aside to choose the window when none is given"),
+        "pilot": F("int", low=1,
+                   doc="samples set aside to choose the window when none is given; default "
+                       "min(1000, max(100, Z / 10)) of the Z (lumped) samples, at most Z / 2"),
         "margin": F("int", default=1, low=0, high=1000,
                     doc="cells added on each side of the pilot's offset range"),
     },
@@ -214,7 +215,7 @@ class Config:
     max_per_cell: int | None
     unseen: str
     window: np.ndarray | None  # (n, 2) int or None
-    pilot: int
+    pilot: int | None  # None: pilot_size(Z) of the Z samples (unseen.pilot not given)
     margin: int
     goal_rule: str
     expect: dict
@@ -252,6 +253,8 @@ class Config:
             noise = {"generator": nz.generator, **{k: _plain(v) for k, v in nz.params.items()},
                      "count": nz.count, "seed": nz.seed}
         unseen: dict[str, Any] = {"rule": self.unseen, "pilot": self.pilot, "margin": self.margin}
+        if self.pilot is None:  # the default: chosen from the samples' number
+            del unseen["pilot"]
         if self.window is not None:
             unseen["window"] = _plain(self.window)
         # a config without a spec section stays without one
@@ -281,6 +284,18 @@ class Config:
             **({"paper": self.paper.to_dict()} if self.paper.active else {}),
             **extra,
         }
+
+
+#: The default pilot (``unseen.pilot`` not given): ``PILOT_SHARE`` of the Z samples, at least
+#: ``PILOT_MIN`` (a window estimated from fewer is loose at its ends) and at most ``PILOT_MAX``
+#: (more changes the window little), never more than half of them (the rest are counted).
+PILOT_SHARE, PILOT_MIN, PILOT_MAX = 0.1, 100, 1000
+
+
+def pilot_size(z: int) -> int:
+    """Samples of ``z`` set aside by default to choose the window:
+    ``min(PILOT_MAX, max(PILOT_MIN, z / 10), z / 2)`` (0 when ``z < 2``)."""
+    return min(PILOT_MAX, max(PILOT_MIN, int(z * PILOT_SHARE)), z // 2)
 
 
 def _plain(x: Any) -> Any:
@@ -459,10 +474,14 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     window = un["window"]
     if window is not None and window.shape != (n, 2):
         raise v.error("unseen.window", f"{n} pairs [lo, hi] (one per axis)", window.tolist())
-    if un["rule"] == "window" and window is None and un["pilot"] >= noise.count \
-            and noise.samples_file is None:
-        raise v.error("unseen.pilot", f"fewer than noise.count = {noise.count} samples",
-                      un["pilot"])
+    if un["rule"] == "window" and window is None and noise.samples_file is None:
+        if un["pilot"] is not None and un["pilot"] >= noise.count:
+            raise v.error("unseen.pilot", f"fewer than noise.count = {noise.count} samples",
+                          un["pilot"])
+        if un["pilot"] is None and pilot_size(noise.count) < 1:
+            raise v.error("noise.count", "at least 2 samples (the default unseen.pilot sets "
+                          "half of them aside to choose the window), or an unseen.window",
+                          noise.count)
     ex = vals["expect"]
     if ex.get("min_lower_bound") is not None and ex.get("at") is None:
         raise v.error("expect.at", "a state where expect.min_lower_bound must hold", None)

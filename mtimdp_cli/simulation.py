@@ -229,6 +229,25 @@ class SimulationResult:
                 "seconds": round(self.seconds, 6), **self.extra, "per_start": per_start}
 
 
+#: A false-alarm bound ``starts x delta`` above this is explained (:func:`false_alarm_note`),
+#: with the ``delta`` that brings it to ``FALSE_ALARM_AIM``.
+FALSE_ALARM_WARN, FALSE_ALARM_AIM = 0.05, 0.01
+
+
+def false_alarm_note(starts: int, delta: float) -> str:
+    """What a false-alarm bound ``min(1, starts x delta)`` above ``FALSE_ALARM_WARN`` means and
+    the ``delta`` that makes it ``FALSE_ALARM_AIM``; "" when it is small."""
+    if starts * delta <= FALSE_ALARM_WARN:
+        return ""
+    from .abstraction import beta_for  # the same rounding as the suggested beta
+
+    aim = beta_for(FALSE_ALARM_AIM, starts)
+    return (f"false-alarm bound {min(1.0, starts * delta):.2g} = min(1, {starts} starts x delta "
+            f"{delta:g}): even if every bound holds, up to {starts * delta:.3g} starts are "
+            f"expected to be flagged by chance; simulate.delta {aim:g} (about "
+            f"{FALSE_ALARM_AIM:g} / starts; or simulate --delta) makes it {starts * aim:.2g}")
+
+
 def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
              seed: int, delta: float = 1e-3, progress: bool = False,
              steps: int | None = None) -> SimulationResult:

@@ -117,7 +117,13 @@ def test_config_loads_with_dynabs_facts(name):
     cfg = load_config(SUITE / f"{name}.yaml")
     cells, lump, horizon, count, beta = FACTS[name]
     assert cfg.cells == cells and cfg.lump == lump and cfg.horizon == horizon
-    assert cfg.noise.count == count and cfg.beta == beta
+    assert cfg.noise.count == count
+    from benchmarks.suite import DYNABS_BETA
+
+    # DynAbs's beta where it gives a meaningful confidence; else (alpha_union 1 or 0.16-0.18)
+    # the config ships 1e-5 and the benchmark suite runs DynAbs's value
+    assert (DYNABS_BETA.get(name, cfg.beta), cfg.beta) == \
+        ((beta, 1e-5) if name in DYNABS_BETA else (beta, beta))
     assert cfg.horizon % cfg.lump == 0
     A, B, q = _expected_matrices(name)
     assert np.allclose(cfg.A, A, rtol=1e-13, atol=1e-15)

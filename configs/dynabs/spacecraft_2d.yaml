@@ -43,7 +43,9 @@ noise:
   count: 3200
   seed: 1
 confidence:
-  beta: 0.01
+  # DynAbs's value is 0.01 (alpha_union 0.18: weak here): benchmarks/suite.py runs it for the
+  # side-by-side figures; 1e-5 gives alpha_union below 0.01 at this partition.
+  beta: 1.0e-5
 targets:
   shapes: [[2, 1, 1, 1], [1, 2, 1, 1], [1, 1, 2, 1], [1, 1, 1, 2]]   # MTP: pairs of cells adjacent along each axis, plus single cells
   singletons: true

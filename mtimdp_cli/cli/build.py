@@ -47,6 +47,7 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     effective config and the PRISM files (OUT/prism/), all at once: a failed build leaves no
     partial folder and nothing outside OUT.
     """
+    from ..abstraction import pilot_text
     from ..build_run import build_run
     from ..solvers.prism_export import SCRIPT_NAME
 
@@ -61,10 +62,11 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
              f"alpha {p['alpha']:.3g}") if p else ""
     n = s["geometry_checked_pairs"]
     checked = f"\ngeometry: {n} pairs re-decided by the reference, all agree" if n else ""
+    pilot = f"\n{pilot_text(s)}" if pilot_text(s) else ""
     emit(s, as_json,
          f"{s['method'].upper()} abstraction of {s['name']}: {s['cells']} cells, "
          f"{s['state_actions']} state-actions, {s['transitions']} transitions, "
-         f"{s['target_sets']} target sets, L_max {s['L_max']}\n"
+         f"{s['target_sets']} target sets, L_max {s['L_max']}{pilot}\n"
          f"confidence: alpha_union {s['alpha_union']:.3g} (union bound over {s['events']} "
          f"events), alpha_paper {s['alpha_paper']:.3g} (beta*N*M*L_max); "
          f"guarantee: {s['guarantee']}\n"

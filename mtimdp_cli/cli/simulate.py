@@ -76,6 +76,7 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cell
     confidence interval lies below the certified lower bound; the exit status is 0 either way.
     """
     from ..pipeline import SIMULATION_FILE, load_controller, simulate_run
+    from ..simulation import false_alarm_note
 
     if sample is not None and sample != "centres":
         if not sample.isdigit() or int(sample) < 1:
@@ -101,6 +102,9 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cell
                f"(CI upper < bound at delta = {data['delta']:g}; "
                f"false-alarm bound {data['false_alarm_bound']:.2g}); "
                f"{data['seconds']:.2f} s -> {folder / SIMULATION_FILE}")
+    note = false_alarm_note(n_starts, data["delta"])
+    if note:
+        summary += f"\n{note}"
     if "lump" in data:
         summary += (f"\nlump {data['lump']}: K = {data['horizon']} lumped steps = "
                     f"{data['horizon_steps']} time steps; the bound certifies the labels at "
