@@ -5,6 +5,16 @@ Every problem raises :class:`ConfigError` with one message shape::
     FILE: SECTION.KEY: expected WHAT IS ALLOWED, got WHAT WAS RECEIVED
 
 The tables below are also what the invalid-config tests are generated from.
+
+Numbers follow one rule, in a YAML file and in ``--set`` alike (:meth:`_Validator.value`):
+
+* a number written in scientific notation is a number wherever a number is expected
+  (``1e-6``, ``2e4``: YAML 1.1 reads them as strings without a dot and a signed exponent);
+* an integer key takes a whole number in any notation (``2e4``, ``20000.0``) as that integer;
+  ``2.5e0`` is refused;
+* a single number for a per-axis list (one entry per state axis ``n`` or input axis ``m``:
+  ``partition.cells: 22``, ``domain.lower: -10``, a box's ``lower``) stands for that number on
+  every axis.
 """
 
 from __future__ import annotations
@@ -374,11 +384,11 @@ def override_field(key: str) -> tuple[str, str, Field]:
 def apply_overrides(raw: Any, overrides: Sequence[tuple[str, Any]]) -> Any:
     """A copy of the YAML mapping ``raw`` with each ``(key, value)`` set, in order.
 
-    Keys as for :func:`override_field`. Two conveniences, so that a sweep can say
-    ``partition.cells=20`` and ``noise.count=2e4``: a number given for a per-axis list
-    (shape ``n``) stands for that number on every axis (n from ``system.A``), and a whole
-    float given for an integer key is that integer. Values are validated afterwards, with
-    the rest of the config, by :func:`parse_config`.
+    Keys as for :func:`override_field`. Values are validated afterwards, with the rest of
+    the config, by :func:`parse_config`, under the rule for numbers of a YAML file (module
+    docstring): ``partition.cells=20`` is 20 on every axis, ``noise.count=2e4`` is 20000.
+    The returned mapping already has the state-axis lists and integers that rule makes
+    (``partition.cells: [20, 20]``, ``noise.count: 20000``).
     """
     if not overrides or not isinstance(raw, dict):
         return raw
@@ -397,6 +407,7 @@ def apply_overrides(raw: Any, overrides: Sequence[tuple[str, Any]]) -> Any:
 
 
 def _coerce_override(f: Field, value: Any, raw: dict) -> Any:
+    # The validator's rule (module docstring), applied early for the raw mapping's sake.
     def whole(x: Any) -> Any:
         if isinstance(x, float) and f.kind in ("int", "intvector") and x.is_integer():
             return int(x)
@@ -625,6 +636,38 @@ def _check_psd(v: _Validator, key: str, m: np.ndarray) -> None:
         raise v.error(key, "a symmetric positive semi-definite matrix", m.tolist())
 
 
+#: A number as YAML 1.1 may leave it a string (``1e-6``, ``2e4``, ``1.0e6``).
+_NUMBER_TEXT = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def number(x: Any) -> Any:
+    """``x`` as a number when it is one written as text (scientific notation included; a whole
+    one as an int when exact), else unchanged (booleans too: they are refused as numbers)."""
+    if not isinstance(x, str) or not _NUMBER_TEXT.fullmatch(x.strip()):
+        return x
+    text = x.strip()
+    value = float(text)
+    if math.isfinite(value) and value.is_integer() and abs(value) < 2**63:
+        from decimal import Decimal
+
+        if Decimal(text) == int(value):  # exact: 2e4, not 1.00000000000000001e4
+            return int(value)
+    return value
+
+
+def _whole(x: Any) -> Any:
+    """A number for an integer key: a whole float (``2e4`` read as 20000.0) as that int."""
+    x = number(x)
+    if isinstance(x, float) and math.isfinite(x) and x.is_integer():
+        return int(x)
+    return x
+
+
+def _is_scalar_number(x: Any) -> bool:
+    x = number(x)
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
 class _Validator:
     def __init__(self, source: str):
         self.source = source
@@ -670,8 +713,10 @@ class _Validator:
                                  "characters)", x)
             return tuple(x)
         if f.kind == "starts":
-            if x == "centres" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1):
+            if x == "centres":
                 return x
+            if isinstance(_whole(x), int) and not isinstance(x, bool) and _whole(x) >= 1:
+                return _whole(x)
             raise self.error(name, "'centres' or a number of starts >= 1", x)
         if f.kind == "noise_source":
             if not isinstance(x, str) or not x.strip():
@@ -691,19 +736,23 @@ class _Validator:
         if f.kind == "lump":
             if x == "auto":
                 return x
-            if isinstance(x, bool) or not isinstance(x, int) or not f.low <= x <= f.high:
+            k = _whole(x)
+            if isinstance(x, bool) or not isinstance(k, int) or not f.low <= k <= f.high:
                 raise self.error(name, "an integer" + _range_text(f) + " or auto", x)
-            return int(x)
+            return int(k)
         if f.kind == "int":
-            if isinstance(x, bool) or not isinstance(x, int):
+            k = _whole(x)
+            if isinstance(x, bool) or not isinstance(k, int):
                 raise self.error(name, "an integer" + _range_text(f), x)
-            self.in_range(name, f, x)
-            return int(x)
+            self.in_range(name, f, k, whole=x)
+            return int(k)
         if f.kind == "float":
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            num = number(x)
+            if isinstance(x, bool) or not isinstance(num, (int, float)) or \
+                    not math.isfinite(num):
                 raise self.error(name, "a finite number" + _range_text(f), x)
-            self.in_range(name, f, float(x))
-            return float(x)
+            self.in_range(name, f, float(num), whole=x if isinstance(x, str) else None)
+            return float(num)
         if f.kind in ("vector", "matrix", "tensor", "intvector"):
             arr = self.array(name, f, x, dims)
             if f.kind == "intvector":
@@ -718,9 +767,10 @@ class _Validator:
         if f.kind == "horizon":  # a step count K, or inf (YAML .inf or the word inf)
             if x == math.inf or (isinstance(x, str) and x.strip().lower() in ("inf", ".inf")):
                 return math.inf
-            if isinstance(x, bool) or not isinstance(x, int) or not f.low <= x <= f.high:
+            k = _whole(x)
+            if isinstance(x, bool) or not isinstance(k, int) or not f.low <= k <= f.high:
                 raise self.error(name, "an integer" + _range_text(f) + ", or inf", x)
-            return int(x)
+            return int(k)
         if f.kind == "regions":
             if not isinstance(x, dict) or not x or not all(
                     isinstance(k, str) and k.isidentifier() for k in x):
@@ -749,6 +799,11 @@ class _Validator:
         shape_text = " x ".join(str(w) if w >= 0 else str(s) for w, s in zip(want, f.shape))
         what = {1: "a list of {} numbers", 2: "a {} matrix (list of rows)",
                 3: "a {} array (list of matrices)"}[len(f.shape)].format(shape_text)
+        if len(want) == 1 and f.shape[0] in ("n", "m") and want[0] >= 0 and \
+                _is_scalar_number(x):
+            x = [number(x)] * want[0]  # one number for a per-axis list: every axis
+        elif isinstance(x, list):
+            x = [number(e) for e in x] if len(want) == 1 else x
         try:
             arr = np.array(x, dtype=np.float64)
         except (TypeError, ValueError):

@@ -36,6 +36,7 @@ from typing import Any
 import yaml
 
 from . import batch, pipeline
+from .budget import Budget as MemoryBudget
 from .config import (
     OVERRIDE_SOURCE,
     apply_overrides,
@@ -231,6 +232,7 @@ class SweepTask:
     simulate: bool = True
     ship: bool = False
     force: bool = False
+    memory_checks: bool = True  # False: the run's stage memory checks off (--max-memory none)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -240,7 +242,8 @@ class SweepTask:
 
 def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | None = None,
                backend: str = "bundled", runs: int | None = None, simulate: bool = True,
-               ship: bool = False, force: bool = False) -> list[SweepTask]:
+               ship: bool = False, force: bool = False,
+               memory_checks: bool = True) -> list[SweepTask]:
     """A validated :class:`SweepTask` per grid point, in grid order.
 
     Raises :class:`ConfigError` for the config or for the first grid point whose config does
@@ -271,7 +274,7 @@ def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | N
             name=cfg.name,
             method=method or cfg.method, out=str(folder), folder=str(folder.resolve()),
             cells=math.prod(cfg.cells), samples=cfg.noise.count, backend=backend, runs=runs,
-            simulate=simulate, ship=ship, force=force))
+            simulate=simulate, ship=ship, force=force, memory_checks=memory_checks))
     return tasks
 
 
@@ -291,7 +294,8 @@ def run_sweep_task(task: SweepTask) -> dict:
                            default_name=task.default_name)
         result = pipeline.run_config(cfg, folder, method=task.method, backend=task.backend,
                                      runs=task.runs, simulate_starts=task.simulate,
-                                     force=task.force)
+                                     force=task.force,
+                                     budget=None if task.memory_checks else MemoryBudget(None))
         extra = _task_figures(result, folder)
         if scratch is not None:
             extra["archive"] = _pack(folder)
@@ -374,10 +378,13 @@ def _unpack(data: bytes, folder: Path, force: bool = False) -> None:
 
 @dataclass(frozen=True)
 class Budget:
-    """Limits of a sweep: wall seconds, and peak memory per task in MiB (either optional)."""
+    """Limits of a sweep: wall seconds, and peak memory per task in MiB (either optional);
+    ``memory_checks=False`` also switches off the memory checks of each run's stages
+    (``--max-memory none``, as for ``run``)."""
 
     seconds: float | None = None
     memory_mb: float | None = None
+    memory_checks: bool = True
 
     def __bool__(self) -> bool:
         return self.seconds is not None or self.memory_mb is not None
@@ -458,7 +465,8 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     t0 = time.perf_counter()
     out = Path(out)
     tasks = plan_sweep(config, axes, out, method=method, backend=backend, runs=runs,
-                       simulate=simulate, ship=ship, force=force)
+                       simulate=simulate, ship=ship, force=force,
+                       memory_checks=budget.memory_checks)
     # Refuse before the work: OUT must be a folder, and no run folder may replace foreign data.
     if out.exists() and not out.is_dir():
         raise OutputError(out, "exists and is not a folder")
@@ -541,11 +549,15 @@ def parse_plot(text: str) -> tuple[str, str]:
     return metric.strip(), key.strip()
 
 
-def parse_memory(text: str) -> float:
-    """``4G``, ``500M``, ``2.5GiB``, ``800`` (MiB) as MiB."""
+def parse_memory(text: str) -> float | None:
+    """``4G``, ``500M``, ``2.5GiB``, ``800`` (MiB) as MiB; ``none`` (or ``off``): None, no
+    limit (as ``--max-memory none`` of the other commands)."""
+    if text.strip().lower() in ("none", "off"):
+        return None
     m = _SIZE.fullmatch(text.strip())
     if not m or float(m[1]) <= 0:
-        raise SweepError("--max-memory", "a size such as 500M, 4G or 2.5GiB (plain: MiB)",
+        raise SweepError("--max-memory", "a size such as 500M, 4G or 2.5GiB (plain: MiB), or "
+                         "none",
                          text, source="sweep")
     scale = {"": 1, "k": 2**-10, "m": 1, "g": 2**10, "t": 2**20}[m[2].lower()]
     return float(m[1]) * scale

@@ -47,7 +47,9 @@ def bad_values(f):
     elif f.kind == "token":
         yield from [5, "", "../../escape", "/abs/path", ".hidden", "a b", "x" * 101, "a/b"]
     elif f.kind in ("vector", "intvector"):
-        yield from [[1, 2, 3, 4, 5], ["a", "b"], [float("nan"), 1.0], 3]
+        yield from [[1, 2, 3, 4, 5], ["a", "b"], [float("nan"), 1.0], "abc", True]
+        if f.shape[0] not in ("n", "m"):  # a number for a per-axis list is every axis
+            yield 3
     elif f.kind == "matrix":
         yield from [[[1, 2, 3]], [[1, 2], ["x", 3]], [1, 2]]
     elif f.kind == "tensor":
@@ -244,3 +246,95 @@ def test_expect_at_needs_a_bound():
     raw["expect"] = {"at": [0, 0]}
     with pytest.raises(ConfigError, match="expect.min_lower_bound: expected a bound to check"):
         parse_config(raw, source="c.yaml")
+
+
+# -- numbers and shapes: one rule for a YAML file and for --set -------------------------------
+# (key, the value as written, what the config has then; None: refused in both)
+NUMBER_CASES = [
+    ("confidence.beta", "1e-6", lambda c: c.beta == 1e-6),
+    ("confidence.beta", "1.0e-6", lambda c: c.beta == 1e-6),
+    ("noise.count", "2e4", lambda c: c.noise.count == 20000 and type(c.noise.count) is int),
+    ("noise.count", "3.5e4", lambda c: c.noise.count == 35000),
+    ("noise.count", "20000.0", lambda c: c.noise.count == 20000),
+    ("seed", "1e3", lambda c: c.seed == 1000),
+    ("simulate.runs", "1e3", lambda c: c.simulate["runs"] == 1000),
+    ("simulate.starts", "4e1", lambda c: c.simulate["starts"] == 40),
+    ("expect.min_reach_fraction", "5e-1", lambda c: c.expect["min_reach_fraction"] == 0.5),
+    ("partition.cells", "22", lambda c: c.cells == (22, 22)),
+    ("partition.cells", "2e1", lambda c: c.cells == (20, 20)),
+    ("partition.cells", "[2e1, 18]", lambda c: c.cells == (20, 18)),
+    ("domain.lower", "-12", lambda c: c.domain_lower.tolist() == [-12, -12]),
+    ("inputs.lower", "-1", lambda c: c.u_lower.tolist() == [-1, -1]),
+    ("noise.mean", "0", lambda c: c.noise.params["mean"].tolist() == [0, 0]),
+    ("noise.count", "2.5e0", None),
+    ("noise.count", "1e400", None),
+    ("confidence.beta", "2e0", None),
+    ("partition.cells", "22.5", None),
+    ("partition.cells", "[22, 22, 22]", None),
+]
+
+
+def via_file(tmp_path, key, text):
+    """The base config with ``key`` written as ``text`` in the YAML file, loaded."""
+    sec, _, name = key.rpartition(".")
+    raw = copy.deepcopy(BASE)
+    if sec:
+        raw[sec][name] = "__VALUE__"
+    else:
+        raw[name] = "__VALUE__"
+    path = tmp_path / "c.yaml"
+    # The value as a person writes it (YAML 1.1 reads 1e-6 as a string).
+    path.write_text(yaml.safe_dump(raw, sort_keys=False).replace("__VALUE__", text))
+    return load_config(path)
+
+
+def via_set(key, text):
+    from mtimdp_cli.sweep import parse_set
+
+    (value,) = parse_set(f"{key}=[{text}]" if text.startswith("[") else f"{key}={text}").values
+    return load_config(CONFIGS / "double_integrator.yaml", [(key, value)])
+
+
+@pytest.mark.parametrize("key, text, check", NUMBER_CASES,
+                         ids=[f"{k}={t}" for k, t, _ in NUMBER_CASES])
+def test_numbers_and_shapes_mean_the_same_in_a_file_and_in_set(tmp_path, key, text, check):
+    if check is None:
+        with pytest.raises(ConfigError) as a:
+            via_file(tmp_path, key, text)
+        with pytest.raises(ConfigError) as b:
+            via_set(key, text)
+        assert a.value.key == b.value.key == key and a.value.allowed == b.value.allowed
+        return
+    a, b = via_file(tmp_path, key, text), via_set(key, text)
+    assert check(a) and check(b)
+    assert a.to_raw() | {"name": "x"} == b.to_raw() | {"name": "x"}
+
+
+def test_build_takes_scientific_numbers_and_a_scalar_per_axis(tmp_path):
+    from click.testing import CliRunner
+
+    from mtimdp_cli.cli.main import cli
+
+    raw = copy.deepcopy(BASE)
+    raw["confidence"]["beta"], raw["noise"]["count"] = "__BETA__", "__COUNT__"
+    raw["partition"]["cells"] = "__CELLS__"
+    text = yaml.safe_dump(raw, sort_keys=False)
+    path = tmp_path / "sci.yaml"
+    path.write_text(text.replace("__BETA__", "1e-6").replace("__COUNT__", "2e4")
+                    .replace("__CELLS__", "11"))
+    out = tmp_path / "run"
+    res = CliRunner().invoke(cli, ["build", str(path), "--out", str(out), "-q"])
+    assert res.exit_code == 0, res.output
+    assert res.stdout == ""
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["partition"]["cells"] == [11, 11] and saved["noise"]["count"] == 20000
+    assert saved["confidence"]["beta"] == 1e-6
+
+    # A number that is no integer for an integer key: one line, exit 2, nothing written.
+    path.write_text(text.replace("__BETA__", "1e-6").replace("__COUNT__", "2.5e0")
+                    .replace("__CELLS__", "11"))
+    res = CliRunner().invoke(cli, ["build", str(path), "--out", str(tmp_path / "bad")])
+    assert res.exit_code == 2
+    assert res.stderr == (f"Error: {path}: noise.count: expected an integer >= 1, <= 1e+08, "
+                          "got '2.5e0'\n")
+    assert not (tmp_path / "bad").exists()

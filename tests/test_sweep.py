@@ -483,3 +483,40 @@ def test_cli_start_up_imports_neither_dask_nor_matplotlib():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_max_memory_none_is_no_limit(tmp_path, monkeypatch):
+    # As for every other command: 'none' is accepted, and switches the memory checks off.
+    assert sweep.parse_memory("none") is None and sweep.parse_memory(" Off ") is None
+    budgets = []
+    real = sweep.pipeline.run_config
+
+    def spy(*args, budget=None, **kwargs):
+        budgets.append(budget)
+        return real(*args, budget=budget, **kwargs)
+
+    monkeypatch.setattr(sweep.pipeline, "run_config", spy)
+    cfg = small_config(tmp_path)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli, ["sweep", str(cfg), "--max-memory", "none", "--no-simulate",
+                                   "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["tasks"] == 1 and data["passed"] == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["budget"] == {"seconds": None, "memory_mb": None}
+    assert [b.memory for b in budgets] == [None]  # the run's stage checks are off too
+    budgets.clear()
+    res = CliRunner().invoke(cli, ["sweep", str(cfg), "--no-simulate", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert budgets == [None]  # without the option: each run's default budget, as before
+
+
+def test_set_follows_the_rule_for_numbers_of_a_file(tmp_path):
+    cfg = small_config(tmp_path)
+    res = CliRunner().invoke(cli, ["sweep", str(cfg), "--set", "noise.count=2.5e0",
+                                   "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2
+    assert res.stderr == (f"Error: {cfg} with --set noise.count=2.5: noise.count: expected an "
+                          "integer >= 1, <= 1e+08, got 2.5\n")
+    assert not (tmp_path / "out").exists()

@@ -42,7 +42,8 @@ from .main import (
 @click.option("--budget", type=click.FloatRange(min=0, min_open=True), default=None,
               metavar="SECONDS", help="Start no task predicted to end after this many seconds.")
 @click.option("--max-memory", default=None, metavar="SIZE",
-              help="Start no task predicted to need more memory, e.g. 4G or 500M.")
+              help="Start no task predicted to need more memory, e.g. 4G or 500M; 'none': "
+                   "no limit, and no memory checks in the runs either (as for run).")
 @pipeline_options
 @force_option
 @common_options
@@ -73,7 +74,8 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
 
     axes = sw.parse_sets(sets)
     plot_pairs = [sw.parse_plot(p) for p in plots]
-    limits = sw.Budget(budget, None if max_memory is None else sw.parse_memory(max_memory))
+    memory = None if max_memory is None else sw.parse_memory(max_memory)
+    limits = sw.Budget(budget, memory, memory_checks=max_memory is None or memory is not None)
     sw.check_options(axes, best, plot_pairs)
     with executor_for(scheduler, local_dask, jobs) as cluster:
         r = sw.run_sweep(config, axes, out, jobs, method=method, backend=backend, runs=runs,
