@@ -222,7 +222,7 @@ def test_build_and_solve_files_say_not_covered(tmp_path):
 
 def test_cli_compare_gaussian_check_columns():
     res = CliRunner().invoke(cli, ["compare", "stp", "mtp", str(PAPER), "--partitions", "22",
-                                   "--format", "csv", "--gaussian-check", "--quiet"])
+                                   "--format", "csv", "--gaussian-check"])
     assert res.exit_code == 0, res.output
     header, row = (line.split(",") for line in res.output.splitlines()[:2])
     got = dict(zip(header, row))
@@ -231,7 +231,7 @@ def test_cli_compare_gaussian_check_columns():
     assert got["lo>true MTP c*"] == "0" and got["lo>true STP c*"] == "0"
     sound = str(CONFIGS / "double_integrator.yaml")
     plain = CliRunner().invoke(cli, ["compare", "stp", "mtp", sound, "--partitions", "18",
-                                     "--format", "json", "--gaussian-check", "--quiet"])
+                                     "--format", "json", "--gaussian-check"])
     data = json.loads(plain.output)
     assert {d["method"]: d.get("lower_violations") for d in data} == \
         {"stp": 0, "mtp": 0, "mtp-rmdp": None}

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
 
 from ..errors import ConfigError
-from .main import cli, common_options, show_progress
+from .main import cli, common_options, emit, show_progress
 
 
 @cli.command()
@@ -47,6 +48,9 @@ def compare(methods: tuple[str, ...], config: Path, partitions: str, fmt: str, n
         raise ConfigError("--partitions", "comma-separated whole numbers", partitions) from None
     if any(s < 1 for s in sizes):
         raise ConfigError("--partitions", "positive numbers of cells", partitions)
-    entries = run_compare(cfg, tuple(dict.fromkeys(methods)), sizes, rmdp=not no_rmdp,
+    methods = tuple(dict.fromkeys(methods))
+    entries = run_compare(cfg, methods, sizes, rmdp=not no_rmdp,
                           progress=show_progress(quiet, as_json), gaussian_check=gaussian_check)
-    click.echo(render(entries, "json" if as_json else fmt))
+    result = {"config": str(config), "name": cfg.name, "methods": list(methods),
+              "partitions": list(sizes), "entries": json.loads(render(entries, "json"))}
+    emit(result, as_json, render(entries, fmt), quiet)

@@ -41,11 +41,45 @@ def common_options(f: Callable) -> Callable:
 
             where = short_path(exc.filename if exc.filename is not None else "?")
             message = f"{where}: {exc.strerror or exc}"
+        error = UserError(message)
         if kwargs.get("as_json"):  # machines read the refusal too, not only people
-            click.echo(json.dumps({"error": message, "exit_code": UserError.exit_code}))
-        raise UserError(message)
+            json_error(error)
+        raise error
 
     return wrapper
+
+
+def json_error(exc: click.ClickException) -> None:
+    """``{"error": ..., "exit_code": ...}`` on stdout, once per error (the one JSON object of a
+    refused command under --json; the line for people still goes to stderr)."""
+    if getattr(exc, "json_shown", False):
+        return
+    exc.json_shown = True
+    click.echo(json.dumps({"error": exc.format_message(), "exit_code": exc.exit_code}))
+
+
+class JsonGroup(click.Group):
+    """The command group: under --json a usage error (a bad option value, a missing argument,
+    an unknown command) is one JSON object on stdout too, as a library error is."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        as_json = "--json" in args
+        try:
+            ctx = super().make_context(info_name, args, parent=parent, **extra)
+        except click.ClickException as exc:
+            if as_json:
+                json_error(exc)
+            raise
+        ctx.meta["mtimdp_json"] = as_json
+        return ctx
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except click.ClickException as exc:
+            if ctx.meta.get("mtimdp_json"):
+                json_error(exc)
+            raise
 
 
 def pipeline_options(f: Callable) -> Callable:
@@ -134,7 +168,7 @@ def warn(messages: list[str], quiet: bool) -> None:
             click.echo(f"warning: {m}", err=True)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=JsonGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="mtimdp-cli")
 def cli() -> None:
     """Data-driven interval MDP abstractions and certified reach-avoid controllers.
