@@ -212,7 +212,7 @@ def test_unbounded_with_zero_lower_bounds_is_refused_in_one_line(zeros, tmp_path
     assert res.output == (
         "Error: Storm checks unbounded properties of interval models only without zero lower "
         "bounds (it requires graph preservation); this model has 2 outside the property's goal "
-        "and avoid states: the bundled engine answers it (--backend bundled)\n")
+        "and avoid states: the bundled engine (--backend bundled) answers it\n")
     assert not (tmp_path / "o").exists()
     # the bundled engine answers it; Storm answers the bounded property
     res = CliRunner().invoke(cli, ["solve", str(zeros), "--property", prop,

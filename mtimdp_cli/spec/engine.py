@@ -47,8 +47,14 @@ from .product import Product
 NO_ACTION = -1
 #: Margin of the "nature must put mass here" test on sums of upper bounds (rounding of sum hi).
 SUM_TOL = 1e-9
-#: How often (in steps) optimistic verification may be tried at most.
+#: How often (in steps) optimistic verification may be tried at most (the wait doubles after
+#: each failed phase).
 OVI_EVERY = 8
+#: Sweeps over the entries that the probability-1 precomputation may take (its nested fixed
+#: point can shrink one state at a time: S rounds of a full sweep each); past them it is left
+#: out, which is sound (it only fixes values the lower sequence reaches anyway) and keeps the
+#: precomputation below the cost of ~100 Bellman steps.
+PROB1_SWEEPS = 100
 #: Bellman steps of one verification phase: a guess that is exact where nature keeps all mass
 #: among undecided states fails ``F(G) <= G`` by one rounding error, and a few steps let the
 #: states with a real contraction pull it below.
@@ -254,6 +260,7 @@ class Layered:
         self.states = np.flatnonzero(self.active & occupied)
         self._plan: Plan | None = None
         self._steps: int | None = None
+        self.prob1_skipped = False
 
     @property
     def plan(self) -> Plan:
@@ -395,15 +402,22 @@ class Layered:
         none = np.zeros((self.Q, self.S), bool), np.full((self.Q, self.S), -1, np.int64)
         if not n_min:
             return none
+        sweeps = 0
         Y = (und & ~zero) | target
         while True:
             X = target.copy()
             pick = np.full((self.Q, self.S), -1, np.int64)
+            ypre = self.prod.resolve(Y, "min")
+            stay = {q: plan.stays(ypre[q]) for q, plan in plans.items()}  # Y fixed inside
             while True:
-                xpre, ypre = self.prod.resolve(X, "min"), self.prod.resolve(Y, "min")
+                sweeps += 1
+                if sweeps > PROB1_SWEEPS:  # the greatest fixed point shrinks slowly: skip it
+                    self.prob1_skipped = True
+                    return none
+                xpre = self.prod.resolve(X, "min")
                 new = X.copy()
                 for q, plan in plans.items():
-                    ok = plan.stays(ypre[q]) & plan.surely_hits(xpre[q])
+                    ok = stay[q] & plan.surely_hits(xpre[q])
                     has, first = plan.any_state(ok)
                     if not c_max:
                         has = plan.all_state(ok)
@@ -522,7 +536,7 @@ class Layered:
         """Interval iteration of the layers in ``plans`` (``lo``, ``hi``, ``choice`` updated in
         place). Returns (iterations, gap, converged, verified)."""
         c_max, _ = self._game
-        it, verified, last_try = 0, False, -OVI_EVERY
+        it, verified, last_try, wait = 0, False, -OVI_EVERY, OVI_EVERY
         gap = float(np.max((hi - lo)[free], initial=0.0))
         converged = gap <= tolerance
         started = np.zeros((self.Q, self.S), bool)
@@ -540,13 +554,15 @@ class Layered:
             if gap <= tolerance:
                 converged = True
                 break
-            if change <= tolerance / 4 and it - last_try >= OVI_EVERY:
+            if change <= tolerance / 4 and it - last_try >= wait:
                 last_try = it
                 guess = self._verify(plans, free, lo, hi, tolerance)
                 if guess is not None:
                     hi[free], verified = guess[free], True
                     gap = float(np.max((hi - lo)[free], initial=0.0))
                     converged = gap <= tolerance
+                else:  # a failed phase costs VERIFY_STEPS steps: back off (doubling)
+                    wait *= 2
         return it, gap, converged, verified
 
     def _verify(self, plans: dict, free: np.ndarray, lo: np.ndarray, hi: np.ndarray,

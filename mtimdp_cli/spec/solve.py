@@ -30,7 +30,7 @@ from ..errors import ModelError
 from ..horizon import Horizon
 from ..imdp import IMDP
 from ..partition import Grid
-from .engine import CONTROLLERS, NATURES, Layered, LayerSolution
+from .engine import CONTROLLERS, NATURES, PROB1_SWEEPS, Layered, LayerSolution
 from .model import DEFAULT_TOLERANCE, Spec
 from .product import Product, product_of
 
@@ -180,6 +180,9 @@ def solve(problem: Problem, *, kernel: str = "auto", progress: bool = False) -> 
         info = {"tolerance": p.tolerance, "iterations": opt.iterations, "gap": opt.gap,
                 "converged": opt.converged, "verified_upper": opt.verified,
                 "prob0_states": opt.prob0, "prob1_states": opt.prob1,
+                **({"prob1_skipped": "its nested fixed point passed "
+                    f"{PROB1_SWEEPS} sweeps (left out: sound, slower convergence)"}
+                   if game.prob1_skipped else {}),
                 "policy_iterations": ev.iterations, "policy_gap": ev.gap,
                 "policy_converged": ev.converged}
         lay_lo, lay_hi, lay_val = _bracket(p, opt, ev)
