@@ -281,11 +281,18 @@ def test_property_error_pickles():
 # Hostile input: refused up front, quickly, never a RecursionError
 # --------------------------------------------------------------------------------------------
 
-def quick_error(text: str, limit: float = 1.0) -> str:
-    t0 = time.perf_counter()
-    with pytest.raises(PropertyError) as err:
+def quick_error(text: str, before_parse: bool = True) -> str:
+    """The refusal of ``text``: given before the parser runs (no wall clock: the parser is
+    replaced by one that fails the test if it is reached), or, for limits the parser itself
+    checks (operator chains, huge numbers), by it."""
+    from unittest import mock
+
+    from mtimdp_cli.spec import pctl
+
+    parser = mock.patch.object(pctl, "_Parser", side_effect=AssertionError("parsed")) \
+        if before_parse else mock.MagicMock()
+    with parser, pytest.raises(PropertyError) as err:
         parse_property(text)
-    assert time.perf_counter() - t0 < limit
     return str(err.value)
 
 
@@ -318,7 +325,7 @@ def test_the_depth_limit_itself():
 ])
 def test_deep_operator_chains_are_refused(text):
     assert len(text) <= MAX_LENGTH
-    assert f"nested deeper than {MAX_DEPTH} levels at position" in quick_error(text)
+    assert f"nested deeper than {MAX_DEPTH} levels at position" in quick_error(text, False)
 
 
 def test_long_flat_formulas_are_fine():
@@ -334,10 +341,10 @@ def test_length_and_huge_numbers():
     msg = quick_error("x" * (MAX_LENGTH + 1))
     assert msg == f"property '{'x' * 77}...': longer than 10000 characters at position 10001"
     quick_error('Pmax=? [ F "' + "a" * MAX_LENGTH + '" ]')
-    msg = quick_error('Pmax=? [ F<=' + "9" * 5000 + ' "a" ]')
+    msg = quick_error('Pmax=? [ F<=' + "9" * 5000 + ' "a" ]', False)
     assert msg.endswith(f"step bound {'9' * 27}... is too large (at most 100000000) at "
                         "position 13")
-    msg = quick_error('Pmax=? [ F s=' + "9" * 5000 + ' ]')
+    msg = quick_error('Pmax=? [ F s=' + "9" * 5000 + ' ]', False)
     assert msg.endswith(f"integer {'9' * 27}... is too large at position 14")
 
 
