@@ -134,6 +134,15 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                      "offsets and temporaries")
     elif samples_bytes:
         budget.check(src + "noise", samples_bytes * 6.0, "the samples file and its offsets")
+    if N > SAMPLE_CELLS:  # a far too big model is refused from a sample, in well under 1 s
+        quick = actions_estimate(config, method, sample=SAMPLE_CELLS)
+        mem = quick.nbytes > SAMPLE_MARGIN * budget.memory
+        work = quick.ops > SAMPLE_MARGIN * budget.work
+        if mem or work:
+            budget.check(src + "target sets", quick.nbytes if mem else 0.0,
+                         f"about {quick.pairs:.2g} candidate (cell, target set) pairs, "
+                         f"estimated from {quick.sampled} sampled cells of {N:.4g}",
+                         ops=quick.ops if work else 0.0, rate=OPS_PER_SECOND)
     est = actions_estimate(config, method)
     budget.check(src + "target sets", est.nbytes,
                  f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
@@ -141,6 +150,15 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
     if config.window is not None:
         W = float(np.prod(config.window[:, 1] - config.window[:, 0] + 1))
         check_rows(N, W, n, budget, src)
+
+
+#: Cells whose candidates :func:`check_build` counts first (a seeded random sample, labelled
+#: from the boxes): the exact count visits every cell (over 2 minutes and 2 GB for a 3000 x 3000
+#: partition), the sample's takes a fraction of a second.
+SAMPLE_CELLS = 512
+#: A sampled estimate (scaled to all the cells) refuses a build only when it exceeds a limit this
+#: many times over; closer to the limits, the exact count decides.
+SAMPLE_MARGIN = 4.0
 
 
 #: Elementary operations per second of the enabled-action stage, measured on an idle machine
@@ -172,9 +190,10 @@ class ActionsEstimate:
     nbytes: float
     ops: float
     count: CandidateCount
+    sampled: int = 0  # cells the count was made on (scaled to all of them); 0: every cell
 
 
-def actions_estimate(config, method: str) -> ActionsEstimate:
+def actions_estimate(config, method: str, sample: int | None = None) -> ActionsEstimate:
     """Memory and work of :func:`~mtimdp_cli.enabled_actions.enabled_actions` for a config.
 
     The candidates are counted by the build's own code
@@ -183,6 +202,10 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
     enabled pairs kept (bounded by ``enabled_per_cell``) with the final sort, and the largest
     ONE chunk of temporaries (candidates ``CHUNK_CANDIDATES`` at a time, each decided in pieces
     of ``CHUNK_ELEMENTS`` elementary tests), never the candidates times their temporaries.
+
+    ``sample``: count the candidates of that many cells only (:func:`sampled_count`, seeded),
+    scaled to the whole partition: an estimate, not a bound, for refusing at once what is far
+    beyond the limits.
     """
     from . import enabled_actions as ea  # noqa: PLC0415 - heavy, and imports back
     from .abstraction import grid_of, system_of  # noqa: PLC0415 - it imports this module
@@ -190,10 +213,14 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
     from .target_sets import TargetSets  # noqa: PLC0415
 
     grid, system = grid_of(config), system_of(config)
-    labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
     targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons,
                                     config.lattice)
-    count = ea.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
+    sampled = sample if sample is not None and sample < grid.n_cells else 0
+    if sampled:
+        count = sampled_count(config, grid, system, targets, sampled)
+    else:
+        labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
+        count = ea.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
     n = grid.ndim
     half_in = grid.width * (0.5 - ea.SHRINK)
     solid = np.abs(system.G) @ half_in > 0  # the build drops the axes of zero rows of G
@@ -238,7 +265,40 @@ def actions_estimate(config, method: str) -> ActionsEstimate:
         chunk = max(chunk, cand * (56.0 + 32 * n) + decide, scan)
     kept += enabled * (40 + 27 * m_max)  # concatenated, padded, sorted copies
     return ActionsEstimate(pairs=sum(count.pairs), enabled=enabled,
-                           nbytes=per_cell + kept + chunk, ops=ops, count=count)
+                           nbytes=per_cell + kept + chunk, ops=ops, count=count, sampled=sampled)
+
+
+def sampled_count(config, grid, system, targets, size: int) -> CandidateCount:
+    """:func:`~mtimdp_cli.enabled_actions.count_candidates` on ``size`` cells drawn at random
+    (seed 0), scaled to the whole partition: the pairs and enabled pairs times
+    ``cells / size``, the active cells from the sample's share (a sampled cell is inactive when
+    its box overlaps an unsafe box or, by the labelling rule, lies inside or overlaps a goal
+    box), the per-cell and per-chunk maxima as the sample's (lower bounds)."""
+    from . import enabled_actions as ea  # noqa: PLC0415 - heavy, and imports back
+
+    N = grid.n_cells
+    pick = np.sort(np.random.default_rng(0).choice(N, size, replace=False))
+    lo = grid.lower + grid.multi_index(pick) * grid.width
+    hi = lo + grid.width
+    tol = 1e-9 * grid.width
+
+    def meets(boxes: np.ndarray, inside: bool = False) -> np.ndarray:
+        hit = np.zeros(len(pick), bool)
+        for b in boxes:
+            hit |= np.all((lo >= b[0] - tol) & (hi <= b[1] + tol), axis=1) if inside else \
+                np.all((lo < b[1] - tol) & (hi > b[0] + tol), axis=1)
+        return hit
+
+    inactive = meets(config.unsafe) | meets(config.goal, inside=config.goal_rule == "inner")
+    active = np.zeros(N, bool)
+    active[pick[~inactive]] = True
+    c = ea.count_candidates(grid, system, targets, active)
+    scale = N / size
+    return ea.CandidateCount(cells=int(round(c.cells * scale)),
+                             pairs=tuple(int(round(p * scale)) for p in c.pairs),
+                             per_cell_max=c.per_cell_max,
+                             enabled_max=tuple(e * scale for e in c.enabled_max),
+                             scan_max=c.scan_max)
 
 
 def check_rows(refs: float, offsets: float, n: int, budget: Budget, where: str = "") -> None:

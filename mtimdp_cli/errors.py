@@ -19,6 +19,9 @@ OPTIONS: dict[str, tuple[str, str]] = {
     "storm": ("Storm (backend='storm')", "Storm (--backend storm)"),
     "model_imdp": ("model='imdp'", "--model imdp"),
     "prism": ("the PRISM executable (`prism`)", "--prism PATH"),
+    "write_prism": ("prism=True", "--prism"),
+    "no_prism": ("prism=False", "--no-prism"),
+    "prism_elsewhere": ("another `prism_dir`", "--prism-dir"),
 }
 _MARK = "\x1f"
 
@@ -38,6 +41,18 @@ def rendered(text: str, cli: bool = False) -> str:
     for i in range(1, len(parts), 2):
         parts[i] = OPTIONS[parts[i]][1 if cli else 0]
     return "".join(parts)
+
+
+class Note(str):
+    """A warning that names remedies (:func:`option`): the string is in Python's words,
+    ``.cli`` in the command line's."""
+
+    cli: str
+
+    def __new__(cls, text: str) -> Note:
+        note = super().__new__(cls, rendered(text))
+        note.cli = rendered(text, cli=True)
+        return note
 
 
 class MtimdpError(Exception):

@@ -13,8 +13,10 @@ import json
 import os
 import re
 import shutil
+import signal
 import socket
 import tempfile
+import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -197,17 +199,43 @@ def _parent_is_folder(given: Path, parent: Path) -> None:
 
 
 @contextmanager
+def sigterm_exits() -> Iterator[None]:
+    """Inside the block SIGTERM raises ``SystemExit(143)`` (128 + SIGTERM, the status of a
+    process it ends), so the cleanup of the ``with`` blocks runs as on Ctrl-C and no staging
+    folder is left behind. Only in the main thread and only over the default action (a handler
+    of the caller's, or SIGTERM ignored, stays); the previous handler is restored after."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def _exit(signum: int, frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, _exit)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@contextmanager
 def atomic_dir(path: str | Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it replaces ``path`` whole.
 
     ``path`` must be absent, empty, one of our run folders, or ``force`` is set (see
     :func:`check_replaceable`); a symbolic link is followed and stays a link. On an exception
-    the temporary folder is removed and ``path`` is left as it was; an OS error becomes an
-    :class:`OutputError` naming the path.
+    (SIGTERM included, see :func:`sigterm_exits`) the temporary folder is removed and ``path``
+    is left as it was; an OS error becomes an :class:`OutputError` naming the path.
     """
     given = Path(path)
     path = check_replaceable(given, force)
     _parent_is_folder(given, path.parent)
+    with sigterm_exits():
+        yield from _atomic_dir(given, path, force)
+
+
+def _atomic_dir(given: Path, path: Path, force: bool) -> Iterator[Path]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         clean_stale(path.parent, path.name)
@@ -238,10 +266,15 @@ def atomic_files(folder: str | Path) -> Iterator[Path]:
     """Yield a temporary folder; on success each file in it is moved into ``folder``.
 
     OS errors (a read-only folder, a name too long) become one :class:`OutputError` naming
-    ``folder``; nothing is left behind.
+    ``folder``; nothing is left behind (SIGTERM included, see :func:`sigterm_exits`).
     """
     folder = Path(folder)
     _parent_is_folder(folder, folder)
+    with sigterm_exits():
+        yield from _atomic_files(folder)
+
+
+def _atomic_files(folder: Path) -> Iterator[Path]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         clean_stale(folder, "partial")

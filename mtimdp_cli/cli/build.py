@@ -26,8 +26,11 @@ from .main import (
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None,
               help="Run folder to write (default: runs/<name>-<method>). An existing folder is "
                    "replaced only if it is a run folder of mtimdp (or empty, or --force).")
-@click.option("--prism/--no-prism", "prism", default=True, show_default=True,
-              help="Also write the PRISM explicit model (OUT/prism/).")
+@click.option("--prism/--no-prism", "prism", default=None,
+              help="Write the PRISM explicit model (OUT/prism/), or not. Default: written when "
+                   "its estimated size is at most 2 GiB and fits the free disk space, else "
+                   "skipped with a note; --prism writes it whatever its size (refused when it "
+                   "does not fit the free disk space).")
 @click.option("--prism-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the PRISM folder <name>-<method>/ here instead of OUT/prism/ "
                    "(e.g. prism_models for the shipped configs); files of the same names "
@@ -38,7 +41,7 @@ from .main import (
 @force_option
 @memory_option
 @common_options
-def build(config: Path, method: str | None, out: Path | None, prism: bool,
+def build(config: Path, method: str | None, out: Path | None, prism: bool | None,
           prism_dir: Path | None, verify_geometry: int, force: bool, max_memory: str | None,
           quiet: bool, as_json: bool) -> None:
     """Build the interval MDP abstraction of CONFIG.
@@ -48,6 +51,7 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     partial folder and nothing outside OUT.
     """
     from ..abstraction import pilot_text
+    from ..budget import human
     from ..build_run import build_run
     from ..solvers.prism_export import SCRIPT_NAME
 
@@ -55,8 +59,10 @@ def build(config: Path, method: str | None, out: Path | None, prism: bool,
     s = build_run(config, out, method=method, prism=prism, prism_dir=prism_dir,
                   verify_geometry=verify_geometry, force=force,
                   progress=show_progress(quiet, as_json), budget=budget)
+    s["warnings"] = [getattr(w, "cli", w) for w in s["warnings"]]  # remedies as flags
     warn(s["warnings"], quiet or as_json)
-    where = f"\nPRISM model: {Path(s['prism']) / SCRIPT_NAME}" if s["prism"] else ""
+    where = (f"\nPRISM model: {Path(s['prism']) / SCRIPT_NAME} (about {human(s['prism_bytes'])})"
+             if s["prism"] else "")
     p = s.get("paper")
     paper = (f"\npaper mode: {p['transitions']} transitions ({p['settings']['count']} count), "
              f"alpha {p['alpha']:.3g}") if p else ""
