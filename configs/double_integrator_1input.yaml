@@ -11,6 +11,7 @@ system:
   A: [[1, 1], [0, 1]]
   B: [[0.5], [1]]
   lump: 2
+  state_names: ["position [m]", "velocity [m/s]"]
 domain:
   lower: [-11, -11]
   upper: [11, 11]

@@ -7,6 +7,7 @@ method: mtp
 system:
   A: [[1, 1], [0, 1]]
   B: [[0.5, 0], [0, 1]]
+  state_names: ["position [m]", "velocity [m/s]"]
 domain:
   lower: [-11, -11]
   upper: [11, 11]

@@ -8,6 +8,7 @@ method: stp
 system:
   A: [[1, 1, 0.5], [0, 1, 1], [0, 0, 1]]
   B: [[0.5, 0, 0], [0, 1, 0], [0, 0, 1]]
+  state_names: ["position [m]", "velocity [m/s]", "acceleration [m/s^2]"]
 domain:
   lower: [-10, -10, -10]
   upper: [10, 10, 10]

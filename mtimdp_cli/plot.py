@@ -5,10 +5,11 @@ certified bounds.
 matplotlib is an optional extra (``pip install 'mtimdp-cli[plot]'``); it is imported only when a
 figure is drawn, with the non-interactive Agg backend. The format follows the file's extension
 (``.png``, ``.svg``, ``.pdf``). Two-dimensional grids are drawn as they are; for n > 2 the figures
-show a slice (by default through the middle cell of every axis beyond the first two; ``fixed``
-chooses it) and say so in the title; n = 1 is drawn as a single row of cells. Goal and unsafe
-cells are outlined on every map (green and red), and every legend sits outside the axes, so it
-never covers the goal.
+show two axes (x1 and x2 unless :attr:`View.axes` chooses others) and a slice through the others
+(by default through their middle cells; ``fixed`` chooses it), and say so in the title; n = 1 is
+drawn as a single row of cells. Goal and unsafe cells are outlined on every map (green and red),
+the regions of a temporal task are drawn as dashed boxes with their names, and every legend sits
+outside the axes, so it never covers the goal.
 """
 
 from __future__ import annotations
@@ -38,21 +39,56 @@ def _pyplot() -> Any:
     return plt
 
 
+def check_axes(axes: tuple[int, int] | None, n: int) -> tuple[int, int]:
+    """The two plotted axes, 0-based (default the first two, ``(0, 0)`` for n = 1).
+
+    Raises
+    ------
+    MtimdpError
+        Not two distinct axes in ``0 .. n-1`` (the message counts from 1, as ``--axes``).
+    """
+    if n == 1 and axes is None:
+        return 0, 0
+    if axes is None:
+        return 0, 1
+    a = tuple(int(i) for i in axes)
+    if len(a) != 2 or a[0] == a[1] or min(a) < 0 or max(a) >= n:
+        raise MtimdpError(f"--axes: expected two distinct axes in 1..{n}, got "
+                          f"{','.join(str(i + 1) for i in a)}")
+    return a[0], a[1]
+
+
+def parse_axes(text: str, n: int) -> tuple[int, int]:
+    """``--axes "1,3"`` (1-based) -> ``(0, 2)``; a one-line :class:`MtimdpError` otherwise."""
+    parts = text.split(",")
+    try:
+        a = tuple(int(p) - 1 for p in parts)
+    except ValueError:
+        a = ()
+    if len(a) != 2 or a[0] == a[1] or min(a) < 0 or max(a) >= n:
+        raise MtimdpError(f"--axes {text!r}: expected two distinct axes in 1..{n} (the state "
+                          "dimension), e.g. 1,3")
+    return a[0], a[1]
+
+
 def plane(controller: Controller, fixed: np.ndarray | None = None,
-          names: tuple[str, ...] | None = None) -> tuple[np.ndarray, str]:
+          names: tuple[str, ...] | None = None,
+          axes: tuple[int, int] | None = None) -> tuple[np.ndarray, str]:
     """The cells of the plotted plane and a title suffix.
 
     Parameters
     ----------
     controller : Controller
     fixed : (n - 2,) float, optional
-        State values of the axes beyond the first two: the slice through the cells containing
-        them (default: the middle cell of each).
+        State values of the axes not shown (in increasing order): the slice through the cells
+        containing them (default: the middle cell of each).
     names : axis names for the note (default x1, x2, ...).
+    axes : (a0, a1) int, optional
+        The shown axes, 0-based (default ``(0, 1)``); see :func:`check_axes`.
 
     Returns
     -------
-    cells : (c0, c1) int64, flat cell index of each (axis-0, axis-1) position of the plane.
+    cells : (c0, c1) int64, flat cell index of each (axis-a0, axis-a1) position of the plane.
     note : str, "" for n <= 2, else which slice is shown.
     """
     shape = controller.cells
@@ -60,59 +96,122 @@ def plane(controller: Controller, fixed: np.ndarray | None = None,
     if n == 1:
         return np.arange(shape[0])[:, None], ""
     names = names or tuple(f"x{a + 1}" for a in range(n))
+    a0, a1 = check_axes(axes, n)
+    rest = [a for a in range(n) if a not in (a0, a1)]
+    g = controller.grid
     if fixed is None or n == 2:
-        mid = [s // 2 for s in shape[2:]]
+        mid = [shape[a] // 2 for a in rest]
     else:
-        g = controller.grid
         fixed = np.asarray(fixed, np.float64)
-        if fixed.shape != (n - 2,) or np.any(fixed < g.lower[2:]) or np.any(fixed > g.upper[2:]):
+        if fixed.shape != (n - 2,) or np.any(fixed < g.lower[rest]) or \
+                np.any(fixed > g.upper[rest]):
             raise MtimdpError(f"--slice: expected {n - 2} values inside the domain for "
-                              f"{', '.join(names[2:])}, got {fixed.tolist()}")
-        idx = np.floor((fixed - g.lower[2:]) / g.width[2:]).astype(np.int64)
-        mid = np.minimum(idx, np.array(shape[2:]) - 1).tolist()
-    i0, i1 = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
-    multi = np.stack([i0, i1] + [np.full_like(i0, m) for m in mid], axis=-1)
-    cells = controller.grid.flat_index(multi.reshape(-1, n)).reshape(i0.shape)
+                              f"{', '.join(names[a] for a in rest)}, got {fixed.tolist()}")
+        idx = np.floor((fixed - g.lower[rest]) / g.width[rest]).astype(np.int64)
+        mid = np.minimum(idx, np.array([shape[a] for a in rest]) - 1).tolist()
+    i0, i1 = np.meshgrid(np.arange(shape[a0]), np.arange(shape[a1]), indexing="ij")
+    multi = np.zeros(i0.shape + (n,), np.int64)
+    multi[..., a0], multi[..., a1] = i0, i1
+    for a, m in zip(rest, mid, strict=True):
+        multi[..., a] = m
+    cells = g.flat_index(multi.reshape(-1, n)).reshape(i0.shape)
     if n == 2:
         return cells, ""
-    centre = controller.grid.lower[2:] + (np.array(mid) + 0.5) * controller.grid.width[2:]
-    where = ", ".join(f"{names[a + 2]} = {v:.4g}" for a, v in enumerate(centre))
+    centre = g.lower[rest] + (np.array(mid) + 0.5) * g.width[rest]
+    where = ", ".join(f"{names[a]} = {v:.4g}" for a, v in zip(rest, centre, strict=True))
     which = "the middle cells" if fixed is None else "the cells"
     return cells, f" (slice through {which}: {where})"
 
 
-def _extent(controller: Controller) -> list[float]:
+def _extent(controller: Controller, axes: tuple[int, int] = (0, 1)) -> list[float]:
     lo, hi = controller.grid.lower, controller.grid.upper
     if controller.ndim == 1:
         return [lo[0], hi[0], 0.0, 1.0]
-    return [lo[0], hi[0], lo[1], hi[1]]
+    a0, a1 = axes
+    return [lo[a0], hi[a0], lo[a1], hi[a1]]
 
 
 @dataclass(frozen=True)
 class View:
-    """How a figure shows the state space: axis names (units included) and the slice."""
+    """How a figure shows the state space: axis names (units included), the two shown axes
+    and the slice through the others."""
 
     names: tuple[str, ...] | None = None
-    fixed: np.ndarray | None = None  # (n - 2,) values of the axes beyond the first two
+    fixed: np.ndarray | None = None  # (n - 2,) values of the axes not shown, in order
+    axes: tuple[int, int] | None = None  # the shown axes, 0-based (default the first two)
 
     def axis(self, a: int) -> str:
         return self.names[a] if self.names else f"x{a + 1}"
 
+    def shown(self, n: int) -> tuple[int, int]:
+        return check_axes(self.axes, n)
+
 
 def _axes_labels(ax: Any, controller: Controller, view: View = View()) -> None:
-    ax.set_xlabel(view.axis(0))
-    ax.set_ylabel(view.axis(1) if controller.ndim > 1 else "")
+    a0, a1 = view.shown(controller.ndim)
+    ax.set_xlabel(view.axis(a0))
+    ax.set_ylabel(view.axis(a1) if controller.ndim > 1 else "")
     ax.set_aspect("auto")
 
 
-def _outline(ax: Any, controller: Controller, cells: np.ndarray) -> list[Any]:
+#: Colours of a temporal task's regions (dashed boxes drawn over a black stroke, so they stand
+#: out on both ends of the colour maps and on the partition's white and grey).
+REGION_COLOURS = ("#ff2bd6", "#00e5ff", "#ff9100", "#b2ff59", "#ffffff", "#ffd600")
+
+
+def _regions(ax: Any, controller: Controller, cells: np.ndarray,
+             view: View = View()) -> list[Any]:
+    """Draw the regions of a temporal task (``automaton["regions"]``) as dashed boxes with
+    their names: for n > 2 the boxes that meet the slice's cells. Returns legend handles."""
+    aut = controller.automaton
+    if not aut or not aut.get("regions"):
+        return []
+    from matplotlib import patheffects
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Rectangle
+
+    g, n = controller.grid, controller.ndim
+    a0, a1 = view.shown(n)
+    rest = [a for a in range(n) if a not in (a0, a1)]
+    where = g.multi_index(cells.ravel()[:1])[0]  # the slice's cell on the other axes
+    s_lo = g.lower + where * g.width
+    s_hi = s_lo + g.width
+    y_lo, y_hi = (g.lower[a1], g.upper[a1]) if n > 1 else (0.0, 1.0)
+    stroke = [patheffects.Stroke(linewidth=3.4, foreground="black"), patheffects.Normal()]
+    handles = []
+    for i, (name, boxes) in enumerate(aut["regions"].items()):
+        colour = REGION_COLOURS[i % len(REGION_COLOURS)]
+        drawn = False
+        for lo, hi in boxes:
+            lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+            if any(lo[a] >= s_hi[a] or hi[a] <= s_lo[a] for a in rest):
+                continue  # misses the slice
+            x0, x1 = max(lo[a0], g.lower[a0]), min(hi[a0], g.upper[a0])
+            y0, y1 = (max(lo[a1], y_lo), min(hi[a1], y_hi)) if n > 1 else (y_lo, y_hi)
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=colour,
+                                   linewidth=1.8, linestyle=(0, (4, 2)), path_effects=stroke,
+                                   zorder=4))
+            ax.annotate(name, (x0, y1), xytext=(4, -4), textcoords="offset points",
+                        ha="left", va="top", fontsize=9, fontweight="bold", color="black",
+                        zorder=5, annotation_clip=True,
+                        bbox={"boxstyle": "round,pad=0.2", "facecolor": "white",
+                              "edgecolor": colour, "linewidth": 1.5, "alpha": 0.9})
+            drawn = True
+        if drawn:
+            handles.append(Line2D([], [], color=colour, linewidth=1.8, linestyle=(0, (4, 2)),
+                                  path_effects=stroke, label=f"region {name}"))
+    return handles
+
+
+def _outline(ax: Any, controller: Controller, cells: np.ndarray,
+             axes: tuple[int, int] = (0, 1)) -> list[Any]:
     """Outline the goal (green) and unsafe (red) cells of the plane; legend handles."""
     from matplotlib.lines import Line2D
 
     handles = []
     if controller.ndim < 2:
         return handles
-    lo, w = controller.grid.lower, controller.grid.width
+    lo, w = controller.grid.lower[list(axes)], controller.grid.width[list(axes)]
     c0, c1 = cells.shape
     # The contour of a 0/1 mask (padded by one cell of zeros) runs halfway between samples;
     # sampling each cell r x r times puts it within w / (2r) of the cell borders, with corners
@@ -142,16 +241,18 @@ def _legend_below(ax: Any, handles: list[Any]) -> None:
 def _heatmap_axes(plt: Any, controller: Controller, title: str, values: np.ndarray | None = None,
                   label: str = "certified lower bound", view: View = View(),
                   cmap: str = "viridis") -> tuple[Any, Any, list[Any]]:
-    cells, note = plane(controller, view.fixed, view.names)
+    cells, note = plane(controller, view.fixed, view.names, view.axes)
+    axes = view.shown(controller.ndim)
     vals = (controller.lower_bound if values is None else values)[cells]
     fig, ax = plt.subplots(figsize=(6.4, 5.6))
     # imshow's first array axis is vertical: transpose so x1 runs horizontally.
-    im = ax.imshow(vals.T, origin="lower", extent=_extent(controller), vmin=0.0, vmax=1.0,
+    im = ax.imshow(vals.T, origin="lower", extent=_extent(controller, axes), vmin=0.0, vmax=1.0,
                    cmap=cmap, interpolation="nearest")
     fig.colorbar(im, ax=ax, label=label)
     ax.set_title(title + note, fontsize=9)
     _axes_labels(ax, controller, view)
-    return fig, ax, _outline(ax, controller, cells)
+    return fig, ax, (_outline(ax, controller, cells, axes)
+                     + _regions(ax, controller, cells, view))
 
 
 FORMATS = ("png", "svg", "pdf")
@@ -206,17 +307,19 @@ def plot_gap(controller: Controller, path: str | Path, *, view: View = View()) -
     """
     plt = _pyplot()
     c = controller
-    cells, note = plane(c, view.fixed, view.names)
-    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.2))
+    cells, note = plane(c, view.fixed, view.names, view.axes)
+    shown = view.shown(c.ndim)
+    # constrained layout: the left colorbar's label keeps clear of the right panel
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.2), layout="constrained")
     handles: list[Any] = []
     for ax, vals, label, cmap in (
             (axes[0], c.upper_bound, "optimistic upper bound", "viridis"),
             (axes[1], c.upper_bound - c.lower_bound, "gap: upper - lower", "magma")):
-        im = ax.imshow(vals[cells].T, origin="lower", extent=_extent(c), vmin=0.0, vmax=1.0,
-                       cmap=cmap, interpolation="nearest")
+        im = ax.imshow(vals[cells].T, origin="lower", extent=_extent(c, shown), vmin=0.0,
+                       vmax=1.0, cmap=cmap, interpolation="nearest")
         fig.colorbar(im, ax=ax, label=label)
         _axes_labels(ax, c, view)
-        handles = _outline(ax, c, cells)
+        handles = _outline(ax, c, cells, shown) + _regions(ax, c, cells, view)
     axes[0].set_title(f"{c.name}: optimistic bound (K = {c.horizon})" + note, fontsize=9)
     gap = float(np.max(c.upper_bound - c.lower_bound, initial=0.0))
     axes[1].set_title(f"gap to the certified bound (max {gap:.3g})", fontsize=9)
@@ -293,26 +396,31 @@ def plot_partition(controller: Controller, path: str | Path, *, view: View = Vie
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    cells, note = plane(controller, view.fixed, view.names)
+    cells, note = plane(controller, view.fixed, view.names, view.axes)
+    a0, a1 = view.shown(controller.ndim)
     # 0 no action, 1 action at k = 0, 2 goal, 3 unsafe
     kind = np.isin(np.arange(controller.n_cells), controller.enabled_cells(0)).astype(np.int64)
     kind = np.where(controller.goal, 2, np.where(controller.unsafe, 3, kind))[cells]
     colours = ["#bdbdbd", "#ffffff", "#4daf4a", "#e41a1c"]
     names = ["no action (k = 0)", "action (k = 0)", "goal", "unsafe"]
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
-    ax.imshow(kind.T, origin="lower", extent=_extent(controller), vmin=-0.5, vmax=3.5,
+    extent = _extent(controller, (a0, a1))
+    ax.imshow(kind.T, origin="lower", extent=extent, vmin=-0.5, vmax=3.5,
               cmap=ListedColormap(colours), interpolation="nearest")
     lo, hi, w = controller.grid.lower, controller.grid.upper, controller.grid.width
     # Grid lines only while cells stay visible (a 200 x 200 grid would be solid black).
-    if controller.cells[0] <= 60:
-        ax.vlines(lo[0] + np.arange(controller.cells[0] + 1) * w[0],
-                  *(_extent(controller)[2:]), colors="#888888", linewidths=0.3)
-    if controller.ndim > 1 and controller.cells[1] <= 60:
-        ax.hlines(lo[1] + np.arange(controller.cells[1] + 1) * w[1], lo[0], hi[0],
+    if controller.cells[a0] <= 60:
+        ax.vlines(lo[a0] + np.arange(controller.cells[a0] + 1) * w[a0],
+                  *extent[2:], colors="#888888", linewidths=0.3)
+    if controller.ndim > 1 and controller.cells[a1] <= 60:
+        ax.hlines(lo[a1] + np.arange(controller.cells[a1] + 1) * w[a1], lo[a0], hi[a0],
                   colors="#888888", linewidths=0.3)
     counts = [int(np.sum(kind == i)) for i in range(4)]
+    # goal and unsafe only when the task has such cells (a temporal or safety task may not)
+    has = [True, True, bool(controller.goal.any()), bool(controller.unsafe.any())]
     ax.legend(handles=[Patch(facecolor=c, edgecolor="#888888", label=f"{nm} ({k})")
-                       for c, nm, k in zip(colours, names, counts, strict=True)],
+                       for c, nm, k, h in zip(colours, names, counts, has, strict=True) if h]
+              + _regions(ax, controller, cells, view),
               loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.set_title(f"{controller.name}: partition {' x '.join(map(str, controller.cells))}" + note,
                  fontsize=9)
@@ -346,6 +454,9 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
         raise MtimdpError(f"trajectory plots need a 2-D state, this controller has "
                           f"{controller.ndim} dimensions")
     plt = _pyplot()
+    from matplotlib import patheffects
+
+    a0, a1 = view.shown(2)
     starts = np.asarray(starts, np.float64)
     x0 = np.repeat(starts, runs, axis=0)
     outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
@@ -355,32 +466,38 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
                                      f"(seed {seed}) over the certified lower bound",
                                      view=view)
     # One artist per outcome group: NaN rows separate the trajectories inside a single line.
+    # Every path has a black stroke under its colour, markers a contrasting edge: they stay
+    # visible on both ends of the colour map (dark purple and yellow).
+    stroke = [patheffects.Stroke(linewidth=2.6, foreground="black"), patheffects.Normal()]
     R, T, _ = path_xy.shape
     last = np.sum(~np.isnan(path_xy[:, :, 0]), axis=1) - 1  # NaN only after the end
     ends = path_xy[np.arange(R), last]
-    for reached, colour, marker in ((True, "white", "o"), (False, "#ff7f00", "x")):
+    for reached, colour, marker in ((True, "white", "o"), (False, "#ff7f00", "X")):
         sel = (outcome == GOAL) == reached
         if not sel.any():
             continue
         lines = np.concatenate([path_xy[sel], np.full((int(sel.sum()), 1, 2), np.nan)], axis=1)
-        ax.plot(lines[:, :, 0].ravel(), lines[:, :, 1].ravel(), "-", color=colour,
-                linewidth=0.9, alpha=0.9)
-        ax.plot(ends[sel, 0], ends[sel, 1], marker, color=colour, markersize=4,
-                linestyle="none")
-    ax.plot(starts[:, 0], starts[:, 1], "s", color="black", markersize=4, label="start")
-    ax.set_xlim(controller.grid.lower[0], controller.grid.upper[0])
-    ax.set_ylim(controller.grid.lower[1], controller.grid.upper[1])
+        ax.plot(lines[:, :, a0].ravel(), lines[:, :, a1].ravel(), "-", color=colour,
+                linewidth=1.0, path_effects=stroke, zorder=6)
+        ax.plot(ends[sel, a0], ends[sel, a1], marker, color=colour, markersize=6,
+                markeredgecolor="black", markeredgewidth=0.8, linestyle="none", zorder=7)
+    ax.plot(starts[:, a0], starts[:, a1], "s", color="black", markeredgecolor="white",
+            markeredgewidth=0.8, markersize=5, label="start", zorder=7)
+    ax.set_xlim(controller.grid.lower[a0], controller.grid.upper[a0])
+    ax.set_ylim(controller.grid.lower[a1], controller.grid.upper[a1])
     reached = int(np.sum(outcome == GOAL))
     fails = ", ".join(f"{OUTCOMES[o]} {int(np.sum(outcome == o))}" for o in range(1, 5)
                       if np.any(outcome == o))
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color="black", marker="s", linestyle="none", markersize=4,
+    handles = [Line2D([], [], color="black", marker="s", markeredgecolor="white",
+                      linestyle="none", markersize=5,
                       label=f"start ({len(starts)}, {runs} runs each)"),
-               Line2D([], [], color="white", marker="o", markeredgecolor="#555555",
-                      linewidth=0.9, markersize=4,
+               Line2D([], [], color="white", marker="o", markeredgecolor="black",
+                      linewidth=1.0, markersize=6, path_effects=stroke,
                       label=f"reached the goal ({reached}): path, end"),
-               Line2D([], [], color="#ff7f00", marker="x", linewidth=0.9, markersize=4,
+               Line2D([], [], color="#ff7f00", marker="X", markeredgecolor="black",
+                      linewidth=1.0, markersize=6, path_effects=stroke,
                       label=f"failed ({fails or 0}): path, end")] + handles
     _legend_below(ax, handles)
     return _save(plt, fig, path)

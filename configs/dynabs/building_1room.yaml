@@ -18,6 +18,7 @@ system:
     - [0, 0.024125]
   q: [0.9603538110237828, 1.326875]
   lump: 1
+  state_names: ["zone temperature [°C]", "radiator temperature [°C]"]
 domain:
   lower: [19.1, 36]
   upper: [22.9, 40]

@@ -22,6 +22,7 @@ system:
     - [0, 0, 0, 0.036187500000000004]
   q: [1.2290589322742014, 1.074849087958262, 0, 0]
   lump: 1
+  state_names: ["zone 1 temperature [°C]", "zone 2 temperature [°C]", "radiator 1 temperature [°C]", "radiator 2 temperature [°C]"]
 domain:
   lower: [17.9, 17.9, 37.4, 37.4]
   upper: [22.1, 22.1, 39.2, 39.2]

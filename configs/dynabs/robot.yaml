@@ -16,6 +16,7 @@ system:
     - [0.5]
     - [1]
   lump: 2
+  state_names: ["position [m]", "velocity [m/s]"]   # DynAbs gives no units: SI, tau = 1 s
 domain:
   lower: [-21, -21]
   upper: [21, 21]

@@ -22,6 +22,7 @@ system:
     - [0.33331, 0.0006835]
     - [-0.000685, 0.33324]
   lump: 2
+  state_names: ["x [km]", "y [km]", "vx [km/s]", "vy [km/s]"]   # relative to the target (SReachTools CWH)
 domain:
   lower: [-1, -1, -0.02, -0.02]
   upper: [1, 0, 0.02, 0.02]

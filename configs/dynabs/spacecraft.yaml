@@ -25,6 +25,7 @@ system:
     - [-0.00014584311628194088, 0.9999999893648925, 0]
     - [0, 0, 0.9999999973412231]
   lump: 2
+  state_names: ["x [km]", "y [km]", "z [km]", "vx [km/s]", "vy [km/s]", "vz [km/s]"]   # relative to the target (CWH; mu in km^3/s^2)
 domain:
   lower: [-3.4, -2, -2, -4, -4, -2]
   upper: [1, 16.4, 2, 4, 4, 2]

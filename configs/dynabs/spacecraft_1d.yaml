@@ -18,6 +18,7 @@ system:
     - [0.999999999113741]
     - [0.9999999973412231]
   lump: 2
+  state_names: ["z [km]", "vz [km/s]"]   # out of plane, relative to the target (CWH)
 domain:
   lower: [-2, -2]
   upper: [2, 2]

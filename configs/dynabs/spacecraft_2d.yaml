@@ -20,6 +20,7 @@ system:
     - [0.9999999973412231, 0.00014584311628194088]
     - [-0.00014584311628194088, 0.9999999893648925]
   lump: 2
+  state_names: ["x [km]", "y [km]", "vx [km/s]", "vy [km/s]"]   # relative to the target (CWH)
 domain:
   lower: [-4.6, -2, -4, -4]
   upper: [2.2, 21.2, 4, 4]

@@ -20,6 +20,7 @@ system:
     - [0, 0.5]
     - [0, 1]
   lump: 2
+  state_names: ["x [m]", "vx [m/s]", "y [m]", "vy [m/s]"]   # DynAbs gives no units: SI, tau = 1 s
 domain:
   lower: [-7, -3, -7, -3]
   upper: [7, 3, 7, 3]

@@ -27,6 +27,7 @@ system:
     - [0, 0, 0.5]
     - [0, 0, 1]
   lump: 2
+  state_names: ["x [m]", "vx [m/s]", "y [m]", "vy [m/s]", "z [m]", "vz [m/s]"]   # DynAbs gives no units: SI, tau = 1 s
 domain:
   lower: [-15, -2.25, -9, -2.25, -7, -2.25]
   upper: [15, 2.25, 9, 2.25, 7, 2.25]

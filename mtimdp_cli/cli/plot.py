@@ -28,26 +28,32 @@ FORMATS = ("png", "svg", "pdf")
                    "generator).")
 @click.option("--k", "k", type=click.IntRange(min=0), default=0, show_default=True,
               help="Step of the heatmap's bound (the bound of the remaining K - k steps).")
-@click.option("--slice", "slice_", default=None, metavar="V3,V4,...",
-              help="For 3-D and more: the values of x3, x4, ... the maps slice through "
-                   "(default: the middle cell of each).")
+@click.option("--axes", "axes", default=None, metavar="I,J",
+              help="The two state axes the maps show, counted from 1 (default 1,2; e.g. 1,3 "
+                   "for the positions x, y of a UAV); the others are sliced (--slice).")
+@click.option("--slice", "slice_", default=None, metavar="V,W,...",
+              help="For 3-D and more: the values of the axes not shown (x3, x4, ... by "
+                   "default), in order, that the maps slice through (default: the middle cell "
+                   "of each).")
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="png", show_default=True,
               help="File format (the files' extension).")
 @common_options
 def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | None,
-             noise: str | None, k: int, slice_: str | None, fmt: str, quiet: bool,
-             as_json: bool) -> None:
+             noise: str | None, k: int, axes: str | None, slice_: str | None, fmt: str,
+             quiet: bool, as_json: bool) -> None:
     """Draw FOLDER's controller: heatmap (certified lower bound per cell at step --k), gap
     (optimistic bound and gap to the certified one), partition (goal, unsafe, cells without
     action), for 2-D states trajectories (closed-loop samples over the heatmap), and, after
     `mtimdp simulate`, empirical (each start's rate against its certified bound). Goal and
-    unsafe cells are outlined; axis names come from the config's system.state_names.
+    unsafe cells are outlined, a temporal task's regions drawn as named boxes; axis names come
+    from the config's system.state_names; --axes chooses the two axes shown.
     Needs matplotlib: pip install 'mtimdp-cli[plot]'.
     """
     from ..output import atomic_files, read_json
     from ..pipeline import SIMULATION_FILE, load_controller, load_run_config, simulation_noise
     from ..plot import (
         View,
+        parse_axes,
         plot_empirical,
         plot_gap,
         plot_heatmap,
@@ -63,7 +69,12 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     ctl = load_controller(folder)
     out = out or folder
     starts = parse_x0(x0, ctl.ndim) if x0 else None
-    fixed = parse_x0((slice_,), ctl.ndim - 2)[0] if slice_ and ctl.ndim > 2 else None
+    shown = parse_axes(axes, ctl.ndim) if axes is not None else None
+    try:
+        fixed = parse_x0((slice_,), ctl.ndim - 2)[0] if slice_ and ctl.ndim > 2 else None
+    except MtimdpError as exc:  # parse_x0 speaks of --x0 and the state's dimension
+        raise MtimdpError(str(exc).replace("--x0", "--slice", 1).replace(
+            "(the state dimension)", "(the axes not shown)")) from None
     if k and ctl.stationary:
         raise MtimdpError(f"--k {k}: a stationary (infinite-horizon) controller has one bound")
     if k and k > ctl.horizon:
@@ -75,7 +86,7 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
         cfg = load_run_config(folder, ctl)
     except MtimdpError as exc:
         warnings.append(f"no axis names, no trajectories: {exc}")
-    view = View(names=cfg.state_names if cfg is not None else None, fixed=fixed)
+    view = View(names=cfg.state_names if cfg is not None else None, fixed=fixed, axes=shown)
     if ctl.ndim == 2 and cfg is not None:
         try:
             source = noise_source(cfg, simulation_noise(cfg, noise) or "config")
