@@ -105,7 +105,7 @@ def export_prism(imdp: IMDP, folder: str | Path, name: str, horizon: int, *,
         the ``.sta`` then gives every state its cell coordinates ``(cell1,...,celln)``, -1 for
         the sink and the intermediate states (see :func:`write_sta`).
     progress : bool
-        A progress bar of the ``.tra`` file on stderr (bytes written).
+        A progress bar of the ``.tra`` file on stderr (lines written).
 
     Returns
     -------
