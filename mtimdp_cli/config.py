@@ -338,13 +338,71 @@ def read_config_file(path: str | Path) -> Any:
         raise ConfigError("file", "a UTF-8 text file", Text(f"byte 0x{data[exc.start]:02x} at "
                           f"offset {exc.start}"), source=src) from None
     try:
-        raw = yaml.safe_load(text)
+        raw = load_yaml(text)
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f"line {line + 1}" if line is not None else "the file"
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError("yaml", f"valid YAML ({where})", Text(problem), source=src) from None
+    except YamlLimitError as exc:
+        raise ConfigError("yaml", exc.allowed, Text(exc.got), source=src) from None
     return raw
+
+
+#: Deepest nesting of collections in a YAML config (the deepest key of the tables is 5 levels
+#: down: spec.dfa.transitions[i].guard) and most nodes once aliases are expanded: a deeply nested
+#: document or an alias bomb is refused from its events, before anything is built.
+YAML_MAX_DEPTH = 100
+YAML_MAX_NODES = 1_000_000
+
+
+class YamlLimitError(ValueError):
+    """A YAML text beyond :data:`YAML_MAX_DEPTH` / :data:`YAML_MAX_NODES` (or with an alias to
+    a node that contains it); ``allowed`` and ``got`` say so in a ConfigError's words."""
+
+    def __init__(self, allowed: str, got: str):
+        self.allowed, self.got = allowed, got
+        super().__init__(f"expected {allowed}, got {got}")
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)`` once the text's events show it small enough: nested at most
+    :data:`YAML_MAX_DEPTH` levels, at most :data:`YAML_MAX_NODES` nodes with every alias
+    expanded (an alias counts the nodes of its anchor), no alias inside its own anchor.
+
+    Raises ``yaml.YAMLError`` (malformed) or :class:`YamlLimitError`.
+    """
+    count = 0
+    size: dict[str, int] = {}  # anchor -> nodes of its node, aliases expanded
+    open_: list[tuple[str | None, int]] = []  # (anchor, count before) of the open collections
+    for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(ev, yaml.AliasEvent):
+            if ev.anchor in (a for a, _ in open_):
+                raise YamlLimitError("no alias inside its own anchor",
+                                     f"*{ev.anchor} at line {ev.start_mark.line + 1}")
+            count += size.get(ev.anchor, 1)
+        elif isinstance(ev, yaml.ScalarEvent):
+            count += 1
+            if ev.anchor is not None:
+                size[ev.anchor] = 1
+        elif isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            open_.append((ev.anchor, count))
+            count += 1
+            if len(open_) > YAML_MAX_DEPTH:
+                raise YamlLimitError(f"at most {YAML_MAX_DEPTH} levels of nesting",
+                                     f"more at line {ev.start_mark.line + 1}")
+        elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            anchor, before = open_.pop()
+            if anchor is not None:
+                size[anchor] = count - before
+        if count > YAML_MAX_NODES:
+            raise YamlLimitError(f"at most {YAML_MAX_NODES} values with aliases expanded",
+                                 f"more by line {ev.start_mark.line + 1}")
+    try:
+        return yaml.safe_load(text)
+    except RecursionError:  # not expected after the depth check: still one line
+        raise YamlLimitError(f"at most {YAML_MAX_DEPTH} levels of nesting",
+                             "nesting beyond Python's recursion limit") from None
 
 
 def default_name(path: Path) -> str:
@@ -530,7 +588,7 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
     """Resolve ``system.lump`` (auto: smallest T <= n with B_T of full row rank) and check that
     B_T has full row rank. A singular A^T is fine: the cells' images are then flat, which the
     cover test of :mod:`enabled_actions` decides exactly (``_point_axes_cover``)."""
-    from .lumping import auto_lump, lumped_matrices, row_rank
+    from .lumping import MAX_LUMP_PER_AXIS, auto_lump, lumped_matrices, row_rank
 
     n, m = B.shape
     if lump == "auto":
@@ -542,6 +600,10 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
                                                            f"{n}: (A, B) is not controllable"))
     else:
         T = int(lump)
+        if T > MAX_LUMP_PER_AXIS * n:  # B_T has T m columns: every cover test grows with them
+            raise v.error("system.lump", f"an integer >= 1, <= {MAX_LUMP_PER_AXIS} n = "
+                          f"{MAX_LUMP_PER_AXIS * n} (B_T = [A^(T-1) B, ..., B] has T m columns, "
+                          "and the build's cover tests grow with them) or auto", T)
         A_T, B_T, _ = lumped_matrices(A, B, np.zeros(n), T)
         rank = row_rank(B_T)
         if rank < n:

@@ -23,6 +23,7 @@ without a choice keep value 0 unless they are goal states.
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,6 +164,10 @@ class IMDP:
                 raise ModelError(f"{name} has shape {arr.shape}, expected ({size},)")
         if C and (self.choice_row.min() < 0 or self.choice_row.max() >= R):
             raise ModelError("choice_row points outside the row pool")
+        if self.sub_ptr is not None:  # before anything indexes with them
+            problem = self._sub_structure_error()
+            if problem is not None:
+                raise ModelError(problem)
         with ThreadPoolExecutor(1) as pool:
             # Compiled (large models): the hull pass runs beside the entry pass when the
             # sub-region structure it indexes with is sound; errors are raised in order below.
@@ -426,8 +431,42 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
                 if zlib.crc32(memoryview(out[name]).cast("B"), zlib.crc32(header)) != recorded:
                     raise ModelError(f"{path}: {name} is damaged (CRC-32 mismatch)")
             return out
-    with np.load(path, allow_pickle=False) as data:
-        return {name: data[name] for name in data.files if name != CHECKSUM}
+    _check_members(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {name: data[name] for name in data.files if name != CHECKSUM}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise ModelError(f"{path}: not a model file ({exc})") from None
+
+
+def _check_members(path: Path) -> None:
+    """Refuse, before ``np.load`` allocates anything, a member that is not a ``.npy`` array of
+    plain values or whose header claims more elements than the member holds."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                name = info.filename.removesuffix(".npy")
+                with zf.open(info) as fh:
+                    try:
+                        version = np.lib.format.read_magic(fh)
+                        read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                       else np.lib.format.read_array_header_2_0)
+                        shape, _, dtype = read_header(fh)
+                    except ValueError as exc:
+                        raise ModelError(f"{path}: {name} is not a .npy array ({exc})") from None
+                    if dtype.hasobject:
+                        raise ModelError(f"{path}: {name} is an array of Python objects (not a "
+                                         "model file of mtimdp)")
+                    header = fh.tell()
+                count = math.prod(shape)
+                if header + count * dtype.itemsize != info.file_size:
+                    raise ModelError(f"{path}: {name}: header says {count} elements of "
+                                     f"{dtype.itemsize} bytes, the member holds "
+                                     f"{info.file_size - header} bytes")
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise ModelError(f"{path}: not a model file ({exc})") from None
 
 
 def _read_member(fh, info) -> tuple[np.ndarray, bytes] | None:
@@ -450,7 +489,7 @@ def _read_member(fh, info) -> tuple[np.ndarray, bytes] | None:
     if dtype.hasobject or fortran or len(shape) > 1:
         return None
     end = fh.tell()
-    count = int(np.prod(shape))
+    count = math.prod(shape)  # Python integers: a huge shape cannot wrap around
     if end - start + count * dtype.itemsize != info.file_size:
         return None
     body = np.fromfile(fh, dtype=dtype, count=count)

@@ -24,6 +24,10 @@ from .system import LinearSystem
 #: B_T counts as full row rank when its n-th singular value is above this fraction of its
 #: largest (the same threshold as the invertibility check of a square B).
 RANK_RTOL = 1e-12
+#: Longest lump accepted (configs and controller files), per state axis: T <= MAX_LUMP_PER_AXIS n.
+#: auto never needs more than n; B_T has T m columns and every cover test of a build grows with
+#: them (the double integrator builds in seconds at T = 4, in a minute at T = 5).
+MAX_LUMP_PER_AXIS = 2
 
 
 def powers(A: np.ndarray, T: int) -> np.ndarray:

@@ -39,8 +39,10 @@ from . import batch, pipeline
 from .budget import Budget as MemoryBudget
 from .config import (
     OVERRIDE_SOURCE,
+    YamlLimitError,
     apply_overrides,
     default_name,
+    load_yaml,
     override_field,
     parse_config,
     read_config_file,
@@ -125,12 +127,19 @@ def parse_set(text: str) -> Axis:
         if not m or lo > hi or step < 1:
             raise SweepError(key, "a range A..B or A..B:STEP of integers, A <= B, STEP >= 1",
                              values, source=OVERRIDE_SOURCE)
+        count = (hi - lo) // step + 1
+        if count > MAX_POINTS:  # refused before a value is made
+            raise SweepError(key, f"a range of at most {MAX_POINTS} values", Text(
+                f"{values} ({_count(count)} values)"), source=OVERRIDE_SOURCE)
         return Axis(key, tuple(range(lo, hi + 1, step)))
     try:
-        parsed = yaml.safe_load(values)
+        parsed = load_yaml(values)
     except yaml.YAMLError:
         raise SweepError(key, "a YAML value or list [a, b, ...]", values,
                          source=OVERRIDE_SOURCE) from None
+    except YamlLimitError as exc:
+        raise SweepError(key, f"a YAML value or list [a, b, ...] ({exc.allowed})",
+                         Text(exc.got), source=OVERRIDE_SOURCE) from None
     if f.kind not in ("str", "token", "choice"):
         parsed = _numbers(parsed)
     if isinstance(parsed, list):
@@ -141,7 +150,8 @@ def parse_set(text: str) -> Axis:
 
 
 def parse_sets(texts: Sequence[str]) -> list[Axis]:
-    """:func:`parse_set` for every ``--set``; a key may appear once."""
+    """:func:`parse_set` for every ``--set``; a key may appear once, and the grid has at most
+    :data:`MAX_POINTS` points."""
     axes = [parse_set(t) for t in texts]
     seen: set[str] = set()
     for a in axes:
@@ -149,7 +159,25 @@ def parse_sets(texts: Sequence[str]) -> list[Axis]:
             raise SweepError(a.key, "each key in one --set (list all its values there)",
                              Text("given twice"), source=OVERRIDE_SOURCE)
         seen.add(a.key)
+    check_points(axes)
     return axes
+
+
+#: Most grid points of a sweep (each is validated before anything runs, then built and solved).
+MAX_POINTS = 1000
+
+
+def check_points(axes: Sequence[Axis]) -> None:
+    """Refuse, before any point is made, a grid of more than :data:`MAX_POINTS` points."""
+    count = math.prod(len(a.values) for a in axes)
+    if count > MAX_POINTS:
+        raise SweepError("--set", f"a grid of at most {MAX_POINTS} points", Text(
+            f"{_count(count)} points = " + " x ".join(str(len(a.values)) for a in axes)),
+            source="sweep")
+
+
+def _count(n: int) -> str:
+    return str(n) if n < 10**9 else f"{n:.3g}"
 
 
 def _numbers(x: Any) -> Any:
@@ -386,6 +414,13 @@ class Budget:
     memory_mb: float | None = None
     memory_checks: bool = True
 
+    def __post_init__(self) -> None:
+        for name, value, what in (("--budget", self.seconds, "seconds"),
+                                  ("--max-memory", self.memory_mb, "MiB")):
+            if value is not None and not (isinstance(value, (int, float)) and
+                                          math.isfinite(value) and value > 0):
+                raise SweepError(name, f"a finite number of {what} > 0", value, source="sweep")
+
     def __bool__(self) -> bool:
         return self.seconds is not None or self.memory_mb is not None
 
@@ -525,6 +560,7 @@ def check_options(axes: Sequence[Axis], best: str | None,
                   plots: Sequence[tuple[str, str]]) -> None:
     """Raise :class:`SweepError` for an unknown metric or a plot against an unswept key, and
     when matplotlib is missing for a plot (before anything runs)."""
+    check_points(axes)
     keys = [a.key for a in axes]
     for metric, key in plots:
         _check_metric("--plot", metric)

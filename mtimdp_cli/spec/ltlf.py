@@ -16,15 +16,39 @@ absorption), of ``X g`` / ``N g`` literals over sub-formulas ``g``. Reading a le
 every literal's formula through that letter; a state accepts (the trace may end here) iff one
 clause has weak-next literals only. The reachable states over every letter ``2^atoms`` form the
 DFA, which is then minimized (Moore's partition refinement) and numbered in breadth-first order.
+
+Hostile input is refused before it can exhaust the stack or the machine: a formula of more than
+:data:`MAX_LENGTH` characters, nested deeper than :data:`MAX_DEPTH` levels (parentheses, or
+operators inside operators) or of more than :data:`MAX_SIZE` nodes once ``F``, ``G``, ``W``,
+``->`` and ``<->`` are expanded, is a :class:`FormulaError`; a translation over more than
+:data:`MAX_ATOMS` atoms, to more than :data:`MAX_STATES` states or of more than :data:`MAX_WORK`
+elementary steps (e.g. ``F r1 & ... & F r12``: 2^12 states x 2^12 letters) a ``ValueError``.
 """
 
 from __future__ import annotations
 
 import re
+from collections import deque
 from dataclasses import dataclass
 from itertools import product as _product
 
 import numpy as np
+
+#: Longest formula text accepted (characters).
+MAX_LENGTH = 10000
+#: Deepest nesting accepted: brackets, or operators inside operators (the parser and every walk
+#: of the tree recurse once per level).
+MAX_DEPTH = 100
+#: Most nodes of a parsed formula (its tree with ``F``, ``G``, ``W``, ``->``, ``<->`` expanded).
+MAX_SIZE = 10000
+#: Most atoms of an automaton: its letters are the 2^atoms valuations.
+MAX_ATOMS = 16
+#: Most states of an automaton (translated, or given explicitly).
+MAX_STATES = 1000
+#: Most entries of an automaton's transition table (states x 2^atoms letters).
+MAX_TABLE = 1 << 20
+#: Most elementary steps of one translation (progressions and clause comparisons), a few seconds.
+MAX_WORK = 1_000_000
 
 #: Operator letters (not usable as region names).
 KEYWORDS = frozenset({"U", "R", "W", "X", "N", "F", "G", "true", "false"})
@@ -33,11 +57,12 @@ _TOKEN = re.compile(r"\s*(?:(<->|<=>|->|=>|&&|\|\||[!~&|()])|([A-Za-z_][A-Za-z0-
 
 
 class FormulaError(ValueError):
-    """A malformed formula; ``pos`` is the 0-based character position of the problem."""
+    """A malformed formula; ``pos`` is the 0-based character position of the problem (None: the
+    formula as a whole, e.g. too long)."""
 
-    def __init__(self, text: str, pos: int, what: str):
+    def __init__(self, text: str, pos: int | None, what: str):
         self.text, self.pos, self.what = text, pos, what
-        super().__init__(f"{what} at position {pos}")
+        super().__init__(what if pos is None else f"{what} at position {pos}")
 
 
 # AST: ("true",), ("false",), ("ap", name), ("not", f), ("and", a, b), ("or", a, b),
@@ -46,7 +71,11 @@ TRUE, FALSE = ("true",), ("false",)
 
 
 def parse(text: str) -> tuple:
-    """Parse an LTLf formula; raises :class:`FormulaError` with the position of the problem."""
+    """Parse an LTLf formula; raises :class:`FormulaError` with the position of the problem
+    (also for a formula longer than :data:`MAX_LENGTH`, deeper than :data:`MAX_DEPTH` or larger
+    than :data:`MAX_SIZE`)."""
+    if len(text) > MAX_LENGTH:
+        raise FormulaError(text, None, f"longer than {MAX_LENGTH} characters")
     tokens: list[tuple[str, int]] = []
     pos = 0
     while pos < len(text):
@@ -59,6 +88,11 @@ def parse(text: str) -> tuple:
         tok = m.group(1) or m.group(2)
         tokens.append((tok, m.start(1) if m.group(1) else m.start(2)))
         pos = m.end()
+    depth = 0
+    for tok, at in tokens:  # brackets first: the parser recurses at each one
+        depth += (tok == "(") - (tok == ")")
+        if depth > MAX_DEPTH:
+            raise FormulaError(text, at, f"nested deeper than {MAX_DEPTH} levels")
     p = _Parser(text, tokens)
     f = p.iff()
     if p.i < len(tokens):
@@ -68,8 +102,32 @@ def parse(text: str) -> tuple:
 
 
 class _Parser:
+    """Recursive descent; every recursion (brackets, prefix operators, right-associative ones)
+    and every node built is checked against MAX_DEPTH (and the tree against MAX_SIZE), so
+    neither the parse nor a later walk of the tree can exhaust the stack."""
+
     def __init__(self, text: str, tokens: list[tuple[str, int]]):
         self.text, self.tokens, self.i = text, tokens, 0
+        self.level = 0
+        self._shape: dict[int, tuple[int, int, tuple]] = {}  # id -> (depth, size, node)
+
+    def nested(self, at: int):
+        """Enter one level of recursion (a context manager), refused beyond MAX_DEPTH."""
+        return _Level(self, at)
+
+    def node(self, built: tuple, at: int) -> tuple:
+        """Record the depth and size of a new node, refusing it beyond MAX_DEPTH / MAX_SIZE."""
+        depth, size = 1, 1
+        for c in built[1:]:
+            if isinstance(c, tuple):
+                d, z, _ = self._shape.get(id(c), (1, 1, c))
+                depth, size = max(depth, d + 1), size + z
+        if depth > MAX_DEPTH:
+            raise FormulaError(self.text, at, f"nested deeper than {MAX_DEPTH} levels")
+        if size > MAX_SIZE:
+            raise FormulaError(self.text, at, f"more than {MAX_SIZE} nodes once expanded")
+        self._shape[id(built)] = (depth, size, built)  # keeps the node alive: ids stay unique
+        return built
 
     def peek(self) -> str | None:
         return self.tokens[self.i][0] if self.i < len(self.tokens) else None
@@ -83,55 +141,59 @@ class _Parser:
     def iff(self) -> tuple:
         a = self.implies()
         while self.peek() in ("<->", "<=>"):
-            self.take()
+            _, at = self.take()
             b = self.implies()
-            a = ("or", ("and", a, b), ("and", ("not", a), ("not", b)))
+            n = self.node
+            a = n(("or", n(("and", a, b), at), n(("and", n(("not", a), at), n(("not", b), at)),
+                                                  at)), at)
         return a
 
     def implies(self) -> tuple:
         a = self.disj()
         if self.peek() in ("->", "=>"):
-            self.take()
-            return ("or", ("not", a), self.implies())
+            _, at = self.take()
+            with self.nested(at):
+                b = self.implies()
+            return self.node(("or", self.node(("not", a), at), b), at)
         return a
 
     def disj(self) -> tuple:
         a = self.conj()
         while self.peek() in ("|", "||"):
-            self.take()
-            a = ("or", a, self.conj())
+            _, at = self.take()
+            a = self.node(("or", a, self.conj()), at)
         return a
 
     def conj(self) -> tuple:
         a = self.binary()
         while self.peek() in ("&", "&&"):
-            self.take()
-            a = ("and", a, self.binary())
+            _, at = self.take()
+            a = self.node(("and", a, self.binary()), at)
         return a
 
     def binary(self) -> tuple:
         a = self.unary()
         op = self.peek()
         if op in ("U", "R", "W"):
-            self.take()
-            b = self.binary()
+            _, at = self.take()
+            with self.nested(at):
+                b = self.binary()
             if op == "W":  # a W b == b R (b | a)
-                return ("R", b, ("or", b, a))
-            return (op, a, b)
+                return self.node(("R", b, self.node(("or", b, a), at)), at)
+            return self.node((op, a, b), at)
         return a
 
     def unary(self) -> tuple:
         tok, at = self.take()
-        if tok in ("!", "~"):
-            return ("not", self.unary())
-        if tok in ("X", "N"):
-            return (tok, self.unary())
-        if tok == "F":
-            return ("U", TRUE, self.unary())
-        if tok == "G":
-            return ("R", FALSE, self.unary())
+        if tok in ("!", "~", "X", "N", "F", "G"):
+            with self.nested(at):
+                f = self.unary()
+            built = {"F": ("U", TRUE, f), "G": ("R", FALSE, f)}.get(
+                tok, ("not" if tok in ("!", "~") else tok, f))
+            return self.node(built, at)
         if tok == "(":
-            f = self.iff()
+            with self.nested(at):
+                f = self.iff()
             close, where = (self.tokens[self.i] if self.i < len(self.tokens)
                             else (None, len(self.text)))
             if close != ")":
@@ -145,6 +207,21 @@ class _Parser:
         if tok in KEYWORDS or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", tok):
             raise FormulaError(self.text, at, f"expected a region name or '(', got {tok!r}")
         return ("ap", tok)
+
+
+class _Level:
+    """One level of the parser's recursion (see :meth:`_Parser.nested`)."""
+
+    def __init__(self, parser: _Parser, at: int):
+        self.parser, self.at = parser, at
+
+    def __enter__(self) -> None:
+        self.parser.level += 1
+        if self.parser.level > MAX_DEPTH:
+            raise FormulaError(self.parser.text, self.at, f"nested deeper than {MAX_DEPTH} levels")
+
+    def __exit__(self, *exc: object) -> None:
+        self.parser.level -= 1
 
 
 def atoms(f: tuple) -> list[str]:
@@ -224,12 +301,18 @@ _TOP = frozenset({frozenset()})
 _BOT: frozenset = frozenset()
 
 
+#: Elementary steps of the translation under way (progressions, clause comparisons): what
+#: :func:`to_dfa` holds against MAX_WORK.
+_WORK = [0]
+
+
 def _absorb(clauses: set) -> frozenset:
     cl = sorted(clauses, key=len)
     keep: list[frozenset] = []
     for c in cl:
         if not any(k <= c for k in keep):
             keep.append(c)
+    _WORK[0] += len(cl) * (len(keep) + 1)
     return frozenset(keep)
 
 
@@ -243,6 +326,7 @@ def _and(a: frozenset, b: frozenset) -> frozenset:
 
 def _prog(f: tuple, letter: frozenset) -> frozenset:
     """What ``f`` (NNF) at the current position leaves for the rest, after reading ``letter``."""
+    _WORK[0] += 1
     op = f[0]
     if op == "true":
         return _TOP
@@ -339,44 +423,87 @@ class DFA:
 def minimize(delta: np.ndarray, accepting: np.ndarray, initial: int
              ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """Moore minimization of the reachable part; states renumbered breadth-first from the
-    initial one. Returns ``(delta, accepting, initial=0, old_state_of_each_new_state)``."""
+    initial one. Returns ``(delta, accepting, initial=0, old_state_of_each_new_state)``.
+
+    Each round is O(states x letters) array work (rows classed by a hash, checked exactly), so
+    a chain of :data:`MAX_STATES` states takes that many cheap rounds."""
     Q, L = delta.shape
     reach = np.zeros(Q, bool)
-    frontier = [initial]
+    frontier = np.array([initial], np.int64)
     reach[initial] = True
-    while frontier:
+    while len(frontier):
         nxt = np.unique(delta[frontier].ravel())
-        frontier = [int(s) for s in nxt if not reach[s]]
+        frontier = nxt[~reach[nxt]]
         reach[frontier] = True
-    cls = accepting.astype(np.int64)
-    while True:
-        sig = np.concatenate([cls[:, None], cls[delta]], axis=1)
-        _, new = np.unique(sig[reach], axis=0, return_inverse=True)
-        full = np.full(Q, -1, np.int64)
-        full[reach] = new.ravel()
-        n_old = len(np.unique(cls[reach]))
-        cls = np.where(reach, full, 0)
-        if len(np.unique(new)) == n_old:
-            break
-    # breadth-first numbering of the classes from the initial state's class
+    cls = _moore(delta, reach, accepting, exact=False)
+    if not _stable(delta, reach, accepting, cls):  # a hash collision merged states: redo
+        cls = _moore(delta, reach, accepting, exact=True)
+    # breadth-first numbering of the classes from the initial state's class: a state is
+    # queued only when its class is not numbered yet (first occurrence per row), which numbers
+    # the classes exactly as queueing every successor would
     order: list[int] = []
     rep: dict[int, int] = {}
-    queue = [initial]
+    seen = np.zeros(int(cls.max()) + 1, bool)
+    queue = deque([initial])
     while queue:
-        s = queue.pop(0)
+        s = queue.popleft()
         c = int(cls[s])
-        if c in rep:
+        if seen[c]:
             continue
+        seen[c] = True
         rep[c] = s
         order.append(c)
-        queue.extend(int(t) for t in delta[s])
-    num = {c: i for i, c in enumerate(order)}
+        row = delta[s]
+        fresh = row[~seen[cls[row]]]
+        if len(fresh):
+            _, first = np.unique(cls[fresh], return_index=True)
+            queue.extend(fresh[np.sort(first)].tolist())
+    num = np.full(len(seen), -1, np.int64)
+    num[order] = np.arange(len(order))
     reps = np.array([rep[c] for c in order], np.int64)
-    new_delta = np.array([[num[int(cls[t])] for t in delta[s]] for s in reps], np.int64)
+    new_delta = num[cls[delta[reps]]]
     return new_delta.reshape(len(reps), L), accepting[reps].copy(), 0, reps
 
 
-def to_dfa(f: tuple, atom_names: list[str] | None = None, max_states: int = 10000) -> DFA:
+def _moore(delta: np.ndarray, reach: np.ndarray, accepting: np.ndarray, exact: bool
+           ) -> np.ndarray:
+    """Moore's partition refinement of the reachable states: (Q,) class per state (0 for the
+    unreachable ones). ``exact=False`` classes each round's signatures (own class, successors'
+    classes) by a hash, random odd weights mod 2^64, one pass over the table: never finer than
+    the exact rounds, so the result is the minimal partition whenever it is stable (checked by
+    :func:`_stable`)."""
+    dr = delta[reach]
+    weights = np.random.default_rng(0x5EED).integers(1, 1 << 62, dr.shape[1] + 1,
+                                                     dtype=np.uint64) * np.uint64(2) + np.uint64(1)
+    cls = accepting.astype(np.int64)
+    while True:
+        if exact:
+            sig = np.concatenate([cls[reach, None], cls[dr]], axis=1)
+            new = np.unique(sig, axis=0, return_inverse=True)[1].ravel()
+        else:
+            cu = cls.astype(np.uint64)
+            h = cu[dr] @ weights[1:] + cu[reach] * weights[0]
+            new = np.unique(h, return_inverse=True)[1].ravel()
+        n_old = len(np.unique(cls[reach]))
+        cls = np.zeros(len(cls), np.int64)
+        cls[reach] = new
+        if int(new.max()) + 1 == n_old:
+            return cls
+
+
+def _stable(delta: np.ndarray, reach: np.ndarray, accepting: np.ndarray, cls: np.ndarray
+            ) -> bool:
+    """Whether the classes ``cls`` of the reachable states respect acceptance and the
+    transitions (every state moves like the first state of its class)."""
+    r = np.flatnonzero(reach)
+    first = np.full(int(cls.max()) + 1, -1, np.int64)
+    first[cls[r][::-1]] = r[::-1]
+    rep = first[cls[r]]
+    return bool(np.array_equal(accepting[r], accepting[rep])
+                and np.array_equal(cls[delta[r]], cls[delta[rep]]))
+
+
+def to_dfa(f: tuple, atom_names: list[str] | None = None, max_states: int = MAX_STATES) -> DFA:
     """Translate a parsed formula to a minimal complete DFA over ``2^atoms``.
 
     Parameters
@@ -384,23 +511,39 @@ def to_dfa(f: tuple, atom_names: list[str] | None = None, max_states: int = 1000
     f : AST from :func:`parse`.
     atom_names : the alphabet's atoms (default: the formula's own, sorted).
     max_states : give up (ValueError) beyond this many obligation states.
+
+    Raises
+    ------
+    ValueError
+        More than :data:`MAX_ATOMS` atoms (refused before any letter is made), more than
+        ``max_states`` states or :data:`MAX_TABLE` table entries, more than :data:`MAX_WORK`
+        elementary steps: the message says which.
     """
     names = tuple(atom_names if atom_names is not None else atoms(f))
-    letters = [frozenset(a for i, a in enumerate(names) if (l >> i) & 1)
-               for l in range(1 << len(names))]
+    if len(names) > MAX_ATOMS:
+        raise ValueError(f"{len(names)} regions, more than {MAX_ATOMS} (an automaton reads "
+                         f"2^{len(names)} valuations of them)")
+    L = 1 << len(names)
+    cap = min(max_states, MAX_TABLE // L)
+    letters = [frozenset(a for i, a in enumerate(names) if (l >> i) & 1) for l in range(L)]
     g = nnf(f)
     start = frozenset({frozenset({("X", g)})})
     index = {start: 0}
     states = [start]
     rows: list[list[int]] = []
     i = 0
+    _WORK[0] = 0
     while i < len(states):
         row = []
         for letter in letters:
             t = _step(states[i], letter)
+            if _WORK[0] > MAX_WORK:
+                raise ValueError(f"more than {MAX_WORK:.2g} steps to translate ({len(states)} "
+                                 f"states so far x {L} valuations)")
             if t not in index:
-                if len(states) >= max_states:
-                    raise ValueError(f"more than {max_states} automaton states")
+                if len(states) >= cap:
+                    raise ValueError(f"more than {cap} automaton states" + (
+                        "" if cap == max_states else f" over {L} valuations"))
                 index[t] = len(states)
                 states.append(t)
             row.append(index[t])

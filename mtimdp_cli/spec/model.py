@@ -22,7 +22,17 @@ from typing import Any
 import numpy as np
 
 from ..errors import Text
-from .ltlf import DFA, FormulaError, atoms, minimize, parse, to_dfa
+from .ltlf import (
+    DFA,
+    MAX_ATOMS,
+    MAX_STATES,
+    MAX_TABLE,
+    FormulaError,
+    atoms,
+    minimize,
+    parse,
+    to_dfa,
+)
 
 TYPES = ("reach_avoid", "reach", "safety", "temporal")
 DEFAULT_TOLERANCE = 1e-6
@@ -120,8 +130,8 @@ def make_spec(v: Any, values: dict, horizon: Any, goal_given: bool, goal: np.nda
             f = parse(text)
         except FormulaError as exc:
             raise v.error("spec.ltlf", "an LTLf formula over the region names",
-                          Text(f"{text!r}: {exc.what} at position {exc.pos} "
-                               f"(here: {text[:exc.pos]!r} ^ {text[exc.pos:]!r})")) from None
+                          _problem(text, exc, f" (here: {text[:exc.pos]!r} ^ "
+                                   f"{text[exc.pos:]!r})")) from None
         unknown = [a for a in atoms(f) if a not in regions]
         if unknown:
             raise v.error("spec.ltlf", "region names from spec.regions (" + ", ".join(names)
@@ -158,6 +168,9 @@ def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:
     if not isinstance(states, list) or not states or \
             not all(isinstance(s, str) and s for s in states) or len(set(states)) != len(states):
         raise v.error(f"{key}.states", "a list of distinct state names", states)
+    if len(states) > MAX_STATES:
+        raise v.error(f"{key}.states", f"at most {MAX_STATES} states",
+                      Text(f"{len(states)} states"))
     index = {s: i for i, s in enumerate(states)}
     if raw["initial"] not in index:
         raise v.error(f"{key}.initial", "one of the states (" + ", ".join(states) + ")",
@@ -168,6 +181,9 @@ def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:
     trans = raw["transitions"]
     if not isinstance(trans, list):
         raise v.error(f"{key}.transitions", "a list of {from, to, guard}", trans)
+    if len(trans) > MAX_TABLE:
+        raise v.error(f"{key}.transitions", f"at most {MAX_TABLE} transitions",
+                      Text(f"{len(trans)} transitions"))
     used: set[str] = set()
     parsed = []
     for i, t in enumerate(trans):
@@ -186,7 +202,7 @@ def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:
             g = parse(guard)
         except FormulaError as exc:
             raise v.error(f"{where}.guard", "a boolean formula over region names",
-                          Text(f"{guard!r}: {exc.what} at position {exc.pos}")) from None
+                          _problem(guard, exc)) from None
         if _temporal(g):
             raise v.error(f"{where}.guard", "a boolean formula (no temporal operator)",
                           Text(repr(guard)))
@@ -198,18 +214,34 @@ def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:
         used.update(atoms(g))
         parsed.append((index[t["from"]], index[t["to"]], g))
     names = tuple(sorted(used))
+    if len(names) > MAX_ATOMS:  # refused before any of the 2^atoms letters is made
+        raise v.error(f"{key}.transitions", f"guards over at most {MAX_ATOMS} regions (the "
+                      "automaton reads every valuation of them)",
+                      Text(f"{len(names)} regions, 2^{len(names)} valuations"))
     L = 1 << len(names)
+    work = L * sum(_size(g) for _, _, g in parsed)
+    if len(states) * L > MAX_TABLE or work > GUARD_WORK:
+        raise v.error(key, f"an automaton of at most {MAX_TABLE} table entries (states x "
+                      f"2^regions) and guards of at most {GUARD_WORK:.3g} evaluations",
+                      Text(f"{len(states)} states x {L} valuations, {work:.3g} evaluations"))
     delta = np.full((len(states), L), -1, np.int64)
-    for letter in range(L):
-        true = {a for b, a in enumerate(names) if (letter >> b) & 1}
-        for src, dst, g in parsed:
-            if _eval(g, true):
-                if delta[src, letter] >= 0 and delta[src, letter] != dst:
-                    raise v.error(f"{key}.transitions", "a deterministic automaton (one "
-                                  "successor per state and valuation)",
-                                  Text(f"state {states[src]} on {_show(names, letter)} goes to "
-                                       f"{states[delta[src, letter]]} and {states[dst]}"))
-                delta[src, letter] = dst
+    letters = np.arange(L)
+    bits = {a: (letters >> b) & 1 == 1 for b, a in enumerate(names)}
+    clash = None  # (letter, state, successor so far, other successor): the first, by letter
+    for src, dst, g in parsed:  # every valuation at once; the same first clash as one by one
+        row = delta[src]
+        hit = _eval_all(g, bits, L)
+        bad = hit & (row >= 0) & (row != dst)
+        if bad.any() and (clash is None or int(np.argmax(bad)) < clash[0]):
+            letter = int(np.argmax(bad))
+            clash = (letter, src, int(row[letter]), dst)
+        row[hit & (row < 0)] = dst
+    if clash is not None:
+        letter, src, old, dst = clash
+        raise v.error(f"{key}.transitions", "a deterministic automaton (one "
+                      "successor per state and valuation)",
+                      Text(f"state {states[src]} on {_show(names, letter)} goes to "
+                           f"{states[old]} and {states[dst]}"))
     missing = np.argwhere(delta < 0)
     if len(missing):
         s, letter = missing[0]
@@ -223,6 +255,39 @@ def dfa_from_config(v: Any, raw: Any, regions: dict) -> DFA:
                names=tuple(states[i] for i in old))
 
 
+#: Most guard evaluations of an explicit automaton: guard nodes x valuations, each an array
+#: element (well under a second).
+GUARD_WORK = 1 << 28
+
+
+def _problem(text: str, exc: FormulaError, here: str = "") -> Text:
+    """What a malformed formula is, shown whole when short, else by position and length (a
+    one-line message shows at most 80 characters of it)."""
+    at = "" if exc.pos is None else f" at position {exc.pos}"
+    full = f"{text!r}: {exc.what}{at}{here}"
+    if len(full) <= 80:
+        return Text(full)
+    return Text(f"a {len(text)}-character formula: {exc.what}{at}")
+
+
+def _size(f: tuple) -> int:
+    """Nodes of a parsed formula (as a tree)."""
+    return 1 + sum(_size(g) for g in f[1:] if isinstance(g, tuple))
+
+
+def _eval_all(f: tuple, bits: dict, L: int) -> np.ndarray:
+    """(L,) bool: the boolean formula ``f`` under each valuation (``bits[atom]``: (L,) bool)."""
+    op = f[0]
+    if op in ("true", "false"):
+        return np.full(L, op == "true")
+    if op == "ap":
+        return bits[f[1]]
+    if op == "not":
+        return ~_eval_all(f[1], bits, L)
+    a, b = _eval_all(f[1], bits, L), _eval_all(f[2], bits, L)
+    return a & b if op == "and" else a | b
+
+
 def _show(names: tuple, letter: int) -> str:
     if not names:
         return "any valuation"
@@ -234,17 +299,3 @@ def _temporal(f: tuple) -> bool:
         return True
     return any(isinstance(g, tuple) and _temporal(g) for g in f[1:])
 
-
-def _eval(f: tuple, true: set) -> bool:
-    op = f[0]
-    if op == "true":
-        return True
-    if op == "false":
-        return False
-    if op == "ap":
-        return f[1] in true
-    if op == "not":
-        return not _eval(f[1], true)
-    if op == "and":
-        return _eval(f[1], true) and _eval(f[2], true)
-    return _eval(f[1], true) or _eval(f[2], true)
