@@ -307,8 +307,14 @@ def check_rows(refs: float, offsets: float, n: int, budget: Budget, where: str =
                  f"{refs:.4g} reference cells x {offsets:.4g} window offsets")
 
 
+#: Bytes per policy entry a solve writes (``written``): the int64 copy saved as policy.npy, the
+#: controller's int64 table, its Python list and its JSON text (measured about 32 per entry on a
+#: temporal task, ids above 256 add a Python int each).
+WRITE_BYTES_PER_ENTRY = 64.0
+
+
 def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: str = "bundled",
-                model: str = "imdp", layers: int = 2) -> None:
+                model: str = "imdp", layers: int = 2, written: int = 0) -> None:
     """Value iteration on a loaded model: what the solve adds to the model already in memory.
 
     The bundled solver works on the pooled rows (``len(imdp.cols)`` entries, shared by many
@@ -318,7 +324,9 @@ def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: st
     with ``layers`` automaton layers holds ``K x layers x states`` int32 policy entries and
     value arrays per layer (reach-avoid: two layers, the memory of one int64 table). PRISM and
     Storm get the model expanded into listed transitions (``imdp.n_transitions``), about 48 bytes
-    each on our side, and the bundled solver still runs for the policy.
+    each on our side, and the bundled solver still runs for the policy. ``written``: policy
+    entries per step the solve writes (policy.npy and controller.json, e.g. ``layers x states``
+    for a temporal task), :data:`WRITE_BYTES_PER_ENTRY` each.
     """
     from .solvers.kernels import _NUMPY_CHUNK_ENTRIES
 
@@ -332,6 +340,9 @@ def check_solve(imdp, horizon: int, budget: Budget, where: str = "", backend: st
     grid = f"{horizon} steps x {S} states" if layers <= 2 else \
         f"{horizon} steps x {layers} automaton layers x {S} states"
     what = f"policy of {grid}, {E} pooled entries, {pairs} choices"
+    if written:
+        nbytes += float(horizon) * written * WRITE_BYTES_PER_ENTRY
+        what += f", {horizon} x {written} policy entries written"
     if backend != "bundled":
         T = imdp.n_transitions
         nbytes += T * 48.0

@@ -44,8 +44,9 @@ import numpy as np
 from .enabled_actions import NUM_TOL, SHRINK
 from .errors import InputError, ModelError
 from .horizon import INF, Horizon
-from .lumping import lumped_system, row_rank
+from .lumping import MAX_LUMP_PER_AXIS, lumped_system, row_rank
 from .partition import Grid
+from .spec.model import TYPES as TASKS
 from .system import LinearSystem
 from .target_sets import TargetSets
 
@@ -185,6 +186,9 @@ class Controller:
         then has ``Q * N`` columns, automaton state major.
     layer_bound : (Q, N) float64 or None
         Certified value per automaton state (after reading the cell's label) and cell.
+    solve_stamp : str or None
+        The stamp of the solve that wrote this file (also in its ``solution.json``): a run
+        folder's files of one solve carry the same (see :func:`mtimdp_cli.pipeline.solve_run`).
     """
 
     name: str
@@ -216,6 +220,7 @@ class Controller:
     stationary: bool = False
     automaton: dict | None = None
     layer_bound: np.ndarray | None = None
+    solve_stamp: str | None = None
     # Derived once (not saved): grid, system, G, tolerances, id -> row map, member tables.
     _grid: Grid = field(init=False, repr=False)
     _system: LinearSystem = field(init=False, repr=False)
@@ -614,7 +619,8 @@ class Controller:
         out: dict[str, Any] = {}
         for f in fields(self):
             if f.name.startswith("_") or (self.format_version < FORMAT_VERSION_TASK
-                                          and f.name in _TASK_FIELDS):
+                                          and f.name in _TASK_FIELDS) or \
+                    (f.name == "solve_stamp" and self.solve_stamp is None):
                 continue
             v = getattr(self, f.name)
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else \
@@ -666,6 +672,9 @@ class Controller:
             line = getattr(exc, "lineno", None)
             raise InputError(path, f"not valid JSON ({getattr(exc, 'msg', exc)})",
                              line=line) from None
+        except RecursionError:
+            raise InputError(path, "not valid JSON for mtimdp (nested deeper than the parser "
+                             "can follow)") from None
         if not isinstance(raw, dict):
             raise InputError(path, f"expected a JSON object, got {type(raw).__name__}")
         if "format_version" not in raw:
@@ -682,6 +691,12 @@ class Controller:
                 except ValueError as exc:
                     raise InputError(path, f"field '{name}': {exc}") from None
         kinds = dict(_FIELD_KINDS, **(_TASK_FIELDS if version == FORMAT_VERSION_TASK else {}))
+        unknown = sorted(set(raw) - set(kinds) - set(_OPTIONAL_KINDS) - {"format_version"})
+        if unknown:  # e.g. a task in a file of version 1, which would be read as reach-avoid
+            raise InputError(path, f"unknown field {unknown[0]!r} for controller format_version "
+                             f"{version}" + (" (a task other than reach-avoid needs version "
+                                             f"{FORMAT_VERSION_TASK})" if unknown[0] in
+                                             _TASK_FIELDS else ""))
         if raw.get("horizon") == INF:  # a stationary policy (older files: 0 and stationary)
             if version != FORMAT_VERSION_TASK or raw.get("stationary") is not True:
                 raise InputError(path, "field 'horizon': \"inf\" needs format_version 2 and "
@@ -742,8 +757,19 @@ class Controller:
             raise ValueError("field 'domain_upper': expected upper > lower on every axis")
         if np.any(self.u_upper < self.u_lower):
             raise ValueError("field 'u_upper': expected u_upper >= u_lower on every axis")
-        if self.lump < 1:
-            raise ValueError(f"field 'lump': expected an integer >= 1, got {self.lump}")
+        if not 1 <= self.lump <= MAX_LUMP_PER_AXIS * n:  # before B_T is formed
+            raise ValueError(f"field 'lump': expected an integer >= 1, <= {MAX_LUMP_PER_AXIS} n "
+                             f"= {MAX_LUMP_PER_AXIS * n}, got {self.lump}")
+        if self.task not in TASKS:
+            raise ValueError(f"field 'task': expected one of {', '.join(TASKS)}, got "
+                             f"{_short(self.task)}")
+        if (self.task == "temporal") != (self.automaton is not None):
+            raise ValueError("field 'automaton': expected an automaton for task temporal, and "
+                             f"only then (task {self.task})")
+        if self.format_version == FORMAT_VERSION and (self.task != "reach_avoid"
+                                                      or self.stationary):
+            raise ValueError(f"field 'format_version': expected {FORMAT_VERSION_TASK} for a "
+                             "task other than finite-horizon reach-avoid")
         if row_rank(np.hstack([np.linalg.matrix_power(self.A, self.lump - 1 - i) @ self.B
                                for i in range(self.lump)])) < n:
             raise ValueError("field 'B': expected B_T = [A^(T-1) B, ..., B] of full row rank "
@@ -771,6 +797,9 @@ class Controller:
             raise ValueError("fields 'goal'/'unsafe': a cell cannot be both")
         if self.layer_bound is not None and self.layer_bound.shape != (Q, N):
             raise ValueError(f"field 'layer_bound': expected shape {[Q, N]}")
+        if self.layer_bound is not None and not np.all((self.layer_bound >= 0)
+                                                       & (self.layer_bound <= 1)):
+            raise ValueError("field 'layer_bound': expected probabilities in [0, 1]")
         if self.automaton is not None:
             d = self.automaton
             try:
@@ -796,7 +825,7 @@ _FIELD_KINDS: dict[str, Any] = {
     "alpha_paper": "float", "guarantee": "str",
 }
 #: Fields older files may lack (their default is the old behaviour).
-_OPTIONAL_KINDS: dict[str, Any] = {"lump": "int"}
+_OPTIONAL_KINDS: dict[str, Any] = {"lump": "int", "solve_stamp": "str"}
 
 
 #: Fields of format version 2 (tasks other than finite-horizon reach-avoid).

@@ -193,7 +193,7 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
         horizon = pctl_horizon(path)
     else:
         horizon_from = "--horizon" if horizon is not None else "property"
-    fm = read_model(path)
+    fm = read_model(path, budget=budget or Budget.default())
     S = fm.imdp.n_states
     if props is None:
         labels_file = path.with_suffix(".lab") if path.suffix == ".tra" else path

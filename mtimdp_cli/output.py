@@ -85,7 +85,7 @@ def is_run_folder(path: Path) -> bool:
         if not f.is_file() or f.stat().st_size > 64 << 20:
             return False
         data = json.loads(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and BUILD_KEYS <= set(data)
 
@@ -186,7 +186,11 @@ def short_path(path: object, limit: int = 160) -> str:
 def os_error(exc: OSError, path: object = None) -> OutputError:
     """An OS error as one line naming the path: ``PATH: Permission denied``."""
     where = path if path is not None else (exc.filename or "?")
-    text = exc.strerror or errno.errorcode.get(exc.errno or 0, "") or type(exc).__name__
+    text = exc.strerror or errno.errorcode.get(exc.errno or 0, "")
+    if not text:  # numpy's short write: "N requested and M written", no errno
+        detail = str(exc)
+        text = f"{detail}: no space left on the device?" if re.fullmatch(
+            r"\d+ requested and \d+ written", detail) else detail or type(exc).__name__
     return OutputError(short_path(where), text)
 
 
@@ -334,4 +338,21 @@ def write_json(path: str | Path, data: Any) -> None:
 
 
 def read_json(path: str | Path) -> Any:
-    return json.loads(Path(path).read_text())
+    """The JSON contents of a file mtimdp wrote; anything else (unreadable, not UTF-8, not
+    JSON, nested beyond the parser's recursion limit) is one :class:`InputError` naming the
+    file (and the line)."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(short_path(path), f"cannot read it: {exc.strerror or type(exc).__name__}"
+                         ) from None
+    except UnicodeDecodeError as exc:
+        raise InputError(short_path(path), f"not valid JSON (byte 0x{exc.object[exc.start]:02x} "
+                         f"at offset {exc.start} is not UTF-8)") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(short_path(path), f"not valid JSON ({exc.msg})", line=exc.lineno
+                         ) from None
+    except RecursionError:
+        raise InputError(short_path(path), "not valid JSON for mtimdp (nested deeper than the "
+                         "parser can follow)") from None

@@ -170,8 +170,13 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
     run = load_run(folder)
     problem = run_problem(run, horizon, model)
     H = problem.horizon
-    check_solve(run.imdp, 1 if H.infinite else H.lumped, budget or Budget.default(),
-                f"{folder}: ", backend, problem.model, layers=problem.product.n_layers)
+    temporal = problem.product.dfa is not None
+    rows, S = 1 if H.infinite else H.lumped, run.imdp.n_states
+    written = problem.product.n_layers * S if temporal else S  # per step: policy.npy, controller
+    check_solve(run.imdp, rows, budget or Budget.default(), f"{folder}: ", backend,
+                problem.model, layers=problem.product.n_layers, written=written)
+    check_disk(folder, rows * written * (8 + CONTROLLER_BYTES_PER_ENTRY) + 64 * S,
+               f"policy.npy and controller.json: {rows} x {written} policy entries")
     sol, extra = solve_problem_with(problem, backend, prism=prism, javamaxmem=javamaxmem,
                                     progress=progress)
     cells = int(run.build.get("sink_state", run.imdp.n_states - 1))
@@ -181,26 +186,118 @@ def solve_run(folder: Path, *, backend: str = "bundled", horizon: int | None = N
         if key in run.build:
             result[key] = run.build[key]
     result.update(H.fields())
-    temporal = sol.product.dfa is not None
+    stamp = solve_stamp(run, result, sol)
     with atomic_files(folder) as tmp:
         # temporal tasks: (K, Q, S), one column block per automaton state; else (K, S)
         np.save(tmp / POLICY_FILE, (sol.policy if temporal else sol.state_policy()
                                     ).astype(np.int64))
-        build_controller(run, sol).save(tmp / CONTROLLER_FILE)
+        build_controller(run, sol, stamp).save(tmp / CONTROLLER_FILE)
         result["files"] = [SOLUTION_FILE, POLICY_FILE, CONTROLLER_FILE]
         result["timings"] = {**sol.timings, "total": time.perf_counter() - t0}
         layers = {"automaton": sol.product.dfa.to_dict(), "layer_lower": sol.layer_lower,
                   "layer_upper": sol.layer_upper} if temporal else {}
         write_json(tmp / SOLUTION_FILE, {**result, "lower": sol.lower, "upper": sol.upper,
-                                         **layers})
+                                         **layers, STAMP: stamp})
     return result
 
 
+#: The key of solution.json and controller.json that ties the files of one solve together.
+STAMP = "solve_stamp"
+#: Bytes of controller.json per policy entry, at most (an id of up to 6 digits and a comma).
+CONTROLLER_BYTES_PER_ENTRY = 7
+
+
+def solve_stamp(run: Run, result: dict, sol: SpecSolution) -> str:
+    """The stamp of a solve (16 hex digits): a hash of the build's model, the task, the horizon
+    and the values. The same solve gives the same stamp (equal files stay equal); the
+    controller.json and solution.json of one solve carry it, and :func:`load_controller`
+    refuses a folder where they differ (a solve interrupted between its renames)."""
+    import hashlib
+    import json
+
+    head = {k: result.get(k) for k in ("backend", "model", "horizon", "task", "sink_state")}
+    h = hashlib.sha256(json.dumps([run.build.get("model_checksum"), head], sort_keys=True,
+                                  default=str).encode())
+    for values in (sol.lower, sol.upper):
+        h.update(np.ascontiguousarray(values, np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def check_disk(folder: Path, nbytes: float, what: str) -> None:
+    """Refuse, before the work, files that would not fit the free space of ``folder``'s disk."""
+    from .budget import human
+    from .build_run import free_space
+    from .output import OutputError, short_path
+
+    free = free_space(Path(folder))
+    if nbytes > free:
+        raise OutputError(short_path(folder), f"needs about {human(nbytes)} of disk ({what}), "
+                          f"{human(free)} free: free some space or solve a shorter horizon")
+
+
 def load_controller(folder: Path) -> Controller:
-    """DIR/controller.json, with errors that name the folder or file."""
+    """DIR/controller.json, with errors that name the folder or file, checked against the
+    folder's other files: the target sets of ``build.json`` (its members, as the build numbered
+    them) and the ``solution.json`` and ``policy.npy`` of the same solve (its stamp, the
+    policy's shape)."""
+    folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "no such run folder")
-    return Controller.load(folder / CONTROLLER_FILE)
+    ctl = Controller.load(folder / CONTROLLER_FILE)
+    check_controller(folder, ctl)
+    return ctl
+
+
+def check_controller(folder: Path, ctl: Controller) -> None:
+    """Refuse a controller.json that another build or another solve wrote (see
+    :func:`load_controller`); files the folder lacks are not checked."""
+    from .output import read_json
+    from .runs import BUILD_FILE
+    from .target_sets import TargetSets
+
+    path = folder / CONTROLLER_FILE
+    sol_file = folder / SOLUTION_FILE
+    if sol_file.is_file():
+        stamp = read_json(sol_file)
+        stamp = stamp.get(STAMP) if isinstance(stamp, dict) else None
+        if stamp != ctl.solve_stamp:
+            raise InputError(path, f"is not from the solve that wrote {SOLUTION_FILE} (stamps "
+                             f"{ctl.solve_stamp} and {stamp}: a solve was interrupted?): run "
+                             "`mtimdp solve DIR` again")
+    policy_file = folder / POLICY_FILE
+    if policy_file.is_file() and ctl.solve_stamp is not None:
+        try:
+            with open(policy_file, "rb") as fh:
+                version = np.lib.format.read_magic(fh)
+                shape = (np.lib.format.read_array_header_1_0 if version == (1, 0) else
+                         np.lib.format.read_array_header_2_0)(fh)[0]
+        except (OSError, ValueError) as exc:
+            raise InputError(policy_file, f"not a policy file ({exc})") from None
+        rows = 1 if ctl.stationary else ctl.horizon
+        want = (rows, ctl.n_layers, ctl.n_cells + 1) if ctl.automaton is not None else \
+            (rows, ctl.n_cells + 1)
+        if tuple(shape) != want:
+            raise InputError(policy_file, f"has shape {list(shape)}, the controller's policy "
+                             f"{list(want)} (not from the same solve: run `mtimdp solve DIR` "
+                             "again)")
+    build = folder / BUILD_FILE
+    if build.is_file() and len(ctl.target_ids):
+        b = read_json(build)
+        try:
+            lattice = b.get("target_lattice")
+            targets = TargetSets(grid=ctl.grid, shapes=tuple(tuple(s) for s in
+                                                             b["target_shapes"]),
+                                 lattice=tuple(lattice) if lattice and max(lattice) > 1
+                                 else None)
+            ok = int(ctl.target_ids.max()) < targets.count
+        except (AttributeError, KeyError, TypeError, ValueError):
+            raise InputError(build, "field 'target_shapes': expected the block shapes of the "
+                             "build") from None
+        members = targets.members(ctl.target_ids) if ok else None
+        if members is None or members.shape != ctl.target_members.shape or \
+                not np.array_equal(members, ctl.target_members):
+            raise InputError(path, "field 'target_members': expected the member cells of "
+                             f"each target set as {BUILD_FILE} numbers them")
 
 
 def load_run_config(folder: Path, controller: Controller) -> Config:

@@ -18,7 +18,7 @@ from .errors import BackendError, ModelError
 from .spec.solve import SpecSolution
 
 
-def build_controller(run: Any, sol: SpecSolution) -> Controller:
+def build_controller(run: Any, sol: SpecSolution, stamp: str | None = None) -> Controller:
     """The controller of a solved run.
 
     Parameters
@@ -28,6 +28,8 @@ def build_controller(run: Any, sol: SpecSolution) -> Controller:
     sol : SpecSolution
         A solution of the run's problem; states ``0..N-1`` are the cells, state ``N`` (the
         sink) is dropped.
+    stamp : str, optional
+        The solve's stamp (:attr:`Controller.solve_stamp`).
 
     Raises
     ------
@@ -83,4 +85,4 @@ def build_controller(run: Any, sol: SpecSolution) -> Controller:
         guarantee=str(build.get("guarantee", "")), lump=cfg.lump,
         format_version=FORMAT_VERSION if plain else FORMAT_VERSION_TASK,
         task=task, stationary=sol.stationary, automaton=automaton,
-        layer_bound=None if plain else np.clip(layer_bound, 0.0, 1.0))
+        layer_bound=None if plain else np.clip(layer_bound, 0.0, 1.0), solve_stamp=stamp)

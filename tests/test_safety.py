@@ -332,15 +332,22 @@ HUGE = [
 
 @pytest.mark.parametrize("edit,message", HUGE, ids=["1e5^2", "3000^2", "10-D", "window",
                                                     "shape22", "count1e8"])
-def test_huge_builds_are_refused_from_the_sizes(tmp_path, edit, message):
+def test_huge_builds_are_refused_from_the_sizes(tmp_path, edit, message, monkeypatch):
     cfg = _cfg(tmp_path, edit)
-    t0 = time.perf_counter()
+    # refused from the sizes, before the work: none of the build's big stages may start (the
+    # candidate count of the estimate is one O(cells) pass; the build would take hours)
+    import mtimdp_cli.abstraction as abstraction
+
+    def stage(name):
+        def fail(*args, **kwargs):
+            raise AssertionError(f"the build reached {name} before refusing")
+        return fail
+
+    for name in ("step_samples", "label_cells", "enabled_actions", "reference_rows"):
+        monkeypatch.setattr(abstraction, name, stage(name))
     res = invoke("build", cfg, "--out", tmp_path / "o", "--max-memory", "4g")
-    assert res.exit_code == 2
+    assert res.exit_code == 2, res.exception
     assert res.output == f"Error: {cfg}: {message}\n"
-    # refused from the sizes, not after the work: the candidate count is one O(cells) pass
-    # (9e6 cells: ~5 s idle, up to ~30 s with this machine loaded), the build would take hours
-    assert time.perf_counter() - t0 < 60
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
 
 
@@ -380,10 +387,10 @@ def test_solve_with_a_huge_horizon_is_refused(tmp_path):
     assert invoke("build", cfg, "--out", out, "-q", "--no-prism").exit_code == 0
     res = invoke("solve", out, "-K", 100000, "--max-memory", "50m")
     assert res.exit_code == 2
-    assert res.output == (f"Error: {out}: solve: needs about 141 MB of memory (policy of "
-                          "100000 steps x 122 states, 4729 pooled entries, 723 choices), more "
-                          "than the limit of 50 MB (--max-memory): make the model smaller, or "
-                          "raise --max-memory\n")
+    assert res.output == (f"Error: {out}: solve: needs about 886 MB of memory (policy of "
+                          "100000 steps x 122 states, 4729 pooled entries, 723 choices, 100000 x "
+                          "122 policy entries written), more than the limit of 50 MB "
+                          "(--max-memory): make the model smaller, or raise --max-memory\n")
     assert sorted(p.name for p in out.iterdir()) == ["abstraction.npz", "build.json",
                                                      "config.yaml"]
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,13 +75,15 @@ class ForeignModel:
         return bool(np.all(np.diff(self.imdp.state_ptr) <= 1))
 
 
-def read_model(path: str | Path) -> ForeignModel:
+def read_model(path: str | Path, budget: Any = None) -> ForeignModel:
     """Read a PRISM ``.tra`` (with its ``.lab``, and its ``.sta`` if present) or a Storm
     ``.drn``.
 
     Parameters
     ----------
     path : path
+    budget : budget.Budget, optional
+        A ``.tra`` whose header's counts would not fit it is refused before it is read.
 
     Returns
     -------
@@ -96,7 +99,7 @@ def read_model(path: str | Path) -> ForeignModel:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".tra":
-        pm = read_prism(path, goal_label=None, avoid_label=None)
+        pm = read_prism(path, goal_label=None, avoid_label=None, budget=budget)
         n = pm.imdp.n_states
         sta = path.with_suffix(".sta")
         timings = dict(pm.timings)

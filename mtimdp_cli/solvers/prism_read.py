@@ -21,6 +21,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from ..arrays import ranges
+from ..budget import Budget
 from ..errors import InputError, ModelError, option
 from ..files import read_bytes, regular_file
 from ..imdp import FEASIBILITY_TOL, IMDP
@@ -74,7 +75,8 @@ class PrismModel:
 
 
 def read_prism(tra_path: str | Path, *, goal_label: str | None = "goal",
-               avoid_label: str | None = "unsafe") -> PrismModel:
+               avoid_label: str | None = "unsafe", budget: Budget | None = None
+               ) -> PrismModel:
     """Read a PRISM explicit MDP or interval MDP (``.tra`` + ``.lab`` beside it).
 
     Also the (interval) DTMC format (header ``states transitions``, lines ``src dst p``), as a
@@ -121,6 +123,7 @@ def read_prism(tra_path: str | Path, *, goal_label: str | None = "goal",
         raise InputError(tra, f"the labels file {lab.name} is missing (it must lie beside the "
                          ".tra file)")
     lab_size = regular_file(lab, "labels file")
+    _check_claims(tra, tra_size, lab_size, budget)  # from the header alone, before reading
     raw = read_bytes(tra, "PRISM model file")
     data = _parse_tra(tra, raw)
     _check_header_size(tra, data, tra_size + lab_size)
@@ -149,6 +152,42 @@ def _has_intervals(raw: bytes) -> bool:
     ``#`` comment lines (a C-speed scan; comment lines are few)."""
     n = raw.count(b"[")
     return n > sum(c.count(b"[") for c in _COMMENT_LINE.findall(raw)) if n else False
+
+
+#: Bytes of memory per claimed transition and state of a ``.tra`` (read peak measured at about
+#: 150 per transition; per state, the reader's arrays and the per-state results a solve of the
+#: file holds and writes: about 280 in all on a model of 4e6 states), with the file's own bytes.
+READ_BYTES_PER_TRANSITION = 150.0
+READ_BYTES_PER_STATE = 300.0
+#: Bytes of the file read to find its header (comment lines before it included).
+_PEEK = 1 << 16
+
+
+def _check_claims(path: Path, tra_size: int, lab_size: int, budget: Budget | None) -> None:
+    """The header's counts against the files' sizes and the memory ``budget``, before the
+    file is read: more states than bytes, more transitions than the lines the file can hold
+    (each at least two bytes per field) or counts whose arrays would not fit are refused."""
+    with open(path, "rb") as fh:
+        head = fh.read(_PEEK)
+    m = _FIRST_CONTENT.match(head)
+    fields = m.group(1).split() if m else []
+    if not 2 <= len(fields) <= 3 or not all(f.isdigit() for f in fields):
+        return  # a malformed header: the parser says what is wrong, with its line
+    line = head[:m.start(1)].count(b"\n") + 1
+    S, T = int(fields[0]), int(fields[-1])
+    if S > tra_size + lab_size + 1:
+        raise InputError(path, f"header says {S} states, more than the .tra and .lab files can "
+                         f"describe ({tra_size + lab_size} bytes)", line=line)
+    per_line = 2 * (len(fields) + 1)  # src (choice) dst p, one blank or newline after each
+    if T > tra_size // per_line:
+        raise InputError(path, f"header says {T} transitions, more than the .tra file can hold "
+                         f"({tra_size} bytes, at least {per_line} per transition)", line=line)
+    if budget is not None:
+        from ..budget import human
+
+        budget.check(f"{path}: read", tra_size + T * READ_BYTES_PER_TRANSITION
+                     + S * READ_BYTES_PER_STATE,
+                     f"the header's {S} states and {T} transitions, a {human(tra_size)} file")
 
 
 def _check_header_size(path: Path, d: _Tra, file_bytes: int) -> None:
