@@ -310,6 +310,10 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
     if config.ndim != controller.ndim:
         raise InputError(path, f"config has dimension {config.ndim}, the controller "
                          f"{controller.ndim}")
+    if tuple(config.cells) != tuple(controller.cells) or config.lump != controller.lump:
+        raise InputError(path, f"config has cells {list(config.cells)} and lump {config.lump}, "
+                         f"the controller {list(controller.cells)} and {controller.lump} (not "
+                         "the config of this run)")
     return config
 
 

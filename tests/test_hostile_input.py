@@ -404,6 +404,12 @@ def _narrow_members(c):
     c["target_members"] = [row[:1] for row in c["target_members"]]
 
 
+def _other_cells(folder: Path):
+    raw = yaml.safe_load((folder / "config.yaml").read_text())
+    raw["partition"]["cells"] = [12, 12]
+    (folder / "config.yaml").write_text(yaml.safe_dump(raw))
+
+
 def _half_policy(folder: Path):
     """policy.npy of a solve with another horizon beside this solve's other files."""
     np.save(folder / "policy.npy", np.load(folder / "policy.npy")[:3])
@@ -434,6 +440,9 @@ SIMULATE_CASES = [
         solve_stamp="0" * 16)),
      CTL + "is not from the solve that wrote solution.json (stamps 0000000000000000 and "
      "{stamp}: a solve was interrupted?): run `mtimdp solve DIR` again"),
+    ("config-of-another-build", "reach", _other_cells,
+     "config.yaml: config has cells [12, 12] and lump 1, the controller [11, 11] and 1 (not the "
+     "config of this run)"),
     ("policy-of-another-solve", "reach", _half_policy,
      "policy.npy: has shape [3, 122], the controller's policy [5, 122] (not from the same "
      "solve: run `mtimdp solve DIR` again)"),
