@@ -259,15 +259,15 @@ NO_ACTION = "warning: no state-action is enabled; "
 
 @pytest.mark.parametrize("changes,reason", [
     ({"inputs": {"lower": [-0.1, -0.1], "upper": [0.1, 0.1]}},
-     "a cell's image A Q spreads wider than the inputs B U reach along x1 (2.93 > 0.1) and x2 "
-     "(1.47 > 0.2), so no input steers a whole cell onto one reference point: widen "
-     "inputs.lower/upper, use smaller cells along x1, x2 (more partition.cells), more steps "
-     "per abstraction step (system.lump)"),
+     "a cell's image A Q spreads wider than the inputs B U reach along position [m] (2.93 > "
+     "0.1) and velocity [m/s] (1.47 > 0.2), so no input steers a whole cell onto one reference "
+     "point: widen inputs.lower/upper, use smaller cells along position [m], velocity [m/s] "
+     "(more partition.cells), more steps per abstraction step (system.lump)"),
     ({"method": "stp", "cells": 11},
-     "a cell's image A Q spreads wider than the inputs B U reach along x1 (4 > 3), so no input "
-     "steers a whole cell onto one reference point: widen inputs.lower/upper, use smaller "
-     "cells along x1 (more partition.cells), more steps per abstraction step (system.lump) or "
-     "method mtp"),
+     "a cell's image A Q spreads wider than the inputs B U reach along position [m] (4 > 3), "
+     "so no input steers a whole cell onto one reference point: widen inputs.lower/upper, use "
+     "smaller cells along position [m] (more partition.cells), more steps per abstraction step "
+     "(system.lump) or method mtp"),
     ({"method": "stp"},
      "no cell lies wholly in the Pre set of a target set (the states the inputs steer onto its "
      "reference point): widen inputs.lower/upper, change partition.cells or method mtp, or "

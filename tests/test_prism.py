@@ -473,9 +473,9 @@ def test_unknown_label_lists_the_labels_of_the_file(tmp_path):
     tra = write_model(tmp_path, DYNABS_TRA, DYNABS_LAB)
     with pytest.raises(InputError) as err:
         read_prism(tra)  # goal / unsafe: this file calls them reached / failed
-    assert str(err.value) == (f"{tra.with_suffix('.lab')}:1: no label 'goal' (--goal); labels "
-                              "in this file: init, deadlock, reached, failed")
-    with pytest.raises(InputError, match="no label 'unsafe' \\(--avoid\\)"):
+    assert str(err.value) == (f"{tra.with_suffix('.lab')}:1: no label 'goal' (the goal label); "
+                              "labels in this file: init, deadlock, reached, failed")
+    with pytest.raises(InputError, match="no label 'unsafe' \\(the avoid label\\)"):
         read_prism(tra, goal_label="reached")
     assert read_prism(tra, goal_label="reached", avoid_label=None).imdp.avoid.sum() == 0
 
@@ -570,7 +570,8 @@ def test_missing_prism_names_the_options(monkeypatch):
         find_prism()
     assert str(err.value) == (
         "PRISM not found: '/nonexistent' (from MTIMDP_PRISM) is not an executable file; "
-        "install PRISM (>= 4.8, https://www.prismmodelchecker.org) and pass --prism PATH, set "
+        "install PRISM (>= 4.8, https://www.prismmodelchecker.org) and pass the PRISM "
+        "executable (`prism`), set "
         "MTIMDP_PRISM, or put `prism` on PATH")
     monkeypatch.delenv("MTIMDP_PRISM")
     monkeypatch.setenv("PATH", "/nonexistent")
@@ -701,5 +702,5 @@ def test_comment_lines_anywhere_are_ignored_and_lines_still_count(tmp_path):
     tra = write_model(tmp_path / "d", GOOD, '# Labels\n0="init" 1="reached"\n0: 0\n')
     with pytest.raises(InputError) as err:
         read_prism(tra, avoid_label=None)
-    assert str(err.value) == (f"{tra.with_suffix('.lab')}:2: no label 'goal' (--goal); labels "
-                              "in this file: init, reached")
+    assert str(err.value) == (f"{tra.with_suffix('.lab')}:2: no label 'goal' (the goal label); "
+                              "labels in this file: init, reached")

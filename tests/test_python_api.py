@@ -101,7 +101,8 @@ def test_build_run_summary_is_build_json_with_the_folders(tmp_path):
     out = tmp_path / "di"
     s = mt.build_run(mt.load_config(DI), out)
     build = json.loads((out / "build.json").read_text())
-    assert {k: v for k, v in s.items() if k not in ("out", "prism", "geometry_checked_pairs")} \
+    assert {k: v for k, v in s.items()
+            if k not in ("out", "prism", "geometry_checked_pairs", "prism_bytes")} \
         == build
     assert s["out"] == str(out) and s["prism"] == str(out / "prism")
     assert s["geometry_checked_pairs"] == 0

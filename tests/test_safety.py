@@ -314,8 +314,8 @@ HUGE = [
     (lambda r: r["partition"].update(cells=[100000, 100000]),
      "partition: " + LIMIT.format("1.46 TB", "1e+10 cells = 100000 x 100000, 160 bytes each")),
     (lambda r: r["partition"].update(cells=[3000, 3000]),
-     "target sets: " + LIMIT.format("479 TB", "4.113e+12 candidate (cell, target set) pairs in "
-                                    "chunks, up to 4.113e+12 enabled")),
+     "target sets: " + LIMIT.format("476 TB", "about 4.1e+12 candidate (cell, target set) "
+                                    "pairs, estimated from 512 sampled cells of 9e+06")),
     (_ten_d, "partition: " + LIMIT.format(
         "4.95 TB", "1e+10 cells = " + " x ".join(["10"] * 10) + ", 544 bytes each")),
     (lambda r: r["unseen"].update(window=[[-1000, 1000], [-1000, 1000]]),
@@ -615,11 +615,14 @@ def test_quiet_prints_nothing_and_the_default_is_a_short_summary(tmp_path):
         res = invoke(*args, "-q", "--json")
         assert isinstance(json.loads(res.output), dict)
     res = invoke("simulate", out)
-    assert res.exit_code == 0 and res.output.count("\n") == 1  # one summary line
+    # one summary line, and one more where S x delta makes a false alarm likely (what to set)
+    note = int("expected to be flagged by chance" in res.output)
+    assert res.exit_code == 0 and res.output.count("\n") == 1 + note
     assert "starts x 20 runs" in res.output and "no violation" in res.output
     sim = json.loads((out / "simulation.json").read_text())
     res = invoke("simulate", out, "--verbose")
-    assert res.output.count("\n") == 1 + sim["starts"] + 1  # header, one row a start, summary
+    # header, one row a start, summary (and the note)
+    assert res.output.count("\n") == 1 + sim["starts"] + 1 + note
     assert len(sim["per_start"]) == sim["starts"]
 
 
