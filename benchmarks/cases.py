@@ -367,7 +367,11 @@ def case_unbounded() -> dict:
     from mtimdp_cli.solvers.storm import export_drn
 
     d = _out_dir("unbounded")
-    m = _solver_model()
+    # the 5M-transition model by default; MTIMDP_UNBOUNDED_STATES=5000 runs a 500k one
+    states = int(os.environ.get("MTIMDP_UNBOUNDED_STATES", "50000"))
+    from benchmarks.bench_solver import random_model
+
+    m = random_model(states=states, choices=10, successors=10, seed=0)
     exp = export_prism(m, d, "big", 1, force=True)
     exact = export_drn(m, d / "exact.drn", 1, force=True)
     zeros = int(np.sum(m.lo == 0))
