@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench plot clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -24,6 +24,11 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 run: $(VENV)/.installed
 	$(BIN)/mtimdp run configs/example1.yaml --out runs/example1
 	@echo 'mtimdp is in $(BIN)/: run `source $(BIN)/activate` (or export PATH="$$PWD/$(BIN):$$PATH") to use it'
+
+# The plot extra (matplotlib) into the same editable environment (a plain `pip install
+# '.[plot]'` would replace the editable install with a copy).
+plot: $(VENV)/.installed
+	$(BIN)/pip install -q -e '.[plot]'
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check mtimdp_cli tests benchmarks

@@ -2,7 +2,7 @@
 
 ``Pre(c) = {x : exists u in U, A x + B u + q = c} = {x : c - q - A x in B U}``. All the geometry
 is done in coordinates ``z = G x`` in which every Pre set is an axis-aligned box
-``[h(c) - z_upper, h(c) - z_lower]``:
+``[h(c) - z_hi, h(c) - z_lo]`` with ``(z_lo, z_hi) = z_box``:
 
 * B square and invertible (Assumption 1 of the paper; also a lumped B_T that is square):
   ``G = B^-1 A``, ``h(c) = B^-1 (c - q)`` and the z-box of the inputs is U itself, so
@@ -74,14 +74,6 @@ class LinearSystem:
         mid = N @ (self.B @ uc)
         s = np.abs(N @ self.B) @ hw
         return mid - s, mid + s
-
-    @property
-    def z_lower(self) -> np.ndarray:
-        return self.z_box[0]
-
-    @property
-    def z_upper(self) -> np.ndarray:
-        return self.z_box[1]
 
     def h(self, c: np.ndarray) -> np.ndarray:
         """(..., n) reference points -> (..., K) ``B^-1 (c - q)`` (square) or ``N (c - q)``."""

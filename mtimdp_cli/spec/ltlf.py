@@ -30,7 +30,6 @@ from __future__ import annotations
 import re
 from collections import deque
 from dataclasses import dataclass
-from itertools import product as _product
 
 import numpy as np
 
@@ -555,7 +554,3 @@ def to_dfa(f: tuple, atom_names: list[str] | None = None, max_states: int = MAX_
     return DFA(atoms=names, delta=delta, initial=init, accepting=acc,
                names=tuple(f"q{i}" for i in range(len(acc))))
 
-
-def all_letters(n_atoms: int) -> list[tuple[int, ...]]:
-    """Every valuation of ``n_atoms`` atoms as a bit tuple (tests and DFA validation)."""
-    return list(_product((0, 1), repeat=n_atoms))
