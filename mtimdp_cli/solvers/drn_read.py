@@ -45,7 +45,7 @@ from ..arrays import ranges
 from ..errors import InputError
 from ..files import read_bytes
 from ..imdp import IMDP
-from .prism_read import _build, _fromstring, _gather, _mix, _Tra
+from .prism_read import _build, _fromstring, _gather, _Tra, distinct_rows
 
 __all__ = ["DrnModel", "read_drn"]
 
@@ -369,18 +369,9 @@ def _values(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
                 return None
             lo[short], hi[short] = got
         return lo, hi
-    n = len(starts)
     width = -(-max(int(lens.max()), 1) // 8) * 8
     text = _gather(buf, starts, lens, width)
-    words = text.view(np.uint64)  # (n, width / 8)
-    h = np.zeros(n, np.uint64)
-    with np.errstate(over="ignore"):
-        for j in range(words.shape[1]):
-            h = _mix(h ^ words[:, j] ^ np.uint64(j))
-    _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
-    if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
-        rep, inverse = np.arange(n), np.arange(n)
+    rep, inverse = distinct_rows(text)
     u, u_len = text[rep], lens[rep]
     interval = u[:, 0] == ord("[")
     inside = np.arange(width)[None, :] < u_len[:, None]

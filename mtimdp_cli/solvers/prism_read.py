@@ -407,20 +407,11 @@ class _Chunk:
     def _probabilities(self, fp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``[lo,hi]`` or ``p`` (read as ``[p,p]``) at tokens ``fp``, each distinct field text
         parsed once."""
-        n = len(fp)
         p_start, p_end = self.t_start[fp], self.t_end[fp]
         length = p_end - p_start
         width = -(-int(length.max()) // 8) * 8
         text = _gather(self.buf, p_start, length, width)
-        words = text.view(np.uint64)  # (n, width / 8)
-        h = np.zeros(n, np.uint64)
-        with np.errstate(over="ignore"):
-            for j in range(words.shape[1]):
-                h = _mix(h ^ words[:, j] ^ np.uint64(j))
-        _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
-        inverse = inverse.ravel()
-        if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
-            rep, inverse = np.arange(n), np.arange(n)
+        rep, inverse = distinct_rows(text)
         u = text[rep]
         u_len = length[rep]
         # Structure of each distinct field: "[x,y]" (one comma) or a number (no [ ] ,).
@@ -874,6 +865,23 @@ def pool_rows(row_ptr: np.ndarray, cols: np.ndarray, lo: np.ndarray, hi: np.ndar
     new_ptr = np.zeros(len(reps) + 1, np.int64)
     np.cumsum(lens[reps], out=new_ptr[1:])
     return choice_row, new_ptr, cols[idx], lo[idx], hi[idx]
+
+
+def distinct_rows(text: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of a (n, width) uint8 text table, width a multiple of 8: ``rep`` (u,)
+    the first row of each, ``inverse`` (n,) each row's distinct index. Rows are hashed 8 bytes
+    at a time; a hash collision (checked) falls back to every row its own."""
+    n = len(text)
+    words = text.view(np.uint64)  # (n, width / 8)
+    h = np.zeros(n, np.uint64)
+    with np.errstate(over="ignore"):
+        for j in range(words.shape[1]):
+            h = _mix(h ^ words[:, j] ^ np.uint64(j))
+    _, rep, inverse = np.unique(h, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    if not np.array_equal(words, words[rep[inverse]]):  # a hash collision: no sharing
+        rep, inverse = np.arange(n), np.arange(n)
+    return rep, inverse
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
