@@ -514,10 +514,11 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)
+    lost = None
     try:
         if executor is not None:
             n = slots or (1 if budget else len(tasks))
-            _drive(executor, run_sweep_task, order, n, budget, done, bar, t0)
+            lost = _drive(executor, run_sweep_task, order, n, budget, done, bar, t0)
             label = where or "executor"
         elif jobs == 1 or len(tasks) <= 1:
             _drive(_Inline(), run_sweep_task, order, 1, budget, done, bar, t0)
@@ -552,6 +553,12 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
                       "out": str(out / BEST_DIR)}
     written = write_summary(records, axes, out, best=chosen, budget=budget, config=config)
     pngs = [plot_sweep(records, m, k, out / f"{m}-vs-{k}.png") for m, k in plots]
+    if lost is not None:  # the cluster went away: its reason, once the finished work is kept
+        from .errors import BackendError
+
+        kept = sum(r["status"] in ("passed", "failed") for r in written)
+        raise BackendError(f"{batch.one_line(lost)}; {kept} of {len(written)} tasks finished, "
+                           f"summary -> {out / SUMMARY_JSON}") from None
     return SweepResult(records=written, axes=list(axes), out=out, best=chosen, plots=pngs,
                        seconds=time.perf_counter() - t0, where=label)
 
@@ -614,6 +621,10 @@ class _Inline:
         return fut
 
 
+#: Seconds between checks of a cluster's health while its tasks run (see :func:`_drive`).
+CHECK_SECONDS = 1.0
+
+
 def _run_in_worker(task: SweepTask) -> dict:
     try:
         return run_sweep_task(task)
@@ -622,11 +633,29 @@ def _run_in_worker(task: SweepTask) -> dict:
 
 
 def _drive(executor: Any, fn: Any, order: list[SweepTask], slots: int, budget: Budget,
-           done: dict[int, dict], bar: Any, t0: float) -> None:
+           done: dict[int, dict], bar: Any, t0: float) -> BaseException | None:
     """Submit ``order`` with at most ``slots`` tasks running; stop starting tasks at the
-    budget. Fills ``done`` (index -> record)."""
+    budget. Fills ``done`` (index -> record).
+
+    An executor with a ``check(exc=None)`` method (a Dask cluster) is asked every
+    :data:`CHECK_SECONDS` while the tasks run, and after a task failed: when it raises (the
+    scheduler or every worker lost) the tasks not finished become error records with its
+    reason, and the error is returned (the caller writes the summary, then raises it)."""
     queue = list(order)
     running: dict[Any, SweepTask] = {}
+    check = getattr(executor, "check", None)
+
+    def give_up(exc: BaseException) -> BaseException:
+        for t in [*running.values(), *queue]:
+            rec = batch.error_record(batch.Task(
+                config=t.source, name=t.name, method=t.method, out=t.out, path=t.source,
+                folder=t.folder), exc, None)
+            done[t.index] = _sweep_record(t, rec, {})
+            bar.update(1)
+        running.clear()
+        queue.clear()
+        return exc
+
     while queue or running:
         while queue and len(running) < slots:
             why = _over_budget(queue[0], [t for t in order if t.index in done], done, budget,
@@ -637,21 +666,45 @@ def _drive(executor: Any, fn: Any, order: list[SweepTask], slots: int, budget: B
                     bar.update(1)
                 queue = []
                 break
-            task = queue.pop(0)
-            running[executor.submit(fn, task)] = task
+            task = queue[0]
+            try:
+                fut = executor.submit(fn, task)
+            except Exception as exc:  # a closed client
+                if check is None:
+                    raise
+                try:
+                    check(exc)
+                except Exception as lost:
+                    return give_up(lost)
+                raise
+            queue.pop(0)
+            running[fut] = task
         if not running:
             break
-        finished, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+        finished, _ = cf.wait(list(running), timeout=None if check is None else CHECK_SECONDS,
+                              return_when=cf.FIRST_COMPLETED)
+        if not finished and check is not None:
+            try:
+                check()
+            except Exception as lost:
+                return give_up(lost)
         for fut in finished:
             task = running.pop(fut)
             try:
                 done[task.index] = fut.result()
             except Exception as exc:  # the worker died or the executor failed
+                if check is not None:
+                    try:
+                        check(exc)
+                    except Exception as lost:
+                        running[fut] = task
+                        return give_up(lost)
                 rec = batch.error_record(batch.Task(
                     config=task.source, name=task.name, method=task.method, out=task.out,
                     path=task.source, folder=task.folder), exc, None)
                 done[task.index] = _sweep_record(task, rec, {})
             bar.update(1)
+    return None
 
 
 def predict(task: SweepTask, finished: Sequence[SweepTask], records: dict[int, dict],
