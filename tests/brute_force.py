@@ -17,7 +17,7 @@ from itertools import permutations
 
 import numpy as np
 
-from mtimdp_cli.imdp import IMDP
+from mtimdp_cli.imdp import IMDP, from_entries
 
 #: Longest row enumerated (its orderings: MAX_ROW! of them).
 MAX_ROW = 7
@@ -120,3 +120,21 @@ def brute_force_globally(imdp: IMDP, controller: str, nature: str, invariant,
                                ~np.asarray(invariant, bool),
                                np.zeros(imdp.n_states, bool), bound, **kw)
     return 1.0 - reach
+
+
+def model(n_states, choices, goal=(), avoid=()):
+    """choices: list of (state, action, [(succ, lo, hi), ...]) sorted by state, action."""
+    cs, ca, ec, col, lo, hi = [], [], [], [], [], []
+    for c, (s, a, succ) in enumerate(choices):
+        cs.append(s)
+        ca.append(a)
+        for j, low, high in sorted(succ):
+            ec.append(c)
+            col.append(j)
+            lo.append(low)
+            hi.append(high)
+    g = np.zeros(n_states, bool)
+    g[list(goal)] = True
+    av = np.zeros(n_states, bool)
+    av[list(avoid)] = True
+    return from_entries(n_states, cs, ca, ec, col, lo, hi, g, av)

@@ -24,28 +24,10 @@ from mtimdp_cli.spec.ltlf import parse, to_dfa
 from mtimdp_cli.spec.product import letters_product, reach_avoid_product, safety_product
 from mtimdp_cli.spec.solve import Problem, solve
 
-from .brute_force import brute_force_globally, brute_force_values, row_vertices
+from .brute_force import brute_force_globally, brute_force_values, model, row_vertices
 
 DIRECTIONS = [("max", "min"), ("max", "max"), ("min", "min"), ("min", "max")]
 TOL = 1e-9  # interval-iteration tolerance of the infinite-horizon solves
-
-
-def model(n_states, choices, goal=(), avoid=()):
-    """choices: list of (state, action, [(succ, lo, hi), ...]) sorted by state, action."""
-    cs, ca, ec, col, lo, hi = [], [], [], [], [], []
-    for c, (s, a, succ) in enumerate(choices):
-        cs.append(s)
-        ca.append(a)
-        for j, low, high in sorted(succ):
-            ec.append(c)
-            col.append(j)
-            lo.append(low)
-            hi.append(high)
-    g = np.zeros(n_states, bool)
-    g[list(goal)] = True
-    av = np.zeros(n_states, bool)
-    av[list(avoid)] = True
-    return from_entries(n_states, cs, ca, ec, col, lo, hi, g, av)
 
 
 def mask(n, states):

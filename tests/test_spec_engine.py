@@ -16,28 +16,12 @@ from mtimdp_cli.spec.model import Spec
 from mtimdp_cli.spec.product import letters_product, plain_product
 from mtimdp_cli.spec.solve import config_problem, solve
 
+from .brute_force import model
+
 
 def solve_task(imdp, grid, spec, K, model="imdp"):
     """A config's task on its abstraction, K lumped steps (None: infinite)."""
     return solve(config_problem(imdp, grid, spec, Horizon(K), model=model))
-
-
-def model(n_states, choices, goal=(), avoid=()):
-    """choices: list of (state, action, [(succ, lo, hi), ...]) sorted by state, action."""
-    cs, ca, ec, col, lo, hi = [], [], [], [], [], []
-    for c, (s, a, succ) in enumerate(choices):
-        cs.append(s)
-        ca.append(a)
-        for j, low, high in sorted(succ):
-            ec.append(c)
-            col.append(j)
-            lo.append(low)
-            hi.append(high)
-    g = np.zeros(n_states, bool)
-    g[list(goal)] = True
-    av = np.zeros(n_states, bool)
-    av[list(avoid)] = True
-    return from_entries(n_states, cs, ca, ec, col, lo, hi, g, av)
 
 
 class _Grid:  # solve_task needs a grid only for temporal tasks with regions
