@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mtimdp_cli.horizon import Horizon
-from mtimdp_cli.imdp import from_entries
+from mtimdp_cli.imdp import IMDP, from_entries
 from mtimdp_cli.solvers import bundled
 from mtimdp_cli.spec.ltlf import parse, to_dfa
 from mtimdp_cli.spec.product import letters_product, reach_avoid_product, safety_product
@@ -767,3 +767,23 @@ def test_default_path_unchanged_on_the_hand_models(name, K):
 @given(small_imdp(), st.integers(0, 4))
 def test_default_path_unchanged_on_random_models(m, K):
     default_path_agrees(m, K)
+
+
+#: Found by hypothesis in a clean run: state 0's lower bounds sum to 1, so the unsafe state 2
+#: (hi 0.125) can get no mass; the probability-0 test took it as reachable and the stationary
+#: policy of a minimizing reach-fail controller was then left loose (bracket [0.5625, 1]).
+LO_SUM_ONE = IMDP(
+    state_ptr=np.array([0, 1, 4, 4, 4, 4]), choice_action=np.array([0, 0, 1, 2]),
+    choice_row=np.array([0, 1, 2, 3]), row_ptr=np.array([0, 4, 5, 7, 8]),
+    cols=np.array([0, 1, 2, 3, 0, 2, 3, 0]),
+    lo=np.array([0, .5, 0, .5, 0, 0, .125, 0]), hi=np.array([0, .5, .125, .5, 1, 1, .125, 1]),
+    goal=mask(5, [0]), avoid=mask(5, []))
+
+
+def test_safety_where_the_lower_bounds_fix_a_successor_at_zero():
+    m, unsafe = LO_SUM_ONE, mask(5, [2])
+    table = vertex_table(m)
+    for stuck in ("fail", "absorb"):
+        prod, task = safety_product(unsafe, stuck=stuck), safety_task(unsafe.tolist(), stuck)
+        for c, n in DIRECTIONS:
+            check_infinite(m, prod, task, c, n, table)

@@ -160,10 +160,16 @@ class Plan:
 
     def can_hit(self, target: np.ndarray) -> np.ndarray:
         """(Ca,) some distribution nature may pick puts positive mass on ``target``: a
-        successor there with ``hi > 0`` (a superset test: used only to declare states
-        positive, so a rare false "can" only keeps a state out of the probability-0 set)."""
-        erow, ecol, _, ehi_pos, _ = self.entries
-        hit = np.bincount(erow, target[ecol] & ehi_pos, minlength=self._nrows) > 0
+        successor there with ``hi > 0`` whose mass the other lower bounds do not already fix
+        at 0 (they sum to 1 or more). Only used to declare states positive, so where rounding
+        leaves it unsure it says "can" (keeping a state out of the probability-0 set)."""
+        erow, ecol, elo_pos, ehi_pos, _ = self.entries
+        m = self._imdp
+        lens = m.row_lengths[self.rows]
+        lo = m.lo[ranges(m.row_ptr[self.rows], lens)]
+        others = np.repeat(np.bincount(erow, lo, minlength=self._nrows), lens) - lo
+        free = ehi_pos & (elo_pos | (others < 1.0))
+        hit = np.bincount(erow, target[ecol] & free, minlength=self._nrows) > 0
         ok = hit if self.gather is None else hit[self.gather]
         if self.sub_starts is not None:  # nature picks the sub-region too: some row suffices
             ok = np.logical_or.reduceat(ok, self.sub_starts)
