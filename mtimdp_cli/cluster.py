@@ -195,8 +195,10 @@ def dask_cluster(scheduler: str | None = None, workers: int = 2) -> Iterator[Clu
     timeout = connect_timeout()
     # A lost scheduler is reported once, as one line, by the sweep: not by the client's logs
     # (a traceback per reconnection attempt).
+    # tornado.application logs the cancelled futures of a lost scheduler's callbacks.
     quiet = [logging.getLogger(n) for n in ("distributed.client", "distributed.comm",
-                                            "distributed.core", "distributed.batched")]
+                                            "distributed.core", "distributed.batched",
+                                            "tornado.application")]
     levels = [q.level for q in quiet]
     for q in quiet:
         q.setLevel(logging.CRITICAL)
