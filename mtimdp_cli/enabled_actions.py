@@ -9,7 +9,7 @@ interior, and the sub-regions Q_{i,l} are the first-cover indices of the element
 "Meets the interior" is exact: an open box E meets zonotope Z iff ``centre(E) - centre(Z)`` lies in
 the interior of the zonotope ``E ⊕ Z``, whose facet normals are the normals of every n-1 of its
 generators (the axes and the columns of G diag(half width)). Everything is vectorized over
-(cell, target set) pairs; the vertex filters of DESIGN.md are subsumed (their cases are decided
+(cell, target set) pairs; the vertex filters of docs/design.md are subsumed (their cases are decided
 by the same arrays at no extra cost).
 
 A wide (lumped) input matrix changes nothing here: its Pre sets are zonotopes, boxes in the
@@ -936,7 +936,7 @@ def keep_nearest(actions: EnabledActions, score: np.ndarray, k: int) -> EnabledA
 def _filtered_cover(z0: np.ndarray, radius: np.ndarray, vertices: np.ndarray, blo: np.ndarray,
                     bhi: np.ndarray, normals: np.ndarray, support_q: np.ndarray,
                     tol: float, sub: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`cover_and_subregions` behind the two cheap filters of DESIGN.md: a vertex of the
+    """:func:`cover_and_subregions` behind the two cheap filters of docs/design.md: a vertex of the
     cell in no Pre set means not covered; the lowest-index Pre set covering the whole cell means
     covered with L = 1. Only the remaining pairs need the elementary-box test (``sub`` pairs at
     a time; default all)."""

@@ -9,7 +9,7 @@ Layout (CSR, all numpy arrays):
   with interval bounds ``lo`` and ``hi``.
 
 Several choices may share one row: on a uniform grid every choice that steers to the same reference
-point has the same successor intervals (DESIGN.md §2), so the pool of rows is much smaller than the
+point has the same successor intervals (docs/design.md §2), so the pool of rows is much smaller than the
 number of choices and solvers evaluate each row once per step.
 
 For multiple-target abstractions the model may also keep, per choice, its sub-region rows

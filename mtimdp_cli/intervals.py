@@ -4,7 +4,7 @@ For the reference point c of cell j and a successor cell k, the event is ``w ∈
 uniform grid with centred reference points it depends only on the integer offset ``k - j``, so one
 histogram of the samples over grid offsets gives every count.
 
-Unseen cells (DESIGN.md §2): with the sound ``window`` rule a window W of offsets is fixed before
+Unseen cells (docs/design.md §2): with the sound ``window`` rule a window W of offsets is fixed before
 counting (from the config, or from a pilot split that is not used for counting); every offset in
 W gets its own interval, seen or not, and everything else — an offset outside W or a successor
 outside the domain — is one "elsewhere" event per reference point, sent to the absorbing

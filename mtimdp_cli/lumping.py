@@ -1,4 +1,4 @@
-"""T-step lumping of an under-actuated system (DESIGN.md §5).
+"""T-step lumping of an under-actuated system (docs/design.md §5).
 
 Over T steps of ``x+ = A x + B u + q + w`` (B of shape n x m, any m >= 1)::
 

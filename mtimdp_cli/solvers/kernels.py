@@ -4,7 +4,7 @@ For a distribution row with successors ``j``, bounds ``[lo_j, hi_j]`` and succes
 
 * the *pessimistic* value ``min_{p in Gamma} sum_j p_j v_j`` gives every successor its lower bound
   and hands the remaining mass ``1 - sum lo`` to the successors in increasing order of ``v``, each
-  up to its gap ``hi - lo`` (DESIGN.md §2, "O-maximization" with the order reversed);
+  up to its gap ``hi - lo`` (docs/design.md §2, "O-maximization" with the order reversed);
 * the *optimistic* value ``max_{p in Gamma} sum_j p_j v_j`` does the same in decreasing order.
 
 The value does not depend on how successors of equal value are ordered, so ties need no care.
