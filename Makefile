@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test lint bench plot clean
+.PHONY: run test lint bench plot docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -41,6 +41,12 @@ test: lint
 bench: $(VENV)/.installed-test
 	$(BIN)/python -m benchmarks.run
 	$(BIN)/python -m benchmarks.suite
+
+# The user guide (docs/, mkdocs.yml) built into site/; --strict turns every warning (a broken
+# link, a page missing from the nav) into a failure.
+docs: $(VENV)/.installed
+	$(BIN)/pip install -q -e '.[docs]'
+	$(BIN)/mkdocs build --strict -d site
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache
