@@ -44,6 +44,7 @@ from .pair_cover import GreedyTables, greedy_tables, pair_cover
 from .partition import Grid
 from .system import LinearSystem
 from .target_sets import TargetSets
+from .zonotope import zonotope_normals
 
 SHRINK = 1e-9
 NUM_TOL = 1e-12
@@ -1019,27 +1020,6 @@ def cover_and_subregions(z0: np.ndarray, radius: np.ndarray, blo: np.ndarray, bh
     covered = ~np.any(hits & (first == m), axis=1)
     used = np.any(hits[:, :, None] & (first[:, :, None] == np.arange(m)), axis=1)
     return covered, used
-
-
-def zonotope_normals(gens: np.ndarray) -> np.ndarray:
-    """Unit normals of the hyperplanes spanned by every n-1 of the columns of ``gens`` (n, g).
-
-    These include every facet normal of the zonotope the columns generate.
-    """
-    n = gens.shape[0]
-    if n == 1:
-        return np.ones((1, 1))
-    out = []
-    for sub in itertools.combinations(range(gens.shape[1]), n - 1):
-        M = gens[:, sub]
-        nu = np.array([(-1) ** i * np.linalg.det(np.delete(M, i, axis=0)) for i in range(n)])
-        norm = np.linalg.norm(nu)
-        if norm > 1e-12 * max(1.0, np.abs(M).max()) ** (n - 1):
-            nu = nu / norm
-            k = np.flatnonzero(np.abs(nu) > 1e-15)[0]
-            out.append(nu * np.sign(nu[k]))
-    arr = np.unique(np.round(np.array(out), 15), axis=0)
-    return arr
 
 
 def box_points(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

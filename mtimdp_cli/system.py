@@ -48,7 +48,7 @@ class LinearSystem:
         """(K, n) the rows N of the Pre coordinates (``B^-1`` when B is square)."""
         if self.square:
             return np.linalg.inv(self.B)
-        from .enabled_actions import zonotope_normals  # noqa: PLC0415 - avoids an import cycle
+        from .zonotope import zonotope_normals  # noqa: PLC0415
 
         # Facet directions do not depend on the generators' lengths: unit columns keep the
         # degeneracy threshold of zonotope_normals scale-free (a dropped facet would make Pre
