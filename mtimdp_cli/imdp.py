@@ -8,9 +8,9 @@ Layout (CSR, all numpy arrays):
 * distribution row ``r`` lists successors ``cols[row_ptr[r]:row_ptr[r+1]]`` (strictly increasing)
   with interval bounds ``lo`` and ``hi``.
 
-Several choices may share one row: on a uniform grid every choice that steers to the same reference
-point has the same successor intervals (docs/design.md §2), so the pool of rows is much smaller than the
-number of choices and solvers evaluate each row once per step.
+Several choices may share one row: on a uniform grid every choice that steers to the same
+reference point has the same successor intervals (docs/design.md §2), so the pool of rows is much
+smaller than the number of choices and solvers evaluate each row once per step.
 
 For multiple-target abstractions the model may also keep, per choice, its sub-region rows
 (``sub_ptr``/``sub_rows``: indices into the same row pool, one per sub-region l = 1..L_r).  The
