@@ -14,7 +14,7 @@ from .config import Config, pilot_size
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .errors import InputError
 from .imdp import IMDP
-from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows
+from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows, robust_rows
 from .lumping import lumped_samples, lumped_system
 from .noise import step_samples
 from .paper_mode import alpha_enabled_pairs, both_cells_subregions, dynabs_transitions, floor_lower
@@ -22,6 +22,7 @@ from .partition import Grid, Labels, label_cells
 from .system import LinearSystem
 from .target_sets import TargetSets
 from .timing import Stages
+from .uncertainty import MeanGroups, exact_groups, group_boxes, mean_boxes
 
 STAGES = ["noise", "partition", "target_sets", "actions", "intervals", "imdp"]
 #: A build whose ``alpha_union`` exceeds this is warned about (a confidence below 95 %), with
@@ -59,6 +60,7 @@ class Abstraction:
     imdp: IMDP
     timings: dict = field(default_factory=dict)
     step_samples: int = 0  # per-step noise samples consumed (lump T: T per lumped sample)
+    means: MeanGroups | None = None  # mean-set boxes of the sub-regions (module uncertainty)
 
     @property
     def L_max(self) -> int:
@@ -151,7 +153,32 @@ class Abstraction:
                        f"{self.confidence_remedy()}")
         if not self.actions.n_choices:
             out.append(no_action_reason(self))
+        wide = self.mean_set_summary().get("widest_box_cells")
+        if wide and max(wide) >= 1:
+            names = self.axis_names()
+            axes = ", ".join(f"{names[k]} ({w:.3g})" for k, w in enumerate(wide) if w >= 1)
+            out.append(f"the successor means are known only to a box up to a cell wide or more "
+                       f"along {axes} (system.models / q_uncertain over a cell): no sample lands "
+                       f"in one cell for every mean, so those lower bounds are 0; coarser cells "
+                       f"along those axes or a smaller model set tighten them")
         return out
+
+    def axis_names(self) -> list[str]:
+        c = self.config
+        return list(c.state_names) if c.state_names else [f"x{k + 1}" for k in
+                                                           range(self.grid.ndim)]
+
+    def mean_set_summary(self) -> dict:
+        """build.json's ``mean_sets`` block (empty without a model set)."""
+        ms, g = self.config.models, self.means
+        if ms is None or g is None:
+            return {}
+        return {"vertex_models": ms.n_vertices, "sequences": ms.n_vertices ** self.config.lump,
+                "eta_lower": ms.eta_lower.tolist(), "eta_upper": ms.eta_upper.tolist(),
+                "groups": g.count, "quantum": f"1/{g.quantum} cell",
+                "widest_box_cells": (g.hi - g.lo).max(axis=0).tolist() if g.count else [],
+                "covers": f"every model in the convex hull of the {ms.n_vertices} vertex "
+                          f"models, the additive term anywhere in its box at every step"}
 
     def summary(self) -> dict:
         """The contents of build.json."""
@@ -196,6 +223,7 @@ class Abstraction:
             "horizon_lumped": c.task_horizon.json(),
             "lump": c.lump,
             "input_matrix": "square" if self.system.square else "wide",
+            **({"mean_sets": self.mean_set_summary()} if self.config.models else {}),
             "warnings": self.warnings(),
             "timings": self.timings,
         }
@@ -273,10 +301,20 @@ def build_abstraction(config: Config, method: str | None = None,
         model_actions = both_cells_subregions(actions, targets) \
             if paper.mtp_rows == "both" and method == "mtp" else actions
     with st.stage("intervals"):
-        oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
-        refs = np.unique(model_actions.sub_refs)
-        check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
-        rows = reference_rows(grid, oc, refs, config.beta)
+        means = sub_region_means(config, grid, system, model_actions)
+        # a mean set spreads the successors: the pilot's window grows by its extent
+        extra = int(np.ceil(np.abs(np.concatenate([means.lo, means.hi])).max(initial=0)))
+        oc = offset_counts(samples, grid, config.unseen, config.window, pilot,
+                           config.margin + extra)
+        if means.exact:
+            refs = np.unique(model_actions.sub_refs)
+            check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
+            rows = reference_rows(grid, oc, refs, config.beta)
+        else:
+            keys = np.unique(model_actions.sub_refs * means.count + means.of)
+            check_rows(len(keys), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
+            rows = robust_rows(grid, oc, samples[oc.pilot:], keys // means.count,
+                               keys % means.count, means.lo, means.hi, config.beta)
         if paper.lower_floor > 0:
             rows = replace(rows, lo=floor_lower(rows.lo, rows.hi, paper.lower_floor))
     with st.stage("imdp"):
@@ -284,11 +322,23 @@ def build_abstraction(config: Config, method: str | None = None,
         # the model keeps only the hull then.
         imdp = assemble_imdp(grid, labels, model_actions, rows,
                              keep_subregions=(method == "mtp") and paper.sound,
-                             absent_lower=None if paper.lower_floor > 0 else 0.0)
+                             absent_lower=None if paper.lower_floor > 0 else 0.0,
+                             sub_groups=None if means.exact else means.of)
     timings = st.close()
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
-                       timings=timings, step_samples=n_step)
+                       timings=timings, step_samples=n_step, means=means)
+
+
+def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
+                     actions: EnabledActions) -> MeanGroups:
+    """The grouped mean-set boxes of every sub-region (one exact group without a model set)."""
+    P = len(actions.sub_refs)
+    if config.models is None:
+        return exact_groups(P, grid.ndim)
+    cells = np.repeat(actions.choice_state, actions.L)
+    lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs)
+    return group_boxes(lo, hi, grid.width)
 
 
 def pilot_text(summary: dict) -> str | None:
@@ -316,7 +366,7 @@ def no_action_reason(ab: Abstraction) -> str:
     active = ~(ab.labels.goal | ab.labels.unsafe)
     if not active.any():
         return f"{head}; every cell is goal or unsafe, no cell has an action to choose"
-    names = list(c.state_names) if c.state_names else [f"x{k + 1}" for k in range(grid.ndim)]
+    names = ab.axis_names()
     spread = np.abs(system.A) @ grid.width
     reach = np.abs(system.B) @ (system.u_upper - system.u_lower)
     short = np.flatnonzero(spread > reach * (1 + 1e-9))
@@ -347,15 +397,19 @@ def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,
 
 
 def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: ReferenceRows,
-                  keep_subregions: bool, absent_lower: float | None = 0.0) -> IMDP:
+                  keep_subregions: bool, absent_lower: float | None = 0.0,
+                  sub_groups: np.ndarray | None = None) -> IMDP:
     """Pool the reference rows and the interval hulls of multi-region choices into one iMDP.
+
+    ``sub_groups`` (sum L,): the mean-set group of each sub-region (its row is that of its
+    reference cell and group), or None without a model set.
 
     ``absent_lower`` is the hull's lower bound of a successor that some sub-region row does not
     list: 0 (sound), or ``None`` for the least lower bound of the rows that list it (the
     paper's reading, see :mod:`paper_mode`; NOT sound).
     """
     S = grid.n_cells + 1
-    ref_row = np.searchsorted(rows.refs, actions.sub_refs)  # sub-region -> its row
+    ref_row = rows.row_of(actions.sub_refs, sub_groups)  # sub-region -> its row
     L = actions.L
     choice_row = np.empty(actions.n_choices, np.int64)
     single = L == 1

@@ -35,6 +35,7 @@ from .horizon import Horizon
 from .paper_mode import PaperMode
 from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
 from .spec.model import TYPES as SPEC_TYPES
+from .uncertainty import ModelSet
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,8 @@ class Field:
 
 F = Field
 NAME_MAX = 100
+#: Most vertex models in system.models.
+MAX_MODELS = 64
 NAME_RE = re.compile(rf"[A-Za-z0-9_-][A-Za-z0-9._-]{{0,{NAME_MAX - 1}}}")
 SCHEMA: dict[str, dict[str, Field]] = {
     "": {
@@ -77,6 +80,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "lump": F("lump", default=1, low=1, high=1000,
                   doc="T, time steps per abstraction step (an integer, or auto: the smallest T "
                       "with B_T of full row rank)"),
+        "models": F("models", doc="vertex models [{A, B, q}, ...] (each key optional: the "
+                    "nominal one) whose convex hull holds the true model; the controller acts "
+                    "on system.A, B, q; the intervals hold for every model of the hull"),
+        "q_uncertain": F("box", doc="{lower, upper}: a bounded additive term eta in this box "
+                         "at every step (true drift q + eta)"),
     },
     "domain": {
         "lower": F("vector", required=True, shape=("n",)),
@@ -161,6 +169,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "noise": F("noise_source",
                    doc="held-out noise of the simulation: a samples file (.npy/.csv, relative "
                        "to the config) or 'config' (the noise generator, fresh seed)"),
+        "model": F("true_model", default="nominal",
+                   doc="the true system simulated: nominal, vertex:I (system.models[I], eta at "
+                       "the corner given by the bits of I) or random (a member of the hull and "
+                       "an eta drawn with the simulation seed)"),
     },
     "spec": {
         "type": F("choice", default="reach_avoid", choices=SPEC_TYPES,
@@ -234,6 +246,7 @@ class Config:
     lump: int = 1  # T: time steps per step of the abstraction (module lumping)
     spec: Spec = field(default_factory=Spec)  # the task (default: finite reach-avoid)
     state_names: tuple[str, ...] | None = None  # axis names for figures (system.state_names)
+    models: ModelSet | None = None  # the set the true model lies in (module uncertainty)
 
     @property
     def ndim(self) -> int:
@@ -275,7 +288,8 @@ class Config:
             "system": {"A": _plain(self.A), "B": _plain(self.B), "q": _plain(self.q),
                        **({"lump": self.lump} if self.lump != 1 else {}),
                        **({"state_names": list(self.state_names)} if self.state_names
-                          else {})},
+                          else {}),
+                       **(self.models.to_raw() if self.models else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -551,6 +565,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
             raise v.error("noise.count", "at least 2 samples (the default unseen.pilot sets "
                           "half of them aside to choose the window), or an unseen.window",
                           noise.count)
+    models = _model_set(v, sysv, A, B, q, lump, un["rule"], vals["simulate"]["model"])
     ex = vals["expect"]
     if ex.get("min_lower_bound") is not None and ex.get("at") is None:
         raise v.error("expect.at", "a state where expect.min_lower_bound must hold", None)
@@ -572,7 +587,38 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump, spec=spec,
         state_names=None if sysv["state_names"] is None else tuple(sysv["state_names"]),
+        models=models,
     )
+
+
+def _model_set(v: _Validator, sysv: dict, A: np.ndarray, B: np.ndarray, q: np.ndarray,
+               lump: int, rule: str, sim_model: str) -> ModelSet | None:
+    """The set the true model lies in (None: the nominal model is exact)."""
+    vertices, box = sysv["models"], sysv["q_uncertain"]
+    if vertices is None and box is None:
+        if sim_model != "nominal":
+            raise v.error("simulate.model", "nominal (the config has no system.models or "
+                          "system.q_uncertain)", sim_model)
+        return None
+    if rule != "window":
+        raise v.error("unseen.rule", "window (the paper's drop rule has no meaning for a set of "
+                      "models)", rule)
+    vertices = vertices or [{}]
+    n = len(A)
+    lo, hi = box if box is not None else (np.zeros(n), np.zeros(n))
+    ms = ModelSet(A=np.array([m.get("A", A) for m in vertices]),
+                  B=np.array([m.get("B", B) for m in vertices]),
+                  q=np.array([m.get("q", q) for m in vertices]), eta_lower=lo, eta_upper=hi)
+    from .uncertainty import MAX_SEQUENCES
+
+    if ms.n_vertices ** lump > MAX_SEQUENCES:
+        raise v.error("system.models", f"at most {MAX_SEQUENCES} lumped vertex sequences "
+                      f"(models ** lump)", Text(f"{ms.n_vertices} models, lump {lump}: "
+                                                f"{ms.n_vertices ** lump}"))
+    if sim_model.startswith("vertex:") and int(sim_model[7:]) >= ms.n_vertices:
+        raise v.error("simulate.model", f"vertex:0 .. vertex:{ms.n_vertices - 1} (one per "
+                      "system.models entry)", sim_model)
+    return ms
 
 
 def _check_input_box_size(v: _Validator, inputs: dict, m: int) -> None:
@@ -826,6 +872,24 @@ class _Validator:
             return arr
         if f.kind == "boxes":
             return self.boxes(name, x, dims)
+        if f.kind == "box":
+            if not isinstance(x, dict) or set(x) != {"lower", "upper"}:
+                raise self.error(name, "a box {lower: [..], upper: [..]}", x)
+            vec = Field("vector", shape=("n",))
+            lo = self.array(f"{name}.lower", vec, x["lower"], dims)
+            hi = self.array(f"{name}.upper", vec, x["upper"], dims)
+            if np.any(hi < lo):
+                raise self.error(name, "lower <= upper on every axis",
+                                 {"lower": lo.tolist(), "upper": hi.tolist()})
+            return lo, hi
+        if f.kind == "models":
+            return self.models(name, x, dims)
+        if f.kind == "true_model":
+            if x in ("nominal", "random") or (isinstance(x, str) and re.fullmatch(
+                    r"vertex:\d{1,4}", x)):
+                return x
+            raise self.error(name, "nominal, random or vertex:I (I an index into "
+                             "system.models)", x)
         if f.kind == "horizon":  # a step count K, or inf (YAML .inf or the word inf)
             if x == math.inf or (isinstance(x, str) and x.strip().lower() in ("inf", ".inf")):
                 return math.inf
@@ -894,6 +958,22 @@ class _Validator:
                                  {"lower": lo.tolist(), "upper": hi.tolist()})
             out.append(np.stack([lo, hi]))
         return np.array(out).reshape(len(out), 2, max(n, 0) if not out else out[0].shape[1])
+
+    def models(self, name: str, x: Any, dims: dict[str, int]) -> list[dict]:
+        """system.models: 1..MAX_MODELS mappings of optional A, B, q (validated shapes)."""
+        keys = {"A": Field("matrix", shape=("n", "n")), "B": Field("matrix", shape=("n", "m")),
+                "q": Field("vector", shape=("n",))}
+        if not isinstance(x, list) or not 1 <= len(x) <= MAX_MODELS:
+            raise self.error(name, f"a list of 1 to {MAX_MODELS} vertex models {{A, B, q}}",
+                             x if not isinstance(x, list) else Text(f"{len(x)} entries"))
+        out = []
+        for i, mdl in enumerate(x):
+            if not isinstance(mdl, dict) or not mdl or not set(mdl) <= set(keys):
+                raise self.error(f"{name}[{i}]", "a mapping of A, B and/or q (a missing one is "
+                                 "the nominal system's)", mdl)
+            out.append({k: self.array(f"{name}[{i}].{k}", keys[k], v, dims)
+                        for k, v in mdl.items()})
+        return out
 
     def boxes_inside(self, name: str, boxes: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                      allow_empty: bool) -> np.ndarray:

@@ -4,10 +4,10 @@ For the reference point c of cell j and a successor cell k, the event is ``w ∈
 uniform grid with centred reference points it depends only on the integer offset ``k - j``, so one
 histogram of the samples over grid offsets gives every count.
 
-Unseen cells (docs/design.md §2): with the sound ``window`` rule a window W of offsets is fixed before
-counting (from the config, or from a pilot split that is not used for counting); every offset in
-W gets its own interval, seen or not, and everything else — an offset outside W or a successor
-outside the domain — is one "elsewhere" event per reference point, sent to the absorbing
+Unseen cells (docs/design.md §2): with the sound ``window`` rule a window W of offsets is fixed
+before counting (from the config, or from a pilot split that is not used for counting); every
+offset in W gets its own interval, seen or not, and everything else — an offset outside W or a
+successor outside the domain — is one "elsewhere" event per reference point, sent to the absorbing
 value-0 sink. The paper's ``drop`` rule lists only offsets that received a sample (and the outside
 state); the true transition function may then lie outside the model.
 """
@@ -125,6 +125,8 @@ class ReferenceRows:
     refs : (R,) cell of each reference point (row r belongs to refs[r]).
     row_ptr : (R+1,) int64; cols, lo, hi : (T,) — successors strictly increasing, sink last.
     events : int, distinct events behind all intervals (for the union-bound confidence).
+    groups : (R,) int64 mean-set group of each row (:mod:`uncertainty`), or None: every mean is
+        its reference point. Rows are sorted by (ref, group).
     """
 
     refs: np.ndarray
@@ -133,6 +135,14 @@ class ReferenceRows:
     lo: np.ndarray
     hi: np.ndarray
     events: int
+    groups: np.ndarray | None = None
+
+    def row_of(self, refs: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+        """Row index of each (reference cell, group) pair (groups ignored without groups)."""
+        if self.groups is None:
+            return np.searchsorted(self.refs, refs)
+        G = int(self.groups.max(initial=0)) + 1
+        return np.searchsorted(self.refs * G + self.groups, np.asarray(refs) * G + groups)
 
 
 def reference_rows(grid: Grid, oc: OffsetCounts, refs: np.ndarray, beta: float) -> ReferenceRows:
@@ -179,3 +189,153 @@ def reference_rows(grid: Grid, oc: OffsetCounts, refs: np.ndarray, beta: float) 
     else_events = len(np.unique(clip, axis=0)) if len(refs) else 0
     return ReferenceRows(refs=refs, row_ptr=row_ptr, cols=cols, lo=lo, hi=hi,
                          events=offset_events + else_events)
+
+
+def robust_rows(grid: Grid, oc: OffsetCounts, counted: np.ndarray, refs: np.ndarray,
+                groups: np.ndarray, mean_lo: np.ndarray, mean_hi: np.ndarray,
+                beta: float) -> ReferenceRows:
+    """Interval rows that hold for every successor mean in a box around the reference point.
+
+    The successor is ``m + w`` with ``m - c`` anywhere in the box ``[mean_lo[g], mean_hi[g]]``
+    of the row's group g (cell widths). Landing in cell ``j + d`` then has probability at least
+    that of the *eroded* event ``w + M ⊂ C_{j+d}`` and at most that of the *dilated* event
+    ``(w + M) ∩ C_{j+d} ≠ ∅``; leaving the listed region R (the window clipped to the grid) at
+    most that of "some mean leaves R" and at least that of "every mean leaves R". Each is a
+    fixed event (the boxes come from the config, not from the samples), counted on the samples
+    and bounded by :func:`pac_bounds`. Per axis a sample's box ``z + [lo, hi]`` meets the cells
+    ``floor(z + lo + 1/2) .. floor(z + hi + 1/2)`` (half-open cells), so with ``lo = hi = 0``
+    every count is today's (:func:`reference_rows`, bit for bit).
+
+    Parameters
+    ----------
+    grid, oc : the partition and the offset window (rule "window" only).
+    counted : (Z, n) the counting samples (the pilot split removed).
+    refs, groups : (R,) reference cell and group of each row, distinct pairs sorted by
+        (ref, group).
+    mean_lo, mean_hi : (G, n) the groups' boxes in cell widths.
+    beta : confidence parameter per event.
+    """
+    if oc.rule != "window":
+        raise ValueError("intervals robust to a set of means need the window rule")
+    refs, groups = np.asarray(refs, np.int64), np.asarray(groups, np.int64)
+    Z, n = len(counted), grid.ndim
+    win_lo, win_hi = oc.window[:, 0], oc.window[:, 1]
+    size = win_hi - win_lo + 1
+    W = int(np.prod(size))
+    z = np.asarray(counted, np.float64) / grid.width
+    G = len(mean_lo)
+    eroded = np.zeros((G, W), np.int64)
+    dilated = np.zeros((G, W), np.int64)
+    J = grid.multi_index(refs)
+    clip = np.concatenate([np.maximum(win_lo, -J), np.minimum(win_hi, grid.shape - 1 - J)], 1)
+    stay_all = np.zeros(len(refs), np.int64)  # samples whose every mean stays in R
+    stay_some = np.zeros(len(refs), np.int64)  # ... whose some mean does
+    else_events = 0
+    for g in range(G):  # few groups; everything inside is vectorized over samples
+        rows_g = np.flatnonzero(groups == g)
+        if not len(rows_g):
+            continue
+        first = np.floor(z + mean_lo[g] + 0.5).astype(np.int64)
+        last = np.floor(z + mean_hi[g] + 0.5).astype(np.int64)
+        tup, cnt = _row_counts(np.concatenate([first, last], 1))
+        a, b = tup[:, :n], tup[:, n:]
+        eroded[g] = _eroded_histogram(a, b, cnt, win_lo, size)
+        dilated[g] = _box_histogram(np.maximum(a, win_lo), np.minimum(b, win_hi), cnt, win_lo,
+                                    size)
+        uc, inv = np.unique(clip[rows_g], axis=0, return_inverse=True)
+        s_all, s_some = _clip_counts(a, b, cnt, uc[:, :n], uc[:, n:])
+        stay_all[rows_g], stay_some[rows_g] = s_all[inv.ravel()], s_some[inv.ravel()]
+        exact = np.array_equal(mean_lo[g], mean_hi[g])
+        else_events += len(uc) * (1 if exact else 2)
+    D = oc.offsets
+    strides = np.array([int(np.prod(grid.cells[a + 1:])) for a in range(n)], np.int64)
+    succ_axis = J[:, None, :] + D[None, :, :]
+    listed = np.all((succ_axis >= 0) & (succ_axis < grid.shape), axis=-1)  # (R, W)
+    lo_d = pac_bounds(Z - eroded, Z, beta)[0]
+    hi_d = pac_bounds(Z - dilated, Z, beta)[1]
+    lo_e = pac_bounds(stay_some, Z, beta)[0]  # every mean leaves R: outside it, `stay_some`
+    hi_e = pac_bounds(stay_all, Z, beta)[1]  # some mean leaves R: outside it, `stay_all`
+    cols_full = refs[:, None] + (D @ strides)[None, :]
+    per_row = listed.sum(axis=1) + 1
+    row_ptr = np.concatenate([[0], np.cumsum(per_row)]).astype(np.int64)
+    T = int(row_ptr[-1])
+    cols, lo, hi = np.empty(T, np.int64), np.empty(T), np.empty(T)
+    sink_pos = row_ptr[1:] - 1
+    body = np.ones(T, bool)
+    body[sink_pos] = False
+    r_idx, w_idx = np.nonzero(listed)
+    cols[body] = cols_full[r_idx, w_idx]
+    lo[body], hi[body] = lo_d[groups[r_idx], w_idx], hi_d[groups[r_idx], w_idx]
+    cols[sink_pos], lo[sink_pos], hi[sink_pos] = grid.sink, lo_e, hi_e
+    # Union bound: per group, an offset used by one of its rows is one event when the box is a
+    # point (eroded = dilated), two when the eroded cell can hold a sample, else one (dilated).
+    offset_events = 0
+    for g in range(G):
+        used = int(listed[groups == g].any(axis=0).sum())
+        width = mean_hi[g] - mean_lo[g]
+        offset_events += used * (1 if not width.any() else 2 if np.all(width < 1) else 1)
+    return ReferenceRows(refs=refs, row_ptr=row_ptr, cols=cols, lo=lo, hi=hi,
+                         events=offset_events + else_events, groups=groups)
+
+
+def _row_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows of a small-integer (V, k) array and how often each occurs (a mixed-radix
+    key and a 1-d unique: ``np.unique(axis=0)`` sorts row views, ~50x slower)."""
+    base = rows.min(axis=0)
+    span = rows.max(axis=0) - base + 1
+    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:
+        return np.unique(rows, axis=0, return_counts=True)
+    key = np.ravel_multi_index(tuple((rows - base).T), tuple(span))
+    uk, cnt = np.unique(key, return_counts=True)
+    return np.stack(np.unravel_index(uk, tuple(span)), 1) + base, cnt
+
+
+def _eroded_histogram(a: np.ndarray, b: np.ndarray, cnt: np.ndarray, win_lo: np.ndarray,
+                      size: np.ndarray) -> np.ndarray:
+    """(W,) samples whose box lies in one cell of the window (``a == b`` per axis)."""
+    one = np.all(a == b, axis=1) & np.all((a >= win_lo) & (a < win_lo + size), axis=1)
+    flat = np.ravel_multi_index(tuple((a[one] - win_lo).T), tuple(size))
+    return np.bincount(flat, weights=cnt[one], minlength=int(np.prod(size))).astype(np.int64)
+
+
+def _box_histogram(a: np.ndarray, b: np.ndarray, cnt: np.ndarray, win_lo: np.ndarray,
+                   size: np.ndarray) -> np.ndarray:
+    """(W,) for each window offset, the samples whose cell box ``a..b`` contains it: +-1 at the
+    2^n corners of each box (inclusion-exclusion), then a running sum along every axis."""
+    import itertools
+
+    ok = np.all(a <= b, axis=1)
+    a, b, cnt = a[ok] - win_lo, b[ok] - win_lo, cnt[ok].astype(np.int64)
+    ext = tuple(size + 1)
+    diff = np.zeros(int(np.prod(ext)), np.int64)
+    for corner in itertools.product((0, 1), repeat=len(size)):
+        upper = np.array(corner, bool)
+        idx = np.where(upper, b + 1, a)
+        sign = -1 if upper.sum() % 2 else 1
+        diff += sign * np.bincount(np.ravel_multi_index(tuple(idx.T), ext), weights=cnt,
+                                   minlength=diff.size).astype(np.int64)
+    out = diff.reshape(ext)
+    for ax in range(len(size)):
+        out = np.cumsum(out, axis=ax)
+    return out[tuple(slice(0, s) for s in size)].ravel()
+
+
+#: Entries of the (clips x sample boxes x axes) comparison done at once.
+CLIP_BLOCK = 4_000_000
+
+
+def _clip_counts(a: np.ndarray, b: np.ndarray, cnt: np.ndarray, c_lo: np.ndarray,
+                 c_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each region ``c_lo..c_hi`` (U, n): samples whose box ``a..b`` lies inside it, and
+    samples whose box meets it."""
+    U, (V, n) = len(c_lo), a.shape
+    inside = np.zeros(U, np.int64)
+    meets = np.zeros(U, np.int64)
+    step = max(1, CLIP_BLOCK // max(1, U * n))
+    for s in range(0, V, step):
+        aa, bb, cc = a[s:s + step], b[s:s + step], cnt[s:s + step]
+        inn = np.all((c_lo[:, None] <= aa[None]) & (bb[None] <= c_hi[:, None]), axis=2)
+        met = np.all((aa[None] <= c_hi[:, None]) & (bb[None] >= c_lo[:, None]), axis=2)
+        inside += inn @ cc
+        meets += met @ cc
+    return inside, meets

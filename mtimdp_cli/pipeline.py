@@ -15,13 +15,13 @@ from .abstraction import build_abstraction, grid_of
 from .budget import Budget, check_solve
 from .config import Config, load_config
 from .controller import CONTROLLER_FILE, Controller
-from .errors import InputError, ModelError
+from .errors import ConfigError, InputError, ModelError
 from .horizon import Horizon
 from .imdp import IMDP
 from .output import atomic_files, check_replaceable, write_json
 from .refinement import build_controller
 from .runs import CONFIG_FILE, Run, load_run, save_build
-from .simulation import default_starts, fresh_seed, noise_source, simulate
+from .simulation import default_starts, fresh_seed, noise_source, simulate, true_system
 from .solvers import BACKENDS, bundled
 from .solvers.solution import Solution
 from .spec.solve import Problem, SpecSolution, config_problem, solve
@@ -320,11 +320,13 @@ def load_run_config(folder: Path, controller: Controller) -> Config:
 def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: bool = False,
                  runs: int | None = None, seed: int | None = None, noise: str | None = None,
                  delta: float | None = None, progress: bool = False,
-                 sample: int | str | None = None) -> tuple[dict, list[str]]:
+                 sample: int | str | None = None,
+                 model: str | None = None) -> tuple[dict, list[str]]:
     """Closed-loop Monte Carlo check of a solved run folder; writes ``simulation.json``.
 
     ``sample``: ``"centres"`` or a number of starts, instead of the config's
-    ``simulate.starts``.
+    ``simulate.starts``. ``model``: the true system (``nominal``, ``vertex:I``, ``random``;
+    default the config's ``simulate.model``).
 
     ``noise``: ``config`` or ``file:PATH``; default the config's ``simulate.noise``, else
     ``config``. Without ``starts``, the config's ``simulate.starts`` says which cell centres
@@ -346,9 +348,12 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     if noise == "config" and seed == cfg.noise.seed:
         warnings.append(f"seed {seed} is the build's noise seed: the simulation replays the "
                         "training samples and is not an independent check")
+    model = model or cfg.simulate.get("model", "nominal")
+    check_true_model(cfg, model)
     res = simulate(ctl, source, starts, runs, seed, delta, progress=progress,
-                   steps=cfg.spec.steps)
+                   steps=cfg.spec.steps, system=true_system(cfg, model, seed))
     data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
+            "model": model,
             "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,
             "status": "violations" if res.n_violations else "ok"}
     limit = cfg.expect.get("max_violations")
@@ -357,6 +362,17 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     with atomic_files(folder) as tmp:
         write_json(tmp / SIMULATION_FILE, data)
     return data, warnings
+
+
+def check_true_model(cfg: Config, model: str) -> None:
+    """Refuse a ``simulate --model`` the run's config cannot give."""
+    n = 0 if cfg.models is None else cfg.models.n_vertices
+    ok = model == "nominal" or (n and (model == "random" or (
+        model.startswith("vertex:") and model[7:].isdigit() and int(model[7:]) < n)))
+    if not ok:
+        allowed = "nominal (the config has no system.models or q_uncertain)" if not n else \
+            f"nominal, random or vertex:0 .. vertex:{n - 1}"
+        raise ConfigError("simulate.model", allowed, model, source=cfg.source)
 
 
 def run_config(config_path: Path | Config, out: Path | None = None, *,

@@ -34,6 +34,7 @@ from .config import Config
 from .controller import Controller, Status
 from .errors import InputError, MtimdpError
 from .noise import generate, load_samples
+from .system import LinearSystem
 
 #: Added to the config's noise seed for the default simulation seed: the build drew its samples
 #: from ``default_rng(noise.seed)``, and reusing that stream would replay the training noise.
@@ -250,7 +251,7 @@ def false_alarm_note(starts: int, delta: float) -> str:
 
 def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
              seed: int, delta: float = 1e-3, progress: bool = False,
-             steps: int | None = None) -> SimulationResult:
+             steps: int | None = None, system: LinearSystem | None = None) -> SimulationResult:
     """Monte Carlo estimate of the reach-avoid probability of each start under the controller.
 
     Parameters
@@ -271,6 +272,9 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
         Show a progress bar over the trajectory chunks on stderr.
     steps : int, optional
         Trajectory length for a stationary (infinite-horizon) controller (default 200).
+    system : LinearSystem, optional
+        The TRUE per-step system the trajectories follow (:func:`true_system`); default the
+        controller's nominal one.
 
     Returns
     -------
@@ -304,7 +308,7 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                    delay=0.5):
         idx = np.arange(lo, min(lo + CHUNK, total))
         outcome[idx], strayed[idx], _ = rollout_steps(
-            controller, noise_draw, starts[idx // runs], rng, steps=steps)
+            controller, noise_draw, starts[idx // runs], rng, steps=steps, system=system)
     key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
     counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
     successes = counts[:, GOAL]
@@ -321,14 +325,27 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                             every_step_successes=every.astype(np.int64), extra=extra)
 
 
+def true_system(config: Config, model: str, seed: int) -> LinearSystem | None:
+    """The per-step system a simulation runs (``simulate.model``): None for the nominal one,
+    vertex I of ``system.models``, or a random member of the hull (weights and eta drawn from
+    ``seed``)."""
+    ms = config.models
+    if model == "nominal" or ms is None:
+        return None
+    if model == "random":
+        return ms.random_member(np.random.default_rng([seed, 7]), config.u_lower,
+                                config.u_upper)
+    return ms.vertex(int(model.split(":")[1]), config.u_lower, config.u_upper)
+
+
 def steps_of(controller: Controller, steps: int | None) -> int:
     """Trajectory length: K, or ``steps`` (default 200) for a stationary policy."""
     return int(steps or 200) if controller.stationary else controller.horizon
 
 
 def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
-            rng: np.random.Generator, record: bool = False, steps: int | None = None
-            ) -> tuple[np.ndarray, np.ndarray | None]:
+            rng: np.random.Generator, record: bool = False, steps: int | None = None,
+            system: LinearSystem | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Run R closed-loop trajectories (vectorized over trajectories).
 
     Parameters
@@ -338,18 +355,20 @@ def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
     rng : generator; noise is drawn only for trajectories still running.
     record : also return the visited states.
     steps : length of a stationary (infinite-horizon) controller's trajectories (default 200).
+    system : the true per-step system (default the controller's nominal one).
 
     Returns
     -------
     outcome : (R,) int8, :data:`OUTCOMES` codes (labels at the lumped times).
     path : (R, K T + 1, n) float64, every time step, NaN after a trajectory ended, or None.
     """
-    outcome, _, path = rollout_steps(controller, noise_draw, x0, rng, record, steps)
+    outcome, _, path = rollout_steps(controller, noise_draw, x0, rng, record, steps, system)
     return outcome, path
 
 
 def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
-                  rng: np.random.Generator, record: bool = False, steps: int | None = None
+                  rng: np.random.Generator, record: bool = False, steps: int | None = None,
+                  system: LinearSystem | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """:func:`rollout`, also returning ``strayed`` (R,) bool.
 
@@ -363,6 +382,7 @@ def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
     """
     R, T = len(x0), controller.lump
     K = steps_of(controller, steps)
+    truth = controller.system if system is None else system
     grid, N = controller.grid, controller.n_cells
     safety = controller.task == "safety"
     accepting = None if controller.automaton is None else \
@@ -404,7 +424,7 @@ def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
         if not len(alive):
             break
         for i in range(T):  # the true per-step system; labels between lumped times only noted
-            x = controller.system.step(x, u[:, i], noise_draw(rng, len(alive)))
+            x = truth.step(x, u[:, i], noise_draw(rng, len(alive)))
             if record:
                 path[alive, k * T + i + 1] = x
             if i < T - 1:

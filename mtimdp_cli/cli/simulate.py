@@ -57,6 +57,10 @@ def _fmt_state(x: list[float]) -> str:
 @click.option("--noise", "noise", default=None, metavar="config|file:PATH",
               help="Noise: the config's generator, or held-out samples (.npy/.csv) drawn with "
                    "replacement; default: the config's simulate.noise, else its generator.")
+@click.option("--model", "model", default=None, metavar="nominal|vertex:I|random",
+              help="The true system the trajectories follow when the config has a model set "
+                   "(system.models / q_uncertain): the nominal one, vertex model I, or a random "
+                   "member of the hull; default: the config's simulate.model (nominal).")
 @click.option("--verbose", "-v", is_flag=True,
               help="Also print the per-start table (always in simulation.json).")
 @click.option("--delta", type=click.FloatRange(0, 1, min_open=True, max_open=True),
@@ -66,8 +70,8 @@ def _fmt_state(x: list[float]) -> str:
 @common_options
 def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cells: bool,
                  runs: int | None,
-                 seed: int | None, noise: str | None, verbose: bool, delta: float | None,
-                 quiet: bool, as_json: bool) -> None:
+                 seed: int | None, noise: str | None, model: str | None, verbose: bool,
+                 delta: float | None, quiet: bool, as_json: bool) -> None:
     """Check the certified bounds of FOLDER's controller by closed-loop Monte Carlo.
 
     Reads FOLDER/controller.json (from `mtimdp solve`) and FOLDER/config.yaml, writes
@@ -84,7 +88,7 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cell
     k = None if sample is None else sample if sample == "centres" else int(sample)
     starts = parse_x0(x0, load_controller(folder).ndim) if x0 else None
     data, warnings = simulate_run(folder, starts, all_cells=all_cells, runs=runs, seed=seed,
-                                  noise=noise, delta=delta, sample=k,
+                                  noise=noise, delta=delta, sample=k, model=model,
                                   progress=show_progress(quiet, as_json))
     warn(warnings, quiet or as_json)
     limit = data.get("expect_max_violations")
