@@ -356,19 +356,20 @@ def case_like_for_like() -> dict:
     return res
 
 def case_unbounded() -> dict:
-    """Unbounded ``Pmaxmin=? [ !"unsafe" U "goal" ]`` on the 5M-transition model: mtimdp's
-    interval iteration on the exported ``.tra`` (whose zero lower bounds PRISM's format raises
-    to 1e-12, so it is graph-preserving) and Storm on two DRNs: the exact model (zero lower
-    bounds: Storm refuses) and the graph-preserving copy read back from the ``.tra`` (like for
-    like), each one whole process."""
+    """Unbounded ``Pmaxmin=? [ !"unsafe" U "goal" ]`` on the solver cases' random model:
+    mtimdp's interval iteration on the exported ``.tra`` (whose zero lower bounds PRISM's
+    format raises to 1e-12, so it is graph-preserving) and Storm on two DRNs: the exact model
+    (zero lower bounds: Storm refuses) and the graph-preserving copy read back from the
+    ``.tra`` (like for like), each one whole process."""
     from benchmarks.whole import MTIMDP, child_env, load_note, timed
     from mtimdp_cli.solvers.prism_export import export_prism
     from mtimdp_cli.solvers.prism_read import read_prism
     from mtimdp_cli.solvers.storm import export_drn
 
     d = _out_dir("unbounded")
-    # the 5M-transition model by default; MTIMDP_UNBOUNDED_STATES=5000 runs a 500k one
-    states = int(os.environ.get("MTIMDP_UNBOUNDED_STATES", "50000"))
+    # 5,000 states (500k transitions) by default: at the 5M-transition size mtimdp's interval
+    # iteration did not finish within 25 minutes; MTIMDP_UNBOUNDED_STATES=50000 runs it
+    states = int(os.environ.get("MTIMDP_UNBOUNDED_STATES", "5000"))
     from benchmarks.bench_solver import random_model
 
     m = random_model(states=states, choices=10, successors=10, seed=0)
@@ -519,6 +520,14 @@ def case_parse_sizes() -> dict:
         res["compiled_first_process_s"] = r["wall_s"]
     res["load_after"] = load_note()
     return res
+
+
+def case_estimate() -> dict:
+    """The build's memory and work estimate against the enabled-action stage it estimates, on
+    the cases of ``benchmarks/estimate.py`` (``DEFAULT``)."""
+    from benchmarks.estimate import DEFAULT, measure
+
+    return {"rows": [measure(c) for c in DEFAULT]}
 
 
 from benchmarks.bench_spec import case_spec_inf  # noqa: E402,F401  (registered below)

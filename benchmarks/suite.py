@@ -1,4 +1,4 @@
-"""The DynAbs benchmark suite (issue 9): ``python -m benchmarks.suite [MODEL ...]``.
+"""The DynAbs benchmark suite: ``python -m benchmarks.suite [MODEL ...] [--simulate]``.
 
 For every config of ``configs/dynabs/`` and both methods (STP, MTP with the interval hull), at
 DynAbs's own confidence (:data:`DYNABS_BETA`, where the config ships a smaller beta), in a
@@ -16,20 +16,25 @@ taken first), the closed loop of the solution at that partition, as ``mtimdp sim
 the config's noise with a fresh seed): violated bounds, mean certified bound, mean simulated
 rate of the certified event and of the every-step event, and a pooled check over all
 trajectories; for MTP also of the exact sub-region (rmdp) solution. ``--only in_process`` or
-``--only whole_process`` runs one of the two measurements (the other's figures are kept).
-Every measurement records its UTC start time and the 1-minute load average then.
-``--table`` prints the tables of ``suite_results.json`` without measuring.
+``--only whole_process`` runs one of the two measurements. Every measurement records its UTC
+start, the load averages then and the machine (:mod:`benchmarks.machine`).
+
+Where results go: fresh rows into ``benchmarks/out/suite_results.json`` (this suite's own,
+untracked folder; ``$MTIMDP_SUITE_OUT`` moves it) and the tables into ``benchmarks/out/suite.md``.
+The stored reference, ``benchmarks/suite_results.json`` (tracked), is only read: the printed
+tables are the reference with the fresh rows in place of theirs, each row marked ``stored`` or
+``fresh`` with its date and load. ``--table`` prints them without measuring.
+``python -m benchmarks.report --adopt-suite`` makes the fresh rows part of the reference (and
+regenerates the documents' tables from it).
 
 DynAbs's figures (its whole-process wall time and its STP enabled pairs on the same model and
 partition) are not produced here: DynAbs and PRISM are built outside the repository; the
 figures measured on this machine are recorded in ``benchmarks/dynabs_measured.json`` with the
-command that produced each, and printed beside ours. Results merge into
-``benchmarks/suite_results.json``.
+command that produced each, and printed beside ours.
 
 ``MODEL`` may name the methods and carry overrides: ``uav_3d@stp``,
 ``spacecraft@stp:cells=11,23,5,5,3,3`` (a smaller partition), ``shuttle:shapes=0,1`` (MTP pairs
-along axes 0 and 1 only). A row may also hold ``recorded`` figures (a run timed by hand, with
-its ``source``), shown when it has no in-process measurement.
+along axes 0 and 1 only).
 """
 
 from __future__ import annotations
@@ -43,9 +48,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.machine import snapshot
+
 HERE = Path(__file__).resolve().parent
 SUITE = HERE.parent / "configs" / "dynabs"
-RESULTS = HERE / "suite_results.json"
+#: The stored reference results (tracked; this module only reads it).
+REFERENCE = HERE / "suite_results.json"
+#: The suite's own folder: fresh runs go here (untracked), never into the reference.
+OUT = HERE / "out"
 DYNABS = HERE / "dynabs_measured.json"
 MODELS = ("robot", "building_1room", "spacecraft_1d", "uav_2d", "shuttle", "spacecraft_2d",
           "building_2room", "uav_3d", "spacecraft")
@@ -210,8 +220,7 @@ def run_one(spec: str, method: str, kinds: tuple[str, ...] = KINDS,
     res = {}
     for kind in kinds:
         args = [sys.executable, "-m", "benchmarks.suite", "--one", kind, spec, method]
-        when = {"utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-                "load_1min": round(os.getloadavg()[0], 2)}
+        when = {**snapshot(), "load_1min": round(os.getloadavg()[0], 2)}
         try:
             proc = subprocess.run(args + (["--simulate"] if simulate else []), cwd=HERE.parent,
                                   capture_output=True, text=True, timeout=TIMEOUT_S + 60,
@@ -235,64 +244,25 @@ def keep_closed_loop(old: dict | None, new: dict | None) -> None:
             k in new and old.get(k) == new[k]
             for k in ("enabled_pairs", "transitions", "mean_bound")):
         new["simulation"] = old["simulation"]
+        # the closed loop keeps the date and load of the run that simulated it
+        new["simulation_measured"] = old.get("simulation_measured") or old.get("measured")
 
 
-def table(results: dict, dynabs: dict) -> list[str]:
-    """Markdown table: one row per (model, method), DynAbs's figures beside the STP row. A row
-    without an in-process measurement shows its ``recorded`` figures (a whole command timed by
-    hand, see its ``source``), marked *."""
-    head = ("| model | method | cells | enabled pairs (DynAbs) | transitions | reach % | "
-            "mean bound | build s | solve s | whole process: wall / CPU s (DynAbs) | peak MB |")
-    lines = [head, "|---" * (head.count("|") - 1) + "|"]
-    for spec, per in results.items():
-        d = dynabs.get(spec, {})
-        for method in ("stp", "mtp"):
-            r = per.get(method)
-            if r is None:
-                continue
-            ip, wp = r.get("in_process", {}), r.get("whole_process", {})
-            mark = ""
-            if "recorded" in r and ("error" in ip or not ip):
-                ip, mark = r["recorded"], " *"
-            if "error" in ip or not ip:
-                lines.append(f"| {spec} | {method} | | | | | | | | | "
-                             f"{ip.get('error', 'not measured')} |")
-                continue
-            pairs = f"{ip['enabled_pairs']:,}"
-            whole = f"{wp['total_s']:.1f} / {wp.get('cpu_s', float('nan')):.1f}" \
-                if "total_s" in wp else wp.get("error", "n/a")
-            rec = r.get("recorded", {})
-            if not wp and "build_s" in rec:  # the command timed by hand
-                whole = f"{rec['build_s'] + rec['solve_s']:.1f} / n/a *"
-            if method == "stp" and d:
-                pairs += f" ({d['enabled_pairs']:,})" if "enabled_pairs" in d else \
-                    f" ({d.get('note', 'n/a')})"
-                if "wall_s" in d:
-                    whole += f" ({d['wall_s']:.1f} / {d.get('cpu_s', float('nan')):.1f})"
-            peak = max(ip.get("peak_mb", 0), wp.get("peak_mb", 0))
-            lines.append(f"| {spec} | {method}{mark} | {ip['cells']:,} | {pairs} | "
-                         f"{ip['transitions']:,} | {ip['reach_percent']} | {ip['mean_bound']} | "
-                         f"{ip['build_s']} | {ip['solve_s']} | {whole} | {peak:.0f} |")
-    return lines
+def fresh_results_path() -> Path:
+    """Where this run's rows go: ``benchmarks/out/`` (the suite's own folder, untracked), or
+    ``$MTIMDP_SUITE_OUT``."""
+    return Path(os.environ.get("MTIMDP_SUITE_OUT") or OUT) / "suite_results.json"
 
 
-def simulation_table(results: dict) -> list[str]:
-    """Markdown table of the closed-loop checks (``--simulate``): per (model, method, model
-    of the solve) the starts x runs, violated bounds, and the means over the starts of the
-    certified bound, the simulated rate of the certified event and of the every-step event."""
-    head = ("| model | method | solved as | starts x runs | violations | mean certified bound "
-            "| mean simulated rate (every step) | pooled check | simulate s |")
-    lines = [head, "|---" * (head.count("|") - 1) + "|"]
-    for spec, per in results.items():
-        for method in ("stp", "mtp"):
-            sims = per.get(method, {}).get("in_process", {}).get("simulation", {})
-            for model, r in sims.items():
-                solved = "interval hull" if model == "imdp" else "exact sub-regions"
-                pooled = ("ok" if r["pooled_ok"] else "FAILED") + f" (t = {r['pooled_slack']})"
-                lines.append(f"| {spec} | {method} | {solved} | {r['starts']} x {r['runs']} | "
-                             f"{r['violations']} | {r['mean_bound']} | {r['mean_rate']} "
-                             f"({r['every_step_rate']}) | {pooled} | {r['seconds']} |")
-    return lines
+def tables(fresh: dict) -> list[str]:
+    """The suite table and the closed-loop table: the stored reference with this folder's
+    fresh rows in place of theirs, every row marked stored or fresh with its date."""
+    from benchmarks.report import closed_loop_table, read_json, suite_caption, suite_rows
+    from benchmarks.report import suite_table as render
+
+    rows = suite_rows(read_json(REFERENCE), fresh)
+    return [suite_caption(rows), "", *render(rows, read_json(DYNABS)), "",
+            *closed_loop_table(rows)]
 
 
 def main(argv: list[str]) -> None:
@@ -303,7 +273,7 @@ def main(argv: list[str]) -> None:
         else:
             print(json.dumps(whole_process(spec, method)))
         return
-    table_only = argv == ["--table"]  # print the tables of suite_results.json, measure nothing
+    table_only = argv == ["--table"]  # print the tables, measure nothing
     simulate = "--simulate" in argv
     kinds = KINDS
     if "--only" in argv:
@@ -312,24 +282,31 @@ def main(argv: list[str]) -> None:
         if kinds[0] not in KINDS:
             raise SystemExit(f"--only: expected one of {', '.join(KINDS)}, got {kinds[0]}")
     specs = [] if table_only else [a for a in argv if a != "--simulate"] or list(MODELS)
-    results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    out = fresh_results_path()
+    fresh = json.loads(out.read_text()) if out.exists() else {}
     for spec in specs:
         head, _, rest = spec.partition(":")
         name, _, methods = head.partition("@")
         spec = name + (":" + rest if rest else "")
-        results.setdefault(spec, {})
         for method in methods.split(",") if methods else ("stp", "mtp"):
             print(f"suite: {spec} {method} {' '.join(kinds)}{' (simulate)' * simulate} ...",
                   file=sys.stderr, flush=True)
-            entry = results[spec].setdefault(method, {})
+            # a row holds only what this folder measured (``--only`` keeps the other kind of
+            # an earlier fresh run); the stored row's closed loop is carried on adoption
+            entry = fresh.get(spec, {}).get(method) or {}
             new = run_one(spec, method, kinds, simulate)
             keep_closed_loop(entry.get("in_process"), new.get("in_process"))
             entry.update(new)
-            RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    dynabs = json.loads(DYNABS.read_text()) if DYNABS.exists() else {}
-    print("\n".join(table(results, dynabs)))
-    print()
-    print("\n".join(simulation_table(results)))
+            fresh.setdefault(spec, {})[method] = entry
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps(fresh, indent=2) + "\n")
+    text = "\n".join(tables(fresh)) + "\n"
+    print(text)
+    if specs:
+        (out.parent / "suite.md").write_text(text)
+        print(f"fresh rows: {out}; the stored reference ({REFERENCE.relative_to(HERE.parent)}) "
+              "and the docs are unchanged: `python -m benchmarks.report --adopt-suite` adopts "
+              "them", file=sys.stderr)
 
 
 if __name__ == "__main__":
