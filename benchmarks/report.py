@@ -493,10 +493,15 @@ def dynabs_runs(dynabs: dict) -> list[str]:
     out = []
     for model, d in dynabs.items():
         load = d.get("load_1min_start_end")
+        note = d.get("note") or ("finished" if d.get("exit_status") == 0 else "not finished")
+        stages = [f"{what} {sec(d[k])}" for k, what in (
+            ("time_enabled_actions_s", "enabled actions"),
+            ("time_probabilities_s", "probabilities")) if k in d]
+        if note == "not finished" and stages:
+            note += ": " + ", ".join(stages)
         out.append([model, sec(d.get("wall_s")), sec(d.get("cpu_s")),
                     count(d.get("enabled_pairs")), count(d.get("transitions")),
-                    "-".join(f"{x:.1f}" for x in load) if load else "not recorded",
-                    d.get("note", "") or ("finished" if d.get("exit_status") == 0 else "")])
+                    "-".join(f"{x:.1f}" for x in load) if load else "not recorded", note])
     return table(["model", "wall", "CPU", "enabled pairs", "transitions listed",
                   "load average (1 min) start-end", "note"], out)
 
