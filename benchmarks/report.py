@@ -135,6 +135,8 @@ def targets(res: dict) -> list[str]:
     rows = []
 
     def add(what, value, target, ok, beside="", unit="s"):
+        if value is None:  # a case not measured yet has no row
+            return
         v = sec(value) if unit == "s" else "n/a" if value is None else f"{num(value)} {unit}"
         met = "" if value is None or ok is None else "yes" if ok else "**no**"
         rows.append([what, v, target, met, beside])
@@ -167,6 +169,8 @@ def targets(res: dict) -> list[str]:
     b = dig(res, "solver_bundled", "bytes_per_transition")
     add("bundled solver's memory, 5M transitions (`solver_bundled`)", b, "<= 48 B",
         b is not None and b <= 48, "model + the solve's own arrays", unit="B per transition")
+    if not rows:
+        return ["_Not measured yet._"]
     return [caption(res, "di22_mtp", "di_table", "example1", "di44_stp", "scale_2d", "scale_3d",
                     "spec_inf", "solver_bundled"), "",
             *table(["case (in process)", "measured", "target", "met", "beside it"], rows)]
