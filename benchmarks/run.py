@@ -8,7 +8,9 @@ Usage::
 Each case's figures are stored with ``measured``: its UTC start, its duration, the load
 averages before and after it, the machine and the commit (:mod:`benchmarks.machine`). After
 measuring, the tables are printed and the documents' generated sections are rewritten from
-results.json (``python -m benchmarks.report`` does the latter without measuring).
+results.json (``python -m benchmarks.report`` does the latter without measuring). A case that
+is skipped because its peer is missing here (``MTIMDP_DYNABS``, ``MTIMDP_PRISM``) keeps its
+stored figures.
 """
 
 from __future__ import annotations
@@ -63,7 +65,15 @@ def main(argv: list[str], results_path: Path = RESULTS, regenerate: bool = True)
     try:
         for name in names:
             print(f"running {name} ...", file=sys.stderr, flush=True)
-            results[name] = run_case(name, env)
+            new = run_case(name, env)
+            old = results.get(name, {"skipped": "never measured"})
+            if set(new) == {"skipped", "measured"} and "skipped" not in old:
+                # a peer is missing on this machine: the stored figures stay, with their date
+                print(f"{name}: {new['skipped']}; kept the figures of "
+                      f"{old.get('measured', {}).get('utc', 'the stored run')}",
+                      file=sys.stderr)
+                continue
+            results[name] = new
             results_path.write_text(json.dumps(results, indent=2) + "\n")
     finally:  # the cases' files (about 1 GB): this run's own folder only
         shutil.rmtree(out_dir, ignore_errors=True)

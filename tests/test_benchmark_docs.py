@@ -286,3 +286,22 @@ def test_adopting_fresh_rows_keeps_the_closed_loop_of_the_same_model(tmp_path, m
     assert ip["simulation_measured"] == sim_measured  # the date of the run that simulated
     assert stored["robot"]["mtp"] == SUITE["robot"]["mtp"]
     assert stored["uav_2d"] == SUITE["uav_2d"]
+
+
+def test_a_case_skipped_for_a_missing_peer_keeps_its_stored_figures(tmp_path, monkeypatch):
+    real = subprocess.run
+
+    def fake(argv, **kw):
+        if argv[1:3] != ["-m", "benchmarks.cases"]:
+            return real(argv, **kw)
+        return subprocess.CompletedProcess(argv, 0, stderr="",
+                                           stdout='{"skipped": "set MTIMDP_DYNABS"}\n')
+
+    monkeypatch.setattr(run.subprocess, "run", fake)
+    path = tmp_path / "results.json"
+    stored = {"dynabs_di": RESULTS["dynabs_di"]}
+    path.write_text(json.dumps(stored))
+    run.main(["dynabs_di", "solver_prism"], results_path=path, regenerate=False)
+    out = json.loads(path.read_text())
+    assert out["dynabs_di"] == RESULTS["dynabs_di"]
+    assert out["solver_prism"]["skipped"] == "set MTIMDP_DYNABS"  # nothing stored: recorded
