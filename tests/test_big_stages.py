@@ -1,4 +1,4 @@
-"""Slow, silent or disk-filling stages (issue 20, item 9): a far too big build is refused from a
+"""Slow, silent or disk-filling stages: a far too big build is refused from a
 sample of its cells before anything visits every cell; the PRISM export is sized before it is
 written (skipped over 2 GiB or past the free disk space, refused there when asked for), shows
 a progress bar; a build stopped by SIGTERM leaves no staging folder."""

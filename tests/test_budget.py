@@ -1,4 +1,4 @@
-"""The build's memory and work estimate (issue 9): it counts exactly the candidates the build
+"""The build's memory and work estimate: it counts exactly the candidates the build
 generates (the same code, on the lumped model), bounds the enabled pairs, and its bytes bound the
 measured peak of the enabled-action stage (tracemalloc) without being absurdly above it."""
 

@@ -1,4 +1,4 @@
-"""What users are told (issue 20, items 1, 3 and 5), through the CLI: a vacuous confidence is
+"""What users are told, through the CLI: a vacuous confidence is
 never printed as a certificate, a weak one is warned about, the pilot split and the simulation's
 false-alarm bound are said in the summaries, and a build without any enabled action says why."""
 
@@ -65,7 +65,7 @@ def read(folder: Path, name: str) -> dict:
     return json.loads((folder / name).read_text())
 
 
-# -- item 1: vacuous and weak confidence ---------------------------------------------------------
+# -- vacuous and weak confidence ------------------------------------------------------------------
 
 def test_a_vacuous_confidence_says_vacuous_everywhere(tmp_path):
     out = tmp_path / "run"
@@ -181,7 +181,7 @@ def test_dynabs_settings_stay_available_flagged():
     assert cfg.beta == 0.01  # the side-by-side benchmark runs DynAbs's settings
 
 
-# -- item 3: the pilot split and the false-alarm bound -------------------------------------------
+# -- the pilot split and the false-alarm bound ---------------------------------------------------
 
 @pytest.mark.parametrize("z,pilot", [(1, 0), (2, 1), (10, 5), (150, 75), (500, 100),
                                      (1000, 100), (2500, 250), (3200, 320), (10000, 1000),
@@ -252,7 +252,7 @@ def test_a_large_false_alarm_bound_is_explained(tmp_path):
     assert res.exit_code == 0 and "expected to be flagged" not in res.stdout
 
 
-# -- item 5: no enabled action -------------------------------------------------------------------
+# -- no enabled action ---------------------------------------------------------------------------
 
 NO_ACTION = "warning: no state-action is enabled; "
 

@@ -1,4 +1,4 @@
-"""Hostile input (issue 20), Dask: a --scheduler that is not a scheduler, a scheduler without
+"""Hostile input, Dask: a --scheduler that is not a scheduler, a scheduler without
 workers, a worker or a scheduler killed during a sweep. Every case: a one-line error (exit 2)
 within the time-out, the finished tasks' records kept, a summary written.
 

@@ -1,4 +1,4 @@
-"""The DynAbs benchmark suite (issue 9): configs/dynabs/*.yaml.
+"""The DynAbs benchmark suite: configs/dynabs/*.yaml.
 
 * Every config loads, and its numbers are DynAbs's facts: the matrices are recomputed here from
   the physical parameters (BAS building parameters, Clohessy-Wiltshire equations, ...), the

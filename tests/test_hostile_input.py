@@ -1,4 +1,4 @@
-"""Issue 20, "Hostile input": whatever a file or an option holds, the CLI answers in one line,
+"""Hostile input: whatever a file or an option holds, the CLI answers in one line,
 exit status 2, and writes nothing.
 
 Deep nesting (formulas, YAML, JSON), blow-ups refused from the sizes (automata, lumps, alias

@@ -1,4 +1,4 @@
-"""T-step lumping (issue 9): the lumped model, its noise, its config, enabled actions of lumped
+"""T-step lumping: the lumped model, its noise, its config, enabled actions of lumped
 systems (square and wide B_T), the controller's T per-step inputs and the closed loop."""
 
 from __future__ import annotations

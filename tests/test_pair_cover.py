@@ -1,4 +1,4 @@
-"""The closed-form two-box union test and the exact candidate anchors (issue 9, MTP on the
+"""The closed-form two-box union test and the exact candidate anchors (MTP on the
 4-D/6-D suite): cross-checked against scipy's LP, the elementary-box test they replace and the
 independent reference of :mod:`geometry_check` (shapely in 2-D, LP polytope difference above)."""
 

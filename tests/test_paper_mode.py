@@ -1,6 +1,6 @@
 """The paper mode reproduces Table I's MTP column, and the closed-form check shows it unsound.
 
-Targets (issue 13, configs/double_integrator_paper.yaml, noise seed 33): MTP transitions 26511 /
+Targets (configs/double_integrator_paper.yaml, noise seed 33): MTP transitions 26511 /
 52580 at 18 / 20 cells (the paper's exact figures), reach 62.2 / 66.05 / 68.50 / 66.94 % at
 15 / 18 / 20 / 22 cells, alpha 0.0020 / 0.014 / 0.033 / 0.050.
 """

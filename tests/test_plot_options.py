@@ -1,4 +1,4 @@
-"""Plot options and legibility (issue 20, item 8): a temporal task's regions on the maps, no
+"""Plot options and legibility: a temporal task's regions on the maps, no
 `goal (0)` for a task without a goal, the gap plot's colorbar clear of the next panel,
 `mtimdp plot --axes I,J` for n > 2, trajectories that stay visible on both ends of the colour
 map, and the shipped configs' axis names."""

@@ -1,4 +1,5 @@
-"""Issue 11: never lose data, never write outside, fail fast, one line and nothing left behind.
+"""Never lose data, never write outside the output folder, fail fast: one line and nothing left
+behind.
 
 Every test drives the CLI (CliRunner or a subprocess) and checks the exit code, the exact
 one-line message and the file system afterwards.

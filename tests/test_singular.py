@@ -1,5 +1,5 @@
 """Singular A (or A^T of a lump): a cell's image ``G Q`` in the Pre coordinates is flat. The
-cover test decides it exactly (issue 9): checked against the LP polytope difference of
+cover test decides it exactly: checked against the LP polytope difference of
 ``geometry_check`` (in x-space, where the cell is a full box) on every (cell, target set) pair
 of small grids, and against brute-force point sampling; configs with a singular A^T build,
 solve and simulate without a violated bound."""
