@@ -14,15 +14,12 @@ import concurrent.futures as cf
 import csv
 import io
 import json
-import multiprocessing
-import os
 import re
 import time
 import traceback
 import xml.etree.ElementTree as ET
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +27,13 @@ from typing import Any
 from . import pipeline
 from .budget import Budget
 from .config import load_config
-from .errors import MtimdpError
+from .errors import BackendError, MtimdpError
+from .executor import (  # noqa: F401 - process_pool, single_threaded_children: re-exported
+    init_worker,
+    process_pool,
+    run_tasks,
+    single_threaded_children,
+)
 from .output import check_reports, to_jsonable, write_reports_marked
 
 SUMMARY_JSON = "summary.json"
@@ -43,8 +46,6 @@ STATUSES = ("passed", "failed", "error")
 CSV_COLUMNS = ("config", "name", "method", "out", "status", "message", "reach_fraction",
                "mean_lower", "alpha_union", "state_actions", "transitions", "violations",
                "checks", "seconds")
-# Thread-pool sizes read by OpenMP, OpenBLAS and MKL when they are loaded.
-_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # Characters XML 1.0 cannot carry at all (not even escaped); exception text may contain them.
 _XML_INVALID = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
 
@@ -151,13 +152,22 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
         ``dask.distributed.Client(...).get_executor()``: anything with
         ``submit(fn, *args)`` returning futures with ``result()``. Its workers need
         mtimdp-cli installed and a file system shared with the caller; their thread counts
-        are theirs to set. The executor is not shut down.
+        are theirs to set. The executor is not shut down. An executor with a ``check``
+        method (:mod:`mtimdp_cli.cluster`) is watched while the configs run, as in
+        :func:`mtimdp_cli.sweep.run_sweep`.
 
     Returns
     -------
     BatchResult
         Records in input order; ``ok`` is false when any config failed its ``expect`` block
         ("failed") or could not be run at all ("error").
+
+    Raises
+    ------
+    BackendError
+        The executor's cluster was lost (its scheduler, or every worker for longer than its
+        wait): the configs not finished are error records with the reason, the reports are
+        written, then this one-line error names the reason and the summary.
     """
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
@@ -173,35 +183,18 @@ def run_batch(configs: Sequence[Path], out: Path, jobs: int = 1, *, method: str 
     todo = [(i, s) for i, s in enumerate(slots) if isinstance(s, Task)]
     bar = _progress_bar(len(slots), progress)
     bar.update(len(slots) - len(todo))
+    done: dict[int, dict] = {}
     try:
-        if executor is not None:
-            used = 0
-            done = _collect(_submit(executor, todo), bar)
-        elif jobs == 1 or len(todo) <= 1:
-            # Not worth a pool (a worker takes a second or so to start): run in this process.
-            used = 1
-            done = {}
-            for i, task in todo:
-                done[i] = run_task(task)
-                bar.update(1)
-        else:
-            used = min(jobs, len(todo))
-            pool = process_pool(used)
-            try:
-                with single_threaded_children():
-                    futures = _submit(pool, todo, run_in_worker)
-                done = _collect(futures, bar)
-            except BaseException:
-                # Ctrl-C: drop the queued configs; the running ones stop as well (the workers
-                # get the Ctrl-C too, see run_in_worker), so this wait is short.
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
-            pool.shutdown(wait=True)
+        ran = run_tasks(todo, run_task, done, _failed, jobs=jobs, executor=executor, bar=bar)
     finally:
         bar.close()
     records = [done[i] if isinstance(s, Task) else s for i, s in enumerate(slots)]
     write_reports(records, out, junit)
-    return BatchResult(records=records, out=out, junit=junit, jobs=used,
+    if ran.lost is not None:  # the cluster went away: its reason, once the finished work is kept
+        kept = sum(r["status"] in ("passed", "failed") for r in records)
+        raise BackendError(f"{one_line(ran.lost)}; {kept} of {len(records)} configs finished, "
+                           f"summary -> {out / SUMMARY_JSON}") from None
+    return BatchResult(records=records, out=out, junit=junit, jobs=ran.workers,
                        seconds=time.perf_counter() - t0)
 
 
@@ -348,82 +341,9 @@ def _unique(label: str, used: set[str]) -> str:
 # Workers
 
 
-def process_pool(workers: int) -> cf.ProcessPoolExecutor:
-    """A pool of ``workers`` worker processes; submit to it inside
-    :func:`single_threaded_children` so that each worker uses one core.
-
-    Spawned, not forked: forking a process that has started numba's or OpenMP's threads can
-    deadlock the child.
-    """
-    return cf.ProcessPoolExecutor(max_workers=workers,
-                                  mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=init_worker)
-
-
-@contextmanager
-def single_threaded_children() -> Iterator[None]:
-    """Worker processes started inside this block run OpenMP and BLAS on one thread.
-
-    These libraries read their thread count once, when loaded, and a spawned worker loads them
-    before its initializer runs (it re-imports the main module, e.g. the ``mtimdp`` script):
-    only the environment it starts with reaches them. A pool starts its workers in
-    ``submit``, so the submitting code goes inside this block; the variables are restored on
-    exit. NUMBA_NUM_THREADS is left alone: numba re-reads it and refuses a change once its
-    threads run, in this process too; :func:`init_worker` sets numba's count instead.
-    """
-    saved = {var: os.environ.get(var) for var in _THREAD_ENV}
-    os.environ.update({var: "1" for var in _THREAD_ENV})
-    try:
-        yield
-    finally:
-        for var, val in saved.items():
-            if val is None:
-                os.environ.pop(var, None)
-            else:
-                os.environ[var] = val
-
-
-def init_worker() -> None:
-    """Initializer of a worker process: numba on one thread (at run time, as it allows)."""
-    try:
-        import numba
-    except ImportError:  # numba is optional; the numpy kernel has no threads of its own
-        return
-    numba.set_num_threads(1)
-
-
-def run_in_worker(task: Task) -> dict:
-    """:func:`run_task` in a pool worker, which leaves on Ctrl-C."""
-    try:
-        return run_task(task)
-    except KeyboardInterrupt:
-        # Ctrl-C reaches the workers too. The run has unwound (its atomic folders are cleaned
-        # up); a worker that went on would start the next queued config, so leave now.
-        os._exit(130)
-
-
-def _submit(executor: Any, todo: list[tuple[int, Task]], fn: Any = run_task) -> dict:
-    return {executor.submit(fn, task): (i, task) for i, task in todo}
-
-
-def _collect(futures: dict, bar: Any) -> dict[int, dict]:
-    """The records of submitted tasks, by input index."""
-    done: dict[int, dict] = {}
-    for fut in _as_completed(futures):
-        i, task = futures[fut]
-        try:
-            done[i] = fut.result()
-        except Exception as exc:  # the worker died (BrokenProcessPool) or the executor failed
-            done[i] = error_record(task, exc, None)
-        bar.update(1)
-    return done
-
-
-def _as_completed(futures: Iterable) -> Iterator:
-    futures = list(futures)
-    if all(isinstance(f, cf.Future) for f in futures):
-        return cf.as_completed(futures)
-    return iter(futures)  # another executor's futures: wait for them in order
+def _failed(task: Task, exc: BaseException) -> dict:
+    """The record of a task whose worker died or whose executor failed."""
+    return error_record(task, exc, None)
 
 
 def _progress_bar(total: int, show: bool) -> Any:

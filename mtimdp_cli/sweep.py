@@ -16,7 +16,6 @@ a metric; :func:`run_sweep` copies its run folder to ``OUT/best``.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import io
 import itertools
@@ -47,7 +46,8 @@ from .config import (
     parse_config,
     read_config_file,
 )
-from .errors import ConfigError, Text
+from .errors import BackendError, ConfigError, Text
+from .executor import CHECK_SECONDS, Inline, run_tasks  # noqa: F401 - CHECK_SECONDS: re-exported
 from .output import (
     OutputError,
     atomic_dir,
@@ -263,6 +263,13 @@ class SweepTask:
     memory_checks: bool = True  # False: the run's stage memory checks off (--max-memory none)
 
     @property
+    def run(self) -> batch.Task:
+        """The task as a run of one config (what its records are made from)."""
+        return batch.Task(config=self.source, name=self.name, method=self.method, out=self.out,
+                          path=self.source, folder=self.folder, backend=self.backend,
+                          runs=self.runs, simulate=self.simulate)
+
+    @property
     def size(self) -> tuple[int, int]:
         """Estimated size, for the coarse-to-fine order: cells, then noise samples."""
         return (self.cells, self.samples)
@@ -311,9 +318,7 @@ def run_sweep_task(task: SweepTask) -> dict:
     Exception. With ``task.ship`` the record carries the run folder as a tar archive
     (``"archive"``, bytes), which :func:`run_sweep` unpacks at ``task.folder``."""
     t0 = time.perf_counter()
-    bt = batch.Task(config=task.source, name=task.name, method=task.method, out=task.out,
-                    path=task.source, folder=task.folder, backend=task.backend, runs=task.runs,
-                    simulate=task.simulate)
+    bt = task.run
     scratch = Path(tempfile.mkdtemp(prefix="mtimdp-sweep-")) if task.ship else None
     folder = scratch / task.label if scratch is not None else Path(task.folder)
     extra: dict[str, Any] = {}
@@ -514,28 +519,20 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = batch._progress_bar(len(tasks), progress)
-    lost = None
+
+    def admit(task: SweepTask) -> str:
+        return _over_budget(task, [t for t in order if t.index in done], done, budget,
+                            time.perf_counter() - t0)
+
     try:
-        if executor is not None:
-            n = slots or (1 if budget else len(tasks))
-            lost = _drive(executor, run_sweep_task, order, n, budget, done, bar, t0)
-            label = where or "executor"
-        elif jobs == 1 or len(tasks) <= 1:
-            _drive(_Inline(), run_sweep_task, order, 1, budget, done, bar, t0)
-            label = "this process"
-        else:
-            n = min(jobs, len(tasks))
-            pool = batch.process_pool(n)
-            try:
-                with batch.single_threaded_children():
-                    _drive(pool, _run_in_worker, order, n, budget, done, bar, t0)
-            except BaseException:
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
-            pool.shutdown(wait=True)
-            label = f"{n} worker processes"
+        ran = run_tasks([(t.index, t) for t in order], run_sweep_task, done, _failed_record,
+                        jobs=jobs, executor=executor, slots=slots or (1 if budget else None),
+                        pool_slots=jobs, admit=admit, skipped=skipped_record, bar=bar)
     finally:
         bar.close()
+    lost = ran.lost
+    label = (where or "executor") if ran.workers == 0 else "this process" \
+        if ran.workers == 1 else f"{ran.workers} worker processes"
     records = [done[t.index] for t in tasks]
     for task, rec in zip(tasks, records):
         archive = rec.pop("archive", None)
@@ -554,8 +551,6 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     written = write_summary(records, axes, out, best=chosen, budget=budget, config=config)
     pngs = [plot_sweep(records, m, k, out / f"{m}-vs-{k}.png") for m, k in plots]
     if lost is not None:  # the cluster went away: its reason, once the finished work is kept
-        from .errors import BackendError
-
         kept = sum(r["status"] in ("passed", "failed") for r in written)
         raise BackendError(f"{batch.one_line(lost)}; {kept} of {len(written)} tasks finished, "
                            f"summary -> {out / SUMMARY_JSON}") from None
@@ -612,99 +607,12 @@ def _check_metric(option: str, metric: str) -> None:
                          Text("unknown metric"), source=option)
 
 
-class _Inline:
-    """An executor that runs each task in this process when it is submitted."""
-
-    def submit(self, fn: Any, *args: Any) -> cf.Future:
-        fut: cf.Future = cf.Future()
-        fut.set_result(fn(*args))
-        return fut
+_Inline = Inline  # the name tests and callers knew
 
 
-#: Seconds between checks of a cluster's health while its tasks run (see :func:`_drive`).
-CHECK_SECONDS = 1.0
-
-
-def _run_in_worker(task: SweepTask) -> dict:
-    try:
-        return run_sweep_task(task)
-    except KeyboardInterrupt:  # as batch.run_in_worker: leave instead of starting the next
-        os._exit(130)
-
-
-def _drive(executor: Any, fn: Any, order: list[SweepTask], slots: int, budget: Budget,
-           done: dict[int, dict], bar: Any, t0: float) -> BaseException | None:
-    """Submit ``order`` with at most ``slots`` tasks running; stop starting tasks at the
-    budget. Fills ``done`` (index -> record).
-
-    An executor with a ``check(exc=None)`` method (a Dask cluster) is asked every
-    :data:`CHECK_SECONDS` while the tasks run, and after a task failed: when it raises (the
-    scheduler or every worker lost) the tasks not finished become error records with its
-    reason, and the error is returned (the caller writes the summary, then raises it)."""
-    queue = list(order)
-    running: dict[Any, SweepTask] = {}
-    check = getattr(executor, "check", None)
-
-    def give_up(exc: BaseException) -> BaseException:
-        for t in [*running.values(), *queue]:
-            rec = batch.error_record(batch.Task(
-                config=t.source, name=t.name, method=t.method, out=t.out, path=t.source,
-                folder=t.folder), exc, None)
-            done[t.index] = _sweep_record(t, rec, {})
-            bar.update(1)
-        running.clear()
-        queue.clear()
-        return exc
-
-    while queue or running:
-        while queue and len(running) < slots:
-            why = _over_budget(queue[0], [t for t in order if t.index in done], done, budget,
-                               time.perf_counter() - t0)
-            if why:
-                for t in queue:
-                    done[t.index] = skipped_record(t, why)
-                    bar.update(1)
-                queue = []
-                break
-            task = queue[0]
-            try:
-                fut = executor.submit(fn, task)
-            except Exception as exc:  # a closed client
-                if check is None:
-                    raise
-                try:
-                    check(exc)
-                except Exception as lost:
-                    return give_up(lost)
-                raise
-            queue.pop(0)
-            running[fut] = task
-        if not running:
-            break
-        finished, _ = cf.wait(list(running), timeout=None if check is None else CHECK_SECONDS,
-                              return_when=cf.FIRST_COMPLETED)
-        if not finished and check is not None:
-            try:
-                check()
-            except Exception as lost:
-                return give_up(lost)
-        for fut in finished:
-            task = running.pop(fut)
-            try:
-                done[task.index] = fut.result()
-            except Exception as exc:  # the worker died or the executor failed
-                if check is not None:
-                    try:
-                        check(exc)
-                    except Exception as lost:
-                        running[fut] = task
-                        return give_up(lost)
-                rec = batch.error_record(batch.Task(
-                    config=task.source, name=task.name, method=task.method, out=task.out,
-                    path=task.source, folder=task.folder), exc, None)
-                done[task.index] = _sweep_record(task, rec, {})
-            bar.update(1)
-    return None
+def _failed_record(task: SweepTask, exc: BaseException) -> dict:
+    """The record of a task whose worker died, or that the lost cluster did not finish."""
+    return _sweep_record(task, batch.error_record(task.run, exc, None), {})
 
 
 def predict(task: SweepTask, finished: Sequence[SweepTask], records: dict[int, dict],
