@@ -114,16 +114,19 @@ def caption(res: dict, *cases: str) -> str:
     ms = [(c, res[c].get("measured") or {}) for c in cases if isinstance(res.get(c), dict)]
     if not ms:
         return "_Not measured yet._"
-    groups: dict[str, list[str]] = {}
+    when: dict[str, list[str]] = {}
+    where: list[str] = []
     for c, m in ms:
-        key = (f"{m.get('utc', 'date not recorded')} UTC, load average (1 min) {load_text(m)}; "
-               f"{machine_text(m)}")
-        if m.get("source"):
-            key += f" ({m['source']})"
-        groups.setdefault(key, []).append(f"`{c}`")
-    if len(groups) == 1:
-        return f"_Measured {next(iter(groups))}._"
-    return "_Measured: " + "; ".join(f"{', '.join(v)} {k}" for k, v in groups.items()) + "._"
+        key = f"{m.get('utc', 'date not recorded')} UTC at load average (1 min) {load_text(m)}"
+        when.setdefault(key, []).append(f"`{c}`")
+        machine = machine_text(m) + (f" ({m['source']})" if m.get("source") else "")
+        if machine not in where:
+            where.append(machine)
+    if len(when) == 1:
+        dates = next(iter(when))
+    else:
+        dates = "; ".join(f"{', '.join(v)} {k}" for k, v in when.items())
+    return f"_Measured {dates}. Machine: {'; '.join(where)}._"
 
 
 # ---------------------------------------------------------------------------------------------

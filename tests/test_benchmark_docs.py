@@ -207,7 +207,8 @@ def test_the_renderer_reads_the_values_it_is_given():
     t = report.targets(res)
     r = row("\n".join(t), "double integrator 22x22")
     assert r[1:4] == ["0.75 s", "<= 0.5 s", "**no**"]
-    assert "2030-01-02 03:04 UTC, load average (1 min) 2.50 (3.25 after); 8 CPUs (4 usable)" in t[0]
+    assert "`di22_mtp` 2030-01-02 03:04 UTC at load average (1 min) 2.50 (3.25 after)" in t[0]
+    assert "Machine: 8 CPUs (4 usable)" in t[0]
     assert "python 3.99.0, numpy 9.9" in t[0]
     del res["like_for_like"]
     assert report.like_for_like(res) == ["_Not measured yet._"]
