@@ -12,7 +12,7 @@ from .arrays import distance_to_boxes, ranges
 from .budget import Budget, check_build, check_rows
 from .config import Config, pilot_size
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
-from .errors import InputError
+from .errors import ConfigError, InputError
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows, robust_rows
 from .lumping import lumped_samples, lumped_system
@@ -20,6 +20,7 @@ from .noise import step_samples
 from .paper_mode import alpha_enabled_pairs, both_cells_subregions, dynabs_transitions, floor_lower
 from .partition import Grid, Labels, label_cells
 from .system import LinearSystem
+from .target_boxes import target_box_actions
 from .target_sets import TargetSets
 from .timing import Stages
 from .uncertainty import MeanGroups, exact_groups, group_boxes, mean_boxes
@@ -158,9 +159,10 @@ class Abstraction:
             names = self.axis_names()
             axes = ", ".join(f"{names[k]} ({w:.3g})" for k, w in enumerate(wide) if w >= 1)
             out.append(f"the successor means are known only to a box up to a cell wide or more "
-                       f"along {axes} (system.models / q_uncertain over a cell): no sample lands "
-                       f"in one cell for every mean, so those lower bounds are 0; coarser cells "
-                       f"along those axes or a smaller model set tighten them")
+                       f"along {axes} (system.target_size, system.models, q_uncertain): no "
+                       f"sample lands in one cell for every mean, so those lower bounds are 0; "
+                       f"coarser cells along those axes, a smaller target box or model set "
+                       f"tighten them")
         return out
 
     def axis_names(self) -> list[str]:
@@ -170,15 +172,23 @@ class Abstraction:
 
     def mean_set_summary(self) -> dict:
         """build.json's ``mean_sets`` block (empty without a model set)."""
-        ms, g = self.config.models, self.means
-        if ms is None or g is None:
+        c, g = self.config, self.means
+        if g is None or g.exact:
             return {}
-        return {"vertex_models": ms.n_vertices, "sequences": ms.n_vertices ** self.config.lump,
-                "eta_lower": ms.eta_lower.tolist(), "eta_upper": ms.eta_upper.tolist(),
-                "groups": g.count, "quantum": f"1/{g.quantum} cell",
-                "widest_box_cells": (g.hi - g.lo).max(axis=0).tolist() if g.count else [],
-                "covers": f"every model in the convex hull of the {ms.n_vertices} vertex "
-                          f"models, the additive term anywhere in its box at every step"}
+        out: dict = {"groups": g.count, "quantum": f"1/{g.quantum} cell",
+                     "widest_box_cells": (g.hi - g.lo).max(axis=0).tolist() if g.count else []}
+        covers = []
+        if c.target_size is not None:
+            out["target_size"] = c.target_size.tolist()
+            covers.append("every nominal mean in the action's target box")
+        ms = c.models
+        if ms is not None:
+            out.update({"vertex_models": ms.n_vertices, "sequences": ms.n_vertices ** c.lump,
+                        "eta_lower": ms.eta_lower.tolist(), "eta_upper": ms.eta_upper.tolist()})
+            covers.append(f"every model in the convex hull of the {ms.n_vertices} vertex models, "
+                          "the additive term anywhere in its box at every step")
+        out["covers"] = "; ".join(covers)
+        return out
 
     def summary(self) -> dict:
         """The contents of build.json."""
@@ -223,7 +233,7 @@ class Abstraction:
             "horizon_lumped": c.task_horizon.json(),
             "lump": c.lump,
             "input_matrix": "square" if self.system.square else "wide",
-            **({"mean_sets": self.mean_set_summary()} if self.config.models else {}),
+            **({"mean_sets": self.mean_set_summary()} if self.mean_set_summary() else {}),
             "warnings": self.warnings(),
             "timings": self.timings,
         }
@@ -259,6 +269,9 @@ def build_abstraction(config: Config, method: str | None = None,
         the available RAM, :meth:`Budget.default`); raises :class:`~mtimdp_cli.budget.BudgetError`.
     """
     method = method or config.method
+    if config.target_size is not None and method != "stp":
+        raise ConfigError("method", "stp for a config with system.target_size (each action "
+                          "aims at one cell's box)", method, source=config.source)
     budget = Budget.default() if budget is None else budget
     file_size = None
     if samples is None and config.noise.samples_file is not None:
@@ -292,7 +305,12 @@ def build_abstraction(config: Config, method: str | None = None,
         targets = TargetSets.for_method(grid, method, config.target_shapes, config.singletons,
                                         config.lattice)
     with st.stage("actions"):
-        actions = enabled_actions(grid, system, targets, ~(labels.goal | labels.unsafe))
+        active = ~(labels.goal | labels.unsafe)
+        if config.target_size is None:
+            actions = enabled_actions(grid, system, targets, active)
+        else:
+            actions = target_box_actions(grid, system, config.target_size, active, budget,
+                                         f"{config.source}: ")
         if config.max_per_cell is not None:
             actions = keep_nearest(actions, goal_distance(grid, targets, actions, config.goal),
                                    config.max_per_cell)
@@ -334,10 +352,12 @@ def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
                      actions: EnabledActions) -> MeanGroups:
     """The grouped mean-set boxes of every sub-region (one exact group without a model set)."""
     P = len(actions.sub_refs)
-    if config.models is None:
+    if config.models is None and config.target_size is None:
         return exact_groups(P, grid.ndim)
     cells = np.repeat(actions.choice_state, actions.L)
-    lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs)
+    half = None if config.target_size is None else config.target_size / 2
+    lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs,
+                        half)
     return group_boxes(lo, hi, grid.width)
 
 

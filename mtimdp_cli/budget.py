@@ -20,7 +20,7 @@ import numpy as np
 from .errors import MtimdpError, option
 
 if TYPE_CHECKING:
-    from .enabled_actions import CandidateCount
+    from .counting import CandidateCount
 
 #: Share of the available RAM a command may plan to use by default.
 DEFAULT_SHARE = 0.75
@@ -134,7 +134,9 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                      "offsets and temporaries")
     elif samples_bytes:
         budget.check(src + "noise", samples_bytes * 6.0, "the samples file and its offsets")
-    if N > SAMPLE_CELLS:  # a far too big model is refused from a sample, in well under 1 s
+    if getattr(config, "target_size", None) is not None:
+        pass  # target boxes count their candidates themselves (target_boxes.target_box_actions)
+    elif N > SAMPLE_CELLS:  # a far too big model is refused from a sample, in well under 1 s
         quick = actions_estimate(config, method, sample=SAMPLE_CELLS)
         mem = quick.nbytes > SAMPLE_MARGIN * budget.memory
         work = quick.ops > SAMPLE_MARGIN * budget.work
@@ -143,10 +145,11 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                          f"about {quick.pairs:.2g} candidate (cell, target set) pairs, "
                          f"estimated from {quick.sampled} sampled cells of {N:.4g}",
                          ops=quick.ops if work else 0.0, rate=OPS_PER_SECOND)
-    est = actions_estimate(config, method)
-    budget.check(src + "target sets", est.nbytes,
-                 f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
-                 f"{est.enabled:.4g} enabled", ops=est.ops, rate=OPS_PER_SECOND)
+    if getattr(config, "target_size", None) is None:
+        est = actions_estimate(config, method)
+        budget.check(src + "target sets", est.nbytes,
+                     f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
+                     f"{est.enabled:.4g} enabled", ops=est.ops, rate=OPS_PER_SECOND)
     if config.window is not None:
         W = float(np.prod(config.window[:, 1] - config.window[:, 0] + 1))
         check_rows(N, W, n, budget, src)
@@ -207,8 +210,8 @@ def actions_estimate(config, method: str, sample: int | None = None) -> ActionsE
     scaled to the whole partition: an estimate, not a bound, for refusing at once what is far
     beyond the limits.
     """
-    from . import enabled_actions as ea  # noqa: PLC0415 - heavy, and imports back
-    from .abstraction import grid_of, system_of  # noqa: PLC0415 - it imports this module
+    from . import candidates, counting, cover, tolerance  # noqa: PLC0415 - heavy
+    from .config_model import grid_of, system_of  # noqa: PLC0415
     from .partition import label_cells  # noqa: PLC0415
     from .target_sets import TargetSets  # noqa: PLC0415
 
@@ -220,12 +223,12 @@ def actions_estimate(config, method: str, sample: int | None = None) -> ActionsE
         count = sampled_count(config, grid, system, targets, sampled)
     else:
         labels = label_cells(grid, config.goal, config.unsafe, config.goal_rule)
-        count = ea.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
+        count = counting.count_candidates(grid, system, targets, ~(labels.goal | labels.unsafe))
     n = grid.ndim
-    half_in = grid.width * (0.5 - ea.SHRINK)
+    half_in = grid.width * (0.5 - tolerance.SHRINK)
     solid = np.abs(system.G) @ half_in > 0  # the build drops the axes of zero rows of G
     K, Ks = len(system.G), int(solid.sum())
-    n_normals = len(ea.facet_normals(system.G[solid], half_in))
+    n_normals = len(cover.facet_normals(system.G[solid], half_in))
     m_max = max(int(np.prod(s)) for s in targets.shapes)
     enabled = float(sum(count.enabled_max))
     # per-cell arrays: centre, z0, the index boxes and their temporaries, one family's anchors
@@ -237,11 +240,11 @@ def actions_estimate(config, method: str, sample: int | None = None) -> ActionsE
         m = int(np.prod(shape))
         pairs = count.pairs[f]
         kept += count.enabled_max[f] * (16 + 9 * m)
-        lp, step, sub = ea.decision_plan(m, Ks, n, n_normals)
-        closed = m == 2 and Ks == K and ea._closed_form_pairs(system)  # pair_cover
+        lp, step, sub = cover.decision_plan(m, Ks, n, n_normals)
+        closed = m == 2 and Ks == K and cover._closed_form_pairs(system)  # pair_cover
         if closed:
-            step = ea.closed_form_step(K)
-        cand = min(pairs, max(ea.CHUNK_CANDIDATES, count.per_cell_max[f]))
+            step = cover.closed_form_step(K)
+        cand = min(pairs, max(candidates.CHUNK_CANDIDATES, count.per_cell_max[f]))
         piece = min(cand, step)
         pre = piece * m * (56.0 * n + 56 * K + 16)  # members, reference points, Pre boxes
         if m == 1:
@@ -249,7 +252,7 @@ def actions_estimate(config, method: str, sample: int | None = None) -> ActionsE
             decide = pre
         elif closed:  # memory: at worst 2K crossed facets per pair, 2K (K + 1) greedy steps each
             decide = pre + piece * (2 * K) ** 2 * (K + 1) * 8.0 * 3 + piece * K * 8.0 * 12
-            ops += pairs * ea.closed_form_ops(K)
+            ops += pairs * cover.closed_form_ops(K)
         else:
             E = (2 * m + 1) ** Ks
             vert = piece * 2 ** n * (16.0 * K + 4 * m * K + 8)  # the vertex filter
@@ -274,7 +277,7 @@ def sampled_count(config, grid, system, targets, size: int) -> CandidateCount:
     ``cells / size``, the active cells from the sample's share (a sampled cell is inactive when
     its box overlaps an unsafe box or, by the labelling rule, lies inside or overlaps a goal
     box), the per-cell and per-chunk maxima as the sample's (lower bounds)."""
-    from . import enabled_actions as ea  # noqa: PLC0415 - heavy, and imports back
+    from . import counting  # noqa: PLC0415 - heavy
 
     N = grid.n_cells
     pick = np.sort(np.random.default_rng(0).choice(N, size, replace=False))
@@ -292,9 +295,9 @@ def sampled_count(config, grid, system, targets, size: int) -> CandidateCount:
     inactive = meets(config.unsafe) | meets(config.goal, inside=config.goal_rule == "inner")
     active = np.zeros(N, bool)
     active[pick[~inactive]] = True
-    c = ea.count_candidates(grid, system, targets, active)
+    c = counting.count_candidates(grid, system, targets, active)
     scale = N / size
-    return ea.CandidateCount(cells=int(round(c.cells * scale)),
+    return counting.CandidateCount(cells=int(round(c.cells * scale)),
                              pairs=tuple(int(round(p * scale)) for p in c.pairs),
                              per_cell_max=c.per_cell_max,
                              enabled_max=tuple(e * scale for e in c.enabled_max),

@@ -85,6 +85,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                     "on system.A, B, q; the intervals hold for every model of the hull"),
         "q_uncertain": F("box", doc="{lower, upper}: a bounded additive term eta in this box "
                          "at every step (true drift q + eta)"),
+        "target_size": F("vector", shape=("n",), low=0.0, low_open=True,
+                         doc="one-input systems without lumping: full widths of the box around "
+                             "each target cell's centre that an action steers the mean into "
+                             "(method stp, lump 1); the intervals hold for every mean in it"),
     },
     "domain": {
         "lower": F("vector", required=True, shape=("n",)),
@@ -247,6 +251,7 @@ class Config:
     spec: Spec = field(default_factory=Spec)  # the task (default: finite reach-avoid)
     state_names: tuple[str, ...] | None = None  # axis names for figures (system.state_names)
     models: ModelSet | None = None  # the set the true model lies in (module uncertainty)
+    target_size: np.ndarray | None = None  # (n,) target boxes of a one-input system
 
     @property
     def ndim(self) -> int:
@@ -289,7 +294,9 @@ class Config:
                        **({"lump": self.lump} if self.lump != 1 else {}),
                        **({"state_names": list(self.state_names)} if self.state_names
                           else {}),
-                       **(self.models.to_raw() if self.models else {})},
+                       **(self.models.to_raw() if self.models else {}),
+                       **({"target_size": _plain(self.target_size)}
+                          if self.target_size is not None else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -520,7 +527,12 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
     n = dims.get("n", 0)
 
     A, B = sysv["A"], sysv["B"]
-    lump = _lump(v, A, B, sysv["lump"], "lump" in sections["system"])
+    target_size = sysv["target_size"]
+    if target_size is not None:
+        _check_target_boxes(v, B, sysv["lump"], top["method"], vals["targets"])
+        lump = 1
+    else:
+        lump = _lump(v, A, B, sysv["lump"], "lump" in sections["system"])
     if top["horizon"] != math.inf and top["horizon"] % lump:
         raise v.error("horizon", f"a multiple of system.lump = {lump} (the horizon counts time "
                       f"steps, {lump} per step of the abstraction)", top["horizon"])
@@ -587,8 +599,26 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump, spec=spec,
         state_names=None if sysv["state_names"] is None else tuple(sysv["state_names"]),
-        models=models,
+        models=models, target_size=target_size,
     )
+
+
+def _check_target_boxes(v: _Validator, B: np.ndarray, lump: Any, method: str,
+                        targets: dict) -> None:
+    """Target boxes (module target_boxes): one input, no lumping, single-cell targets."""
+    if B.shape[1] != 1:
+        raise v.error("system.target_size", "a system with one input (B with one column; with "
+                      "more inputs, lump time steps with system.lump instead)",
+                      Text(f"B with {B.shape[1]} columns"))
+    if lump != 1:
+        raise v.error("system.lump", "1 with system.target_size (target boxes replace lumping)",
+                      lump)
+    if method != "stp":
+        raise v.error("method", "stp with system.target_size (each action aims at one cell's "
+                      "box)", method)
+    if targets.get("lattice") is not None:
+        raise v.error("targets.lattice", "no lattice with system.target_size (every cell is a "
+                      "target)", targets["lattice"].tolist())
 
 
 def _model_set(v: _Validator, sysv: dict, A: np.ndarray, B: np.ndarray, q: np.ndarray,

@@ -189,6 +189,9 @@ class Controller:
     solve_stamp : str or None
         The stamp of the solve that wrote this file (also in its ``solution.json``): a run
         folder's files of one solve carry the same (see :func:`mtimdp_cli.pipeline.solve_run`).
+    target_size : (n,) float64 or None
+        A one-input system's target boxes (:mod:`target_boxes`): the input puts the nominal
+        mean in the box of this size around the target cell's centre, instead of on it.
     """
 
     name: str
@@ -221,6 +224,7 @@ class Controller:
     automaton: dict | None = None
     layer_bound: np.ndarray | None = None
     solve_stamp: str | None = None
+    target_size: np.ndarray | None = None
     # Derived once (not saved): grid, system, G, tolerances, id -> row map, member tables.
     _grid: Grid = field(init=False, repr=False)
     _system: LinearSystem = field(init=False, repr=False)
@@ -246,9 +250,10 @@ class Controller:
         object.__setattr__(self, "lump", int(self.lump))
         object.__setattr__(self, "alpha_union", float(self.alpha_union))
         object.__setattr__(self, "alpha_paper", float(self.alpha_paper))
-        if self.layer_bound is not None:
-            object.__setattr__(self, "layer_bound",
-                               np.ascontiguousarray(self.layer_bound, np.float64))
+        for name in ("layer_bound", "target_size"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name,
+                                   np.ascontiguousarray(getattr(self, name), np.float64))
         self._check()
         object.__setattr__(self, "_grid", Grid(self.domain_lower, self.domain_upper, self.cells))
         step = LinearSystem(self.A, self.B, self.q, self.u_lower, self.u_upper)
@@ -256,15 +261,17 @@ class Controller:
                                                            self.u_upper, self.lump)
         object.__setattr__(self, "_system", step)
         object.__setattr__(self, "_lumped", system)
-        object.__setattr__(self, "_G", system.G)
-        object.__setattr__(self, "_tol", self.tolerances())
+        boxes = self.target_size is not None  # no Pre coordinates: B has one column
+        object.__setattr__(self, "_G", np.zeros((0, len(self.A))) if boxes else system.G)
+        object.__setattr__(self, "_tol", self.box_tolerance() if boxes else self.tolerances())
         ids = self.target_ids
         row_of = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
         row_of[ids] = np.arange(len(ids))
         object.__setattr__(self, "_row_of", row_of)
         mem = self.target_members
         c = self._grid.centres(np.where(mem >= 0, mem, 0).ravel())
-        for name, v in (("_target_c", c), ("_target_h", system.h(c))):
+        h = np.full((len(c), 0), np.nan) if boxes else system.h(c)
+        for name, v in (("_target_c", c), ("_target_h", h)):
             v = np.where((mem >= 0)[..., None], v.reshape(mem.shape + (v.shape[-1],)), np.nan)
             object.__setattr__(self, name, np.ascontiguousarray(np.moveaxis(v, -1, 0)))
         object.__setattr__(self, "_padded", bool(np.any(mem < 0)))
@@ -421,6 +428,13 @@ class Controller:
         sliver = float(np.max(np.abs(G) @ (SHRINK * width)))
         return slack, 2.0 * (sliver + slack)
 
+    def box_tolerance(self) -> tuple[float, float]:
+        """``(0, clip_tol)`` of target boxes: the input interval may miss by float error only
+        (the build enabled each action with the box shrunk by ``target_boxes.SHRINK``)."""
+        u_span = float(np.max(self.u_upper - self.u_lower))
+        return 0.0, NUM_TOL * (1.0 + u_span + float(np.max(np.abs(self.domain_upper))
+                                                    + np.max(np.abs(self.domain_lower))))
+
     # -- the control law ----------------------------------------------------------------------
     def input(self, x: np.ndarray, k: int | np.ndarray,
               q: np.ndarray | int | None = None, cell: np.ndarray | None = None
@@ -564,6 +578,8 @@ class Controller:
         P, n = x.shape
         sys = self._lumped
         row = self._row_of[action]
+        if self.target_size is not None:
+            return self._steer_box(x, row)
         m = self.target_members.shape[1]
         # z = G x (K, P), one row of x at a time: a matrix product's rounding depends on the
         # batch (BLAS kernels), so a point's input would depend on the other points queried.
@@ -613,6 +629,22 @@ class Controller:
                 "uses an action that is not enabled in this cell")
         return t_cell, ref, clipped
 
+    def _steer_box(self, x: np.ndarray, row: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Target boxes: the target cell, its centre and the input of :func:`box_input`."""
+        from .target_boxes import box_input  # noqa: PLC0415 - only target-box controllers
+
+        t_cell = self.target_members[row, 0]
+        ref = self._target_c[:, row, 0].T
+        u, gap = box_input(self._system, x, ref, self.target_size / 2)
+        if np.any(gap > self._tol[1]):
+            p = int(np.argmax(gap))
+            raise AssertionError(
+                f"controller: x = {x[p].tolist()} cannot reach the target box of cell "
+                f"{int(t_cell[p])} (gap {gap[p]:.3g} > tolerance {self._tol[1]:.3g}); the policy "
+                "uses an action that is not enabled in this cell")
+        return t_cell, ref, u
+
     # -- persistence --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """JSON-able contents, in the file's key order (small fields first, tables last)."""
@@ -620,7 +652,7 @@ class Controller:
         for f in fields(self):
             if f.name.startswith("_") or (self.format_version < FORMAT_VERSION_TASK
                                           and f.name in _TASK_FIELDS) or \
-                    (f.name == "solve_stamp" and self.solve_stamp is None):
+                    (f.name in ("solve_stamp", "target_size") and getattr(self, f.name) is None):
                 continue
             v = getattr(self, f.name)
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else \
@@ -770,8 +802,15 @@ class Controller:
                                                       or self.stationary):
             raise ValueError(f"field 'format_version': expected {FORMAT_VERSION_TASK} for a "
                              "task other than finite-horizon reach-avoid")
-        if row_rank(np.hstack([np.linalg.matrix_power(self.A, self.lump - 1 - i) @ self.B
-                               for i in range(self.lump)])) < n:
+        if self.target_size is not None:
+            ts = self.target_size
+            if ts.shape != (n,) or not np.all(np.isfinite(ts)) or np.any(ts <= 0):
+                raise ValueError(f"field 'target_size': expected {n} positive numbers")
+            if p != 1 or self.lump != 1:
+                raise ValueError("field 'target_size': expected a one-input system (B with one "
+                                 "column) and lump 1")
+        elif row_rank(np.hstack([np.linalg.matrix_power(self.A, self.lump - 1 - i) @ self.B
+                                 for i in range(self.lump)])) < n:
             raise ValueError("field 'B': expected B_T = [A^(T-1) B, ..., B] of full row rank "
                              "(T = lump)")
         for name in ("lower_bound", "upper_bound"):
@@ -825,7 +864,8 @@ _FIELD_KINDS: dict[str, Any] = {
     "alpha_paper": "float", "guarantee": "str",
 }
 #: Fields older files may lack (their default is the old behaviour).
-_OPTIONAL_KINDS: dict[str, Any] = {"lump": "int", "solve_stamp": "str"}
+_OPTIONAL_KINDS: dict[str, Any] = {"lump": "int", "solve_stamp": "str",
+                                   "target_size": ("float", 1)}
 
 
 #: Fields of format version 2 (tasks other than finite-horizon reach-avoid).

@@ -85,4 +85,5 @@ def build_controller(run: Any, sol: SpecSolution, stamp: str | None = None) -> C
         guarantee=str(build.get("guarantee", "")), lump=cfg.lump,
         format_version=FORMAT_VERSION if plain else FORMAT_VERSION_TASK,
         task=task, stationary=sol.stationary, automaton=automaton,
-        layer_bound=None if plain else np.clip(layer_bound, 0.0, 1.0), solve_stamp=stamp)
+        layer_bound=None if plain else np.clip(layer_bound, 0.0, 1.0), solve_stamp=stamp,
+        target_size=cfg.target_size)

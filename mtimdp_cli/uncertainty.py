@@ -113,16 +113,19 @@ def lumped_vertices(models: ModelSet, T: int) -> tuple[np.ndarray, np.ndarray, n
     return A_s, np.concatenate(Bcols, axis=2), q_s, R
 
 
-def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet, T: int,
-               cells: np.ndarray, refs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet | None, T: int,
+               cells: np.ndarray, refs: np.ndarray,
+               target_half: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Outer box of ``m - c`` over the cell, the model set and the controller's input.
 
     Parameters
     ----------
     grid : Grid
     nominal : the (lumped) nominal system the controller inverts.
-    models : the per-step model set; T : the lump.
+    models : the per-step model set (None: the nominal model is exact); T : the lump.
     cells, refs : (P,) the cell and the reference cell (c = its centre) of each sub-region.
+    target_half : (n,) half widths of the target box the nominal mean is steered into
+        (:mod:`target_boxes`), or None: onto c itself.
 
     Returns
     -------
@@ -132,10 +135,15 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet, T: int,
     vertex sequence s the mean is ``A_s x + B_s u + q_s + sum_t R_s[t] eta_t``, so ``m - c =
     (A_s - A0) x + (B_s - B0) u + (q_s - q0) + ...``. With a square B0 the input is affine in x,
     ``u = B0^-1 (c - q0 - A0 x)``, and the box over the cell is exact for each s; with a wide B0
-    (the input rule is not affine) u is bounded by the box U instead (sound, looser).
+    or a target box (the input rule is not affine) u is bounded by the box U instead (sound,
+    looser), and the target box is added (the nominal mean is anywhere in it).
     """
-    A_s, B_s, q_s, R = lumped_vertices(models, T)
     A0, B0, q0 = nominal.A, nominal.B, nominal.q
+    if models is None:
+        models = ModelSet(A=A0[None], B=B0[None], q=q0[None], eta_lower=np.zeros(len(A0)),
+                          eta_upper=np.zeros(len(A0)))
+    A_s, B_s, q_s, R = lumped_vertices(models, T)
+    aimed = target_half is None  # the nominal mean is c: the input is affine in x
     xc = grid.centres(cells)
     half = np.broadcast_to(grid.width / 2, xc.shape)
     c = grid.centres(refs)
@@ -147,7 +155,7 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet, T: int,
         dB = B_s[s] - B0
         eta_mid = sum(R[s, t] @ e_mid for t in range(T))
         eta_rad = sum(np.abs(R[s, t]) @ e_rad for t in range(T))
-        if nominal.square:
+        if aimed and nominal.square:
             N = np.linalg.solve(B0.T, dB.T).T  # dB B0^-1
             M = A_s[s] - A0 - N @ A0
             mid = xc @ M.T + (c - q0) @ N.T + (q_s[s] - q0) + eta_mid
@@ -160,6 +168,8 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet, T: int,
             rad = half @ np.abs(M).T + np.abs(dB) @ ur + eta_rad
         np.minimum(lo, mid - rad, out=lo)
         np.maximum(hi, mid + rad, out=hi)
+    if not aimed:  # the nominal mean anywhere in the target box
+        lo, hi = lo - target_half, hi + target_half
     return lo, hi
 
 
