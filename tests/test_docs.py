@@ -194,11 +194,13 @@ def test_the_configuration_reference_command_writes_the_page(tmp_path):
 
 def test_the_readme_is_a_front_page():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert len(text.splitlines()) <= 200
     begin, end = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
     assert text.count(begin) == 1 and text.count(end) == 1
     assert text.index(begin) < text.index(end)
-    assert re.search(r"UTC|\bissue \d+", text, re.I) is None, "no run history on the front page"
+    # the generated table between the markers carries its measurement's date; the prose does not
+    prose = text[:text.index(begin)] + text[text.index(end):]
+    assert len(prose.splitlines()) <= 180, "about 150 lines; the rest belongs in docs/"
+    assert re.search(r"UTC|\bissue \d+", prose, re.I) is None, "no run history on the front page"
 
 
 #: Pages of the guide that other parts of the project write.
