@@ -146,6 +146,19 @@ def test_runnable_fences_are_not_indented():
     assert not bad, f"indented runnable fences (not collected): {bad}"
 
 
+def test_yaml_blocks_parse():
+    import yaml
+    bad = []
+    for d in documents():
+        for line, tag, code in code_blocks(d):
+            if tag in ("yaml", "yml"):
+                try:
+                    yaml.safe_load(code)
+                except yaml.YAMLError as exc:
+                    bad.append(f"{d.relative_to(ROOT)}:{line}: {exc}")
+    assert not bad, bad
+
+
 def test_blocks_are_found_with_their_tags_and_lines(tmp_path):
     doc = tmp_path / "x.md"
     doc.write_text("text\n```python\na = 1\n```\n\n```text\nmake run\n```\n"
