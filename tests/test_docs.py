@@ -17,6 +17,7 @@ Rules (what a page may show, and how it is run):
 * Shell blocks run with ``bash -e -o pipefail`` and the venv's ``bin/`` first on PATH (its
   ``mtimdp`` and ``python``); ``console`` blocks run the lines after ``$ `` (continued by a
   trailing backslash) and ignore the rest (the output shown). Every block must exit 0.
+* ``yaml`` blocks (config fragments) are shown, not run, but must parse.
 
 Also here: docs/configuration.md is what ``mtimdp_cli.config_reference.render()`` generates,
 and the README keeps its front-page shape (length, the benchmark-table markers, links).
