@@ -688,6 +688,8 @@ def _lump(v: _Validator, A: np.ndarray, B: np.ndarray, lump: int | str, given: b
                               "or set system.lump to lump time steps)", B.tolist())
             hint = auto_lump(A, B)
             fix = f"system.lump: {hint} or auto" if hint else "a controllable pair (A, B)"
+            if m == 1 and T == 1:
+                fix += ", or system.target_size"
             raise v.error("system.lump" if given else "system.B",
                           f"B_T = [A^(T-1) B, ..., A B, B] of full row rank {n} (needs {fix})",
                           Text(f"rank {rank} with B {n} x {m} and lump {T}"))

@@ -169,10 +169,10 @@ BAD = [
      "system.lump: expected an integer >= 1, <= 1000 or auto, got 0"),
     ("lump too small", lambda r: r["system"].update(lump=1),
      "system.lump: expected B_T = [A^(T-1) B, ..., A B, B] of full row rank 2 (needs "
-     "system.lump: 2 or auto), got rank 1 with B 2 x 1 and lump 1"),
+     "system.lump: 2 or auto, or system.target_size), got rank 1 with B 2 x 1 and lump 1"),
     ("no lump for a single input", lambda r: r["system"].pop("lump"),
      "system.B: expected B_T = [A^(T-1) B, ..., A B, B] of full row rank 2 (needs "
-     "system.lump: 2 or auto), got rank 1 with B 2 x 1 and lump 1"),
+     "system.lump: 2 or auto, or system.target_size), got rank 1 with B 2 x 1 and lump 1"),
     ("B of the wrong shape", lambda r: r["system"].update(B=[[0.5], [1], [2]]),
      "system.B: expected a 2 x 1 matrix (list of rows), got [[0.5], [1], [2]]"),
     ("U of the wrong size", lambda r: r["inputs"].update(lower=[-2, -2], upper=[2, 2]),
