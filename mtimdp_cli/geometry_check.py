@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from .enabled_actions import SHRINK
+from .tolerance import SHRINK
 
 #: A piece thinner than this (relative to the cell width) counts as empty.
 RADIUS_TOL = 1e-9

@@ -7,6 +7,7 @@ No grid, system or target set here: :mod:`system` (the Pre coordinates of a wide
 from __future__ import annotations
 
 import itertools
+from math import comb
 
 import numpy as np
 
@@ -30,3 +31,18 @@ def zonotope_normals(gens: np.ndarray) -> np.ndarray:
             out.append(nu * np.sign(nu[k]))
     arr = np.unique(np.round(np.array(out), 15), axis=0)
     return arr
+
+
+#: Generator subsets beyond which :func:`zonotope_volume` gives up (returns inf).
+MAX_VOLUME_TERMS = 200_000
+
+
+def zonotope_volume(gens: np.ndarray) -> float:
+    """Volume of the zonotope ``{gens @ t : |t| <= 1}`` (gens (n, p)): ``2^n`` times the sum of
+    ``|det|`` over every n columns; inf when there are more than ``MAX_VOLUME_TERMS``."""
+    n, p = gens.shape
+    if comb(p, n) > MAX_VOLUME_TERMS:
+        return float("inf")
+    subsets = np.array(list(itertools.combinations(range(p), n)), np.int64)
+    dets = np.linalg.det(np.moveaxis(gens[:, subsets], 1, 0))  # (S, n, n)
+    return float(2.0 ** n * np.abs(dets).sum())
