@@ -129,8 +129,9 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
 
 class _DaskExecutor:
     """``client.get_executor()`` and :meth:`check`: raise :class:`BackendError` when the
-    scheduler is lost or no worker has been there for ``wait`` seconds (the sweep's driver
-    calls it while it waits, and gives up the tasks still running)."""
+    scheduler is lost or no worker has been there for ``wait`` seconds (the driver of batch and
+    sweep, :func:`mtimdp_cli.executor.drive`, calls it while it waits, and gives up the tasks
+    still running)."""
 
     def __init__(self, client: Any, address: str, wait: float) -> None:
         self.client, self.address, self.wait = client, address, wait
@@ -193,7 +194,7 @@ def dask_cluster(scheduler: str | None = None, workers: int = 2) -> Iterator[Clu
 
     local = None
     timeout = connect_timeout()
-    # A lost scheduler is reported once, as one line, by the sweep: not by the client's logs
+    # A lost scheduler is reported once, as one line, by batch or sweep: not by the client's logs
     # (a traceback per reconnection attempt).
     # tornado.application logs the cancelled futures of a lost scheduler's callbacks.
     quiet = [logging.getLogger(n) for n in ("distributed.client", "distributed.comm",

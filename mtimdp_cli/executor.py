@@ -222,3 +222,19 @@ def _wait(futures: list, timeout: float | None) -> Sequence:
         finished, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
         return finished
     return futures[:1]
+
+
+def progress_bar(total: int, show: bool) -> Any:
+    if show:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc="batch", unit="config", leave=False)
+    return _NoBar()
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass

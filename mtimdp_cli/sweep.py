@@ -12,19 +12,18 @@ With a time or memory budget the grid runs coarse to fine (fewest cells first, t
 noise samples) and a task is not started when its predicted time or memory, extrapolated from
 the finished ones, would pass the budget. :func:`best_index` picks the setting that maximizes
 a metric; :func:`run_sweep` copies its run folder to ``OUT/best``.
+
+The parts have modules of their own: the grid (:mod:`sweep_grid`), the budgets and the best
+setting (:mod:`sweep_schedule`), shipping run folders (:mod:`shipping`), the reports and plots
+(:mod:`sweep_report`), where tasks run (:mod:`executor`) and their records (:mod:`records`).
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import itertools
 import json
 import math
 import os
-import re
 import shutil
-import tarfile
 import tempfile
 import time
 from collections.abc import Sequence
@@ -32,199 +31,52 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from . import batch, pipeline
+from . import pipeline
 from .budget import Budget as MemoryBudget
-from .config import (
-    OVERRIDE_SOURCE,
-    YamlLimitError,
-    apply_overrides,
-    default_name,
-    load_yaml,
-    override_field,
-    parse_config,
-    read_config_file,
-)
+from .config import apply_overrides, default_name, parse_config, read_config_file
 from .errors import BackendError, ConfigError, Text
-from .executor import CHECK_SECONDS, Inline, run_tasks  # noqa: F401 - CHECK_SECONDS: re-exported
-from .output import (
-    OutputError,
-    atomic_dir,
-    atomic_files,
-    check_replaceable,
-    check_reports,
-    to_jsonable,
-    write_reports_marked,
+from .executor import CHECK_SECONDS, Inline, progress_bar, run_tasks
+from .output import OutputError, atomic_dir, check_replaceable, check_reports, to_jsonable
+from .records import STATUSES, Task, blank_record, error_record, one_line, run_record, unique_label
+from .shipping import _pack, _unpack
+from .sweep_grid import (
+    MAX_POINTS,
+    Axis,
+    SweepError,
+    _count,
+    _numbers,
+    _value_text,
+    check_points,
+    grid_points,
+    parse_set,
+    parse_sets,
+    point_label,
 )
+from .sweep_report import (
+    _RESULT_KEYS,
+    CSV_COLUMNS,
+    METRICS,
+    SUMMARY_CSV,
+    SUMMARY_JSON,
+    plot_sweep,
+    record_line,
+    summary_csv,
+    write_summary,
+)
+from .sweep_schedule import Budget, _over_budget, best_index, parse_memory, predict
 
-SUMMARY_JSON = "summary.json"
-SUMMARY_CSV = "summary.csv"
+# The grid (sweep_grid), the budgets (sweep_schedule), shipping run folders (shipping) and the
+# reports (sweep_report) have modules of their own; their names are re-exported here.
+__all__ = [
+    "BEST_DIR", "CHECK_SECONDS", "CSV_COLUMNS", "MAX_POINTS", "METRICS", "SUMMARY_CSV",
+    "SUMMARY_JSON", "Axis", "Budget", "SweepError", "SweepResult", "SweepTask", "best_index",
+    "check_options", "check_points", "grid_points", "parse_memory", "parse_plot", "parse_set",
+    "parse_sets", "plan_sweep", "plot_sweep", "point_label", "predict", "record_line",
+    "run_sweep", "run_sweep_task", "skipped_record", "summary_csv", "write_summary",
+    "_count", "_numbers", "_over_budget", "_pack", "_unpack", "_value_text",
+]
+
 BEST_DIR = "best"
-#: Figures of a task a sweep can tabulate, plot and maximize (all: higher is better, except
-#: the sizes and seconds, which are there to be plotted).
-METRICS = {
-    "mean_lower": "mean certified lower bound over the cells",
-    "reach_fraction": "share of cells with a positive certified bound",
-    "min_lower": "smallest certified bound",
-    "max_lower": "largest certified bound",
-    "mean_rate": "mean simulated success rate over the simulated starts",
-    "mean_bound_simulated": "mean certified bound over the simulated starts",
-    "alpha_union": "confidence level of the whole abstraction",
-    "state_actions": "enabled state-action pairs",
-    "transitions": "transitions of the iMDP",
-    "violations": "simulated starts significantly below their bound",
-    "seconds": "wall time of the task",
-}
-_RESULT_KEYS = ("reach_fraction", "mean_lower", "min_lower", "max_lower", "mean_rate",
-                "mean_bound_simulated", "alpha_union", "state_actions", "transitions",
-                "violations")
-_RANGE = re.compile(r"(-?\d+)\.\.(-?\d+)(?::(\d+))?")
-_SIZE = re.compile(r"(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)(?:i?[bB])?")
-
-
-class SweepError(ConfigError):
-    """A bad sweep option (``--set``, ``--plot``, ``--best``): one line, exit status 2."""
-
-
-# ---------------------------------------------------------------------------------------------
-# The grid
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One ``--set KEY=VALUES``: a config key and the values it takes, in order."""
-
-    key: str
-    values: tuple
-
-    @property
-    def short(self) -> str:
-        """The key's last part (``cells`` for ``partition.cells``)."""
-        return self.key.rsplit(".", 1)[-1]
-
-
-def parse_set(text: str) -> Axis:
-    """Parse ``KEY=VALUES``.
-
-    VALUES is a YAML list ``[a, b, ...]`` (each entry one value; ``[[20, 20], [40, 40]]`` for
-    per-axis lists), an integer range ``A..B`` or ``A..B:STEP`` (both ends included), or one
-    YAML value. Numbers may be written ``2e4``. A number for a per-axis key stands for that
-    number on every axis. Raises :class:`SweepError` naming ``--set`` and the key.
-    """
-    key, sep, values = text.partition("=")
-    key, values = key.strip(), values.strip()
-    if not sep or not key:
-        raise SweepError(text, "KEY=VALUES, e.g. noise.seed=0..9 or partition.cells=[18,20,22]",
-                         Text("no '='"), source=OVERRIDE_SOURCE)
-    _, _, f = override_field(key)
-    if not values:
-        raise SweepError(key, "one value, a list [a, b, ...] or a range A..B", Text("nothing"),
-                         source=OVERRIDE_SOURCE)
-    if ".." in values and not values.startswith(("[", "{", "'", '"')):
-        m = _RANGE.fullmatch(values)
-        lo, hi, step = (int(m[1]), int(m[2]), int(m[3] or 1)) if m else (0, -1, 0)
-        if not m or lo > hi or step < 1:
-            raise SweepError(key, "a range A..B or A..B:STEP of integers, A <= B, STEP >= 1",
-                             values, source=OVERRIDE_SOURCE)
-        count = (hi - lo) // step + 1
-        if count > MAX_POINTS:  # refused before a value is made
-            raise SweepError(key, f"a range of at most {MAX_POINTS} values", Text(
-                f"{values} ({_count(count)} values)"), source=OVERRIDE_SOURCE)
-        return Axis(key, tuple(range(lo, hi + 1, step)))
-    try:
-        parsed = load_yaml(values)
-    except yaml.YAMLError:
-        raise SweepError(key, "a YAML value or list [a, b, ...]", values,
-                         source=OVERRIDE_SOURCE) from None
-    except YamlLimitError as exc:
-        raise SweepError(key, f"a YAML value or list [a, b, ...] ({exc.allowed})",
-                         Text(exc.got), source=OVERRIDE_SOURCE) from None
-    if f.kind not in ("str", "token", "choice"):
-        parsed = _numbers(parsed)
-    if isinstance(parsed, list):
-        if not parsed:
-            raise SweepError(key, "at least one value", values, source=OVERRIDE_SOURCE)
-        return Axis(key, tuple(parsed))
-    return Axis(key, (parsed,))
-
-
-def parse_sets(texts: Sequence[str]) -> list[Axis]:
-    """:func:`parse_set` for every ``--set``; a key may appear once, and the grid has at most
-    :data:`MAX_POINTS` points."""
-    axes = [parse_set(t) for t in texts]
-    seen: set[str] = set()
-    for a in axes:
-        if a.key in seen:
-            raise SweepError(a.key, "each key in one --set (list all its values there)",
-                             Text("given twice"), source=OVERRIDE_SOURCE)
-        seen.add(a.key)
-    check_points(axes)
-    return axes
-
-
-#: Most grid points of a sweep (each is validated before anything runs, then built and solved).
-MAX_POINTS = 1000
-
-
-def check_points(axes: Sequence[Axis]) -> None:
-    """Refuse, before any point is made, a grid of more than :data:`MAX_POINTS` points."""
-    count = math.prod(len(a.values) for a in axes)
-    if count > MAX_POINTS:
-        raise SweepError("--set", f"a grid of at most {MAX_POINTS} points", Text(
-            f"{_count(count)} points = " + " x ".join(str(len(a.values)) for a in axes)),
-            source="sweep")
-
-
-def _count(n: int) -> str:
-    return str(n) if n < 10**9 else f"{n:.3g}"
-
-
-def _numbers(x: Any) -> Any:
-    # YAML 1.1 reads 2e4 (no dot) as a string; on a number-valued key it means the number.
-    if isinstance(x, list):
-        return [_numbers(v) for v in x]
-    if isinstance(x, str):
-        try:
-            return float(x)
-        except ValueError:
-            return x
-    return x
-
-
-def grid_points(axes: Sequence[Axis]) -> list[tuple[tuple[str, Any], ...]]:
-    """Every combination of the axes' values as ``((key, value), ...)``; first axis slowest."""
-    return [tuple(zip((a.key for a in axes), combo))
-            for combo in itertools.product(*(a.values for a in axes))]
-
-
-def point_label(point: Sequence[tuple[str, Any]], axes: Sequence[Axis]) -> str:
-    """The folder name of a grid point, from its overrides: ``cells=18_count=20000_seed=0``.
-
-    A key is shortened to its last part unless two swept keys share it (``seed`` and
-    ``noise.seed``).
-    """
-    if not point:
-        return "base"
-    shorts = [a.short for a in axes]
-    names = {a.key: a.short if shorts.count(a.short) == 1 else a.key for a in axes}
-    text = "_".join(f"{names[k]}={_value_text(v)}" for k, v in point)
-    return re.sub(r"[^A-Za-z0-9._=,+-]+", "_", text).lstrip(".") or "run"
-
-
-def _value_text(v: Any) -> str:
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, float):
-        return f"{int(v)}" if v.is_integer() and abs(v) < 1e15 else f"{v:g}"
-    if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
-        return "x".join(_value_text(x) for x in v)
-    if isinstance(v, list) and v and all(
-            isinstance(row, list) and all(isinstance(x, (int, float)) for x in row) for row in v):
-        return ",".join(_value_text(x) for row in v for x in row)  # a matrix, row by row
-    if isinstance(v, (list, dict)):
-        return json.dumps(v, separators=(",", ":"))
-    return str(v)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,11 +115,12 @@ class SweepTask:
     memory_checks: bool = True  # False: the run's stage memory checks off (--max-memory none)
 
     @property
-    def run(self) -> batch.Task:
+    def run(self) -> Task:
         """The task as a run of one config (what its records are made from)."""
-        return batch.Task(config=self.source, name=self.name, method=self.method, out=self.out,
-                          path=self.source, folder=self.folder, backend=self.backend,
-                          runs=self.runs, simulate=self.simulate)
+        return Task(config=self.source, name=self.name, method=self.method, out=self.out,
+                    path=self.source, folder=self.folder, backend=self.backend, runs=self.runs,
+                    simulate=self.simulate,
+                    budget=None if self.memory_checks else MemoryBudget(None))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -301,7 +154,7 @@ def plan_sweep(config: Path, axes: Sequence[Axis], out: Path, *, method: str | N
             where = " ".join(f"{k}={_value_text(v)}" for k, v in point)
             raise ConfigError(exc.key, exc.allowed, exc.received,
                               source=f"{source} with --set {where}") from None
-        label = batch._unique(point_label(point, axes), used)
+        label = unique_label(point_label(point, axes), used)
         folder = Path(out) / label
         tasks.append(SweepTask(
             index=i, label=label, params=tuple(point), raw=eff, source=source,
@@ -328,13 +181,13 @@ def run_sweep_task(task: SweepTask) -> dict:
         result = pipeline.run_config(cfg, folder, method=task.method, backend=task.backend,
                                      runs=task.runs, simulate_starts=task.simulate,
                                      force=task.force,
-                                     budget=None if task.memory_checks else MemoryBudget(None))
+                                     budget=bt.budget)
         extra = _task_figures(result, folder)
         if scratch is not None:
             extra["archive"] = _pack(folder)
-        rec = batch.run_record(bt, result, time.perf_counter() - t0)
+        rec = run_record(bt, result, time.perf_counter() - t0)
     except Exception as exc:
-        rec = batch.error_record(bt, exc, time.perf_counter() - t0)
+        rec = error_record(bt, exc, time.perf_counter() - t0)
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
@@ -369,7 +222,7 @@ def _sweep_record(task: SweepTask, rec: dict, extra: dict) -> dict:
 
 def skipped_record(task: SweepTask, why: str) -> dict:
     """The record of a task not started (budget)."""
-    rec = batch._blank(batch.Task(config=task.source, name=task.name, method=task.method,
+    rec = blank_record(Task(config=task.source, name=task.name, method=task.method,
                                   out="", path=task.source, folder=""), 0.0)
     rec.update(status="skipped", message=why)
     out = _sweep_record(task, rec, {})
@@ -388,46 +241,8 @@ def _peak_memory_mb() -> float | None:
     return round(peak / (2**20 if os.uname().sysname == "Darwin" else 2**10), 1)
 
 
-def _pack(folder: Path) -> bytes:
-    buf = io.BytesIO()
-    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
-        for path in sorted(folder.iterdir()):
-            tar.add(path, arcname=path.name)
-    return buf.getvalue()
-
-
-def _unpack(data: bytes, folder: Path, force: bool = False) -> None:
-    with atomic_dir(folder, force) as tmp, \
-            tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
-        if hasattr(tarfile, "data_filter"):
-            tar.extractall(tmp, filter="data")
-        else:  # pragma: no cover - Python without extraction filters
-            tar.extractall(tmp)  # noqa: S202 - archives we made ourselves
-
-
 # ---------------------------------------------------------------------------------------------
 # Running
-
-
-@dataclass(frozen=True)
-class Budget:
-    """Limits of a sweep: wall seconds, and peak memory per task in MiB (either optional);
-    ``memory_checks=False`` also switches off the memory checks of each run's stages
-    (``--max-memory none``, as for ``run``)."""
-
-    seconds: float | None = None
-    memory_mb: float | None = None
-    memory_checks: bool = True
-
-    def __post_init__(self) -> None:
-        for name, value, what in (("--budget", self.seconds, "seconds"),
-                                  ("--max-memory", self.memory_mb, "MiB")):
-            if value is not None and not (isinstance(value, (int, float)) and
-                                          math.isfinite(value) and value > 0):
-                raise SweepError(name, f"a finite number of {what} > 0", value, source="sweep")
-
-    def __bool__(self) -> bool:
-        return self.seconds is not None or self.memory_mb is not None
 
 
 @dataclass(frozen=True)
@@ -446,7 +261,7 @@ class SweepResult:
     @property
     def counts(self) -> dict[str, int]:
         return {s: sum(r["status"] == s for r in self.records)
-                for s in (*batch.STATUSES, "skipped")}
+                for s in (*STATUSES, "skipped")}
 
     @property
     def ok(self) -> bool:
@@ -464,7 +279,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
               method: str | None = None, backend: str = "bundled", runs: int | None = None,
               simulate: bool = True, executor: Any = None, slots: int | None = None,
               where: str | None = None, ship: bool = False, best: str | None = None,
-              budget: Budget = Budget(), plots: Sequence[tuple[str, str]] = (),
+              budget: Budget = Budget(), plots: Sequence[tuple[str, str]] = (),  # noqa: B008
               progress: bool = False, force: bool = False) -> SweepResult:
     """Run every grid point of ``axes`` over ``config``; write the summary, plots and best.
 
@@ -518,7 +333,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
                    *(out / f"{m}-vs-{k}.png" for m, k in plots)], force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
-    bar = batch._progress_bar(len(tasks), progress)
+    bar = progress_bar(len(tasks), progress)
 
     def admit(task: SweepTask) -> str:
         return _over_budget(task, [t for t in order if t.index in done], done, budget,
@@ -552,7 +367,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     pngs = [plot_sweep(records, m, k, out / f"{m}-vs-{k}.png") for m, k in plots]
     if lost is not None:  # the cluster went away: its reason, once the finished work is kept
         kept = sum(r["status"] in ("passed", "failed") for r in written)
-        raise BackendError(f"{batch.one_line(lost)}; {kept} of {len(written)} tasks finished, "
+        raise BackendError(f"{one_line(lost)}; {kept} of {len(written)} tasks finished, "
                            f"summary -> {out / SUMMARY_JSON}") from None
     return SweepResult(records=written, axes=list(axes), out=out, best=chosen, plots=pngs,
                        seconds=time.perf_counter() - t0, where=label)
@@ -587,20 +402,6 @@ def parse_plot(text: str) -> tuple[str, str]:
     return metric.strip(), key.strip()
 
 
-def parse_memory(text: str) -> float | None:
-    """``4G``, ``500M``, ``2.5GiB``, ``800`` (MiB) as MiB; ``none`` (or ``off``): None, no
-    limit (as ``--max-memory none`` of the other commands)."""
-    if text.strip().lower() in ("none", "off"):
-        return None
-    m = _SIZE.fullmatch(text.strip())
-    if not m or float(m[1]) <= 0:
-        raise SweepError("--max-memory", "a size such as 500M, 4G or 2.5GiB (plain: MiB), or "
-                         "none",
-                         text, source="sweep")
-    scale = {"": 1, "k": 2**-10, "m": 1, "g": 2**10, "t": 2**20}[m[2].lower()]
-    return float(m[1]) * scale
-
-
 def _check_metric(option: str, metric: str) -> None:
     if metric not in METRICS:
         raise SweepError(metric, "a metric (one of " + ", ".join(METRICS) + ")",
@@ -612,154 +413,4 @@ _Inline = Inline  # the name tests and callers knew
 
 def _failed_record(task: SweepTask, exc: BaseException) -> dict:
     """The record of a task whose worker died, or that the lost cluster did not finish."""
-    return _sweep_record(task, batch.error_record(task.run, exc, None), {})
-
-
-def predict(task: SweepTask, finished: Sequence[SweepTask], records: dict[int, dict],
-            key: str) -> float | None:
-    """The predicted seconds or peak MiB (``key``) of ``task`` from finished tasks.
-
-    Linear in the number of cells, through the two largest finished sizes (slope at least
-    0), or proportional to it from one size; None before any task has finished.
-    """
-    pts: dict[int, float] = {}
-    for t in finished:
-        v = records[t.index].get(key)
-        if v is not None and records[t.index]["status"] != "skipped":
-            pts[t.cells] = max(pts.get(t.cells, 0.0), float(v))
-    if not pts:
-        return None
-    sizes = sorted(pts)
-    big = sizes[-1]
-    if task.cells <= big:
-        return pts[big] if task.cells == big else max(v for s, v in pts.items()
-                                                        if s >= task.cells)
-    if len(sizes) == 1:
-        return pts[big] * task.cells / big
-    small = sizes[-2]
-    slope = max(0.0, (pts[big] - pts[small]) / (big - small))
-    return pts[big] + slope * (task.cells - big)
-
-
-def _over_budget(task: SweepTask, finished: list[SweepTask], records: dict[int, dict],
-                 budget: Budget, elapsed: float) -> str:
-    if budget.seconds is not None:
-        if elapsed >= budget.seconds:
-            return f"not started: the time budget of {budget.seconds:g} s was spent"
-        t = predict(task, finished, records, "seconds")
-        if t is not None and elapsed + t > budget.seconds:
-            return (f"not started: predicted to take {t:.3g} s, {budget.seconds - elapsed:.3g} s "
-                    "of the time budget left")
-    if budget.memory_mb is not None:
-        m = predict(task, finished, records, "peak_memory_mb")
-        if m is not None and m > budget.memory_mb:
-            return (f"not started: predicted peak memory {m:.0f} MiB, over the budget of "
-                    f"{budget.memory_mb:.0f} MiB")
-    return ""
-
-
-def best_index(records: Sequence[dict], metric: str) -> int | None:
-    """The record with the largest ``metric`` among the tasks that ran; ties go to the
-    smaller setting (fewer cells, then fewer samples), then to grid order."""
-    ran = [i for i, r in enumerate(records)
-           if r["status"] in ("passed", "failed") and r.get(metric) is not None]
-    if not ran:
-        return None
-    return min(ran, key=lambda i: (-records[i][metric], records[i]["cells"],
-                                   records[i]["samples"], i))
-
-
-# ---------------------------------------------------------------------------------------------
-# Reports
-
-#: summary.csv columns after ``task`` and one column per swept key.
-CSV_COLUMNS = ("status", "message", *(k for k in _RESULT_KEYS), "cells", "samples", "seconds",
-               "peak_memory_mb", "out")
-
-
-def write_summary(records: list[dict], axes: Sequence[Axis], out: Path, *, best: dict | None,
-                  budget: Budget, config: Path) -> list[dict]:
-    """Write ``summary.json`` (grid, budget, best, records) and ``summary.csv`` atomically."""
-    data = {"config": str(config), "axes": [{"key": a.key, "values": list(a.values)}
-                                            for a in axes],
-            "budget": {"seconds": budget.seconds, "memory_mb": budget.memory_mb},
-            "best": best, "tasks": records}
-    write_reports_marked(out, {SUMMARY_JSON: json.dumps(to_jsonable(data), indent=2) + "\n",
-                               SUMMARY_CSV: summary_csv(records, axes)})
-    return records
-
-
-def summary_csv(records: Sequence[dict], axes: Sequence[Axis]) -> str:
-    """One row per task: ``task``, the swept keys, then :data:`CSV_COLUMNS`."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["task", *(a.key for a in axes), *CSV_COLUMNS])
-    for r in records:
-        params = [_value_text(r["params"][a.key]) for a in axes]
-        w.writerow([r["task"], *params, *("" if r.get(c) is None else r[c] for c in CSV_COLUMNS)])
-    return buf.getvalue()
-
-
-def plot_sweep(records: Sequence[dict], metric: str, key: str, path: Path) -> Path:
-    """A PNG of ``metric`` against the swept ``key``.
-
-    One line per combination of the other swept keys; keys named ``seed`` are averaged over
-    instead (the line is the mean, the band the range, the dots the single runs).
-    """
-    from .plot import PNG_METADATA, _pyplot
-
-    plt = _pyplot()
-    ran = [r for r in records if r.get(metric) is not None]
-    others = sorted({k for r in records for k in r["params"] if k != key})
-    group_keys = [k for k in others if k.rsplit(".", 1)[-1] != "seed"]
-    xs_all = [r["params"][key] for r in ran]
-    numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs_all)
-    cats = list(dict.fromkeys(_value_text(x) for x in xs_all))
-
-    def xpos(v: Any) -> float:
-        return float(v) if numeric else float(cats.index(_value_text(v)))
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6), dpi=100)
-    groups: dict[tuple, list[dict]] = {}
-    for r in ran:
-        groups.setdefault(tuple(_value_text(r["params"][k]) for k in group_keys), []).append(r)
-    for g, rows in groups.items():
-        by_x: dict[float, list[float]] = {}
-        for r in rows:
-            by_x.setdefault(xpos(r["params"][key]), []).append(float(r[metric]))
-        xs = sorted(by_x)
-        means = [sum(by_x[x]) / len(by_x[x]) for x in xs]
-        name = ", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(group_keys, g)) or metric
-        (line,) = ax.plot(xs, means, marker="o", label=name)
-        if any(len(v) > 1 for v in by_x.values()):
-            ax.fill_between(xs, [min(by_x[x]) for x in xs], [max(by_x[x]) for x in xs],
-                            color=line.get_color(), alpha=0.2)
-            ax.scatter([x for x in xs for _ in by_x[x]], [v for x in xs for v in by_x[x]],
-                       color=line.get_color(), s=8)
-    if numeric and xs_all and min(xs_all) > 0 and max(xs_all) / min(xs_all) >= 100:
-        ax.set_xscale("log")
-    if not numeric:
-        ax.set_xticks(range(len(cats)), cats)
-    ax.set_xlabel(key)
-    ax.set_ylabel(metric)
-    ax.set_title(f"{metric} against {key}", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    if len(groups) > 1:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_files(path.parent) as tmp:
-        fig.savefig(tmp / path.name, metadata=PNG_METADATA)
-    plt.close(fig)
-    return path
-
-
-def record_line(r: dict, metric: str | None = None) -> str:
-    """One line of the sweep's text report."""
-    def num(key: str) -> str:
-        return "-" if r.get(key) is None else f"{r[key]:.4f}"
-
-    shown = f"  {metric} {num(metric)}" if metric and metric not in ("mean_lower",) else ""
-    return (f"{r['task']}  {r['status'].upper():<7}  mean_lower {num('mean_lower')}  reach "
-            f"{num('reach_fraction')}{shown}  {r['seconds'] or 0:7.2f} s  {r['message']}").rstrip()
-
+    return _sweep_record(task, error_record(task.run, exc, None), {})
