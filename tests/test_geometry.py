@@ -24,6 +24,7 @@ from mtimdp_cli.system import LinearSystem
 from mtimdp_cli.target_sets import TargetSets
 
 from .conftest import CONFIGS
+from .vertex_check import check_and_drop_uncovered
 
 
 def decide(G, cell_lo, cell_hi, zlo, zhi):
@@ -178,6 +179,9 @@ def _all_pairs(grid, system, targets, only_touching=False):
         enabled = actions.choice_state * targets.count + actions.choice_action
         assert not np.isin((cells * targets.count + tids)[~keep], enabled).any()
         cells, tids = cells[keep], tids[keep]
+    # pairs with a cell vertex plainly outside every Pre set: not enabled, checked from the
+    # matrices directly (tests/vertex_check.py); the reference re-decides all the others
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     return verify_actions(grid, system, targets, actions, cells, tids), actions
 
 
@@ -190,7 +194,7 @@ def test_random_2d_instances_match_shapely(system):
     assert problems == []
 
 
-@settings(max_examples=3, deadline=None)
+@settings(max_examples=20, deadline=None)  # the vertex check leaves the LP a few pairs each
 @given(systems3())
 def test_random_3d_instances_match_lp_reference(system):
     grid = Grid(np.array([-1.5, -1.5, -1.5]), np.array([1.5, 1.5, 1.5]), (3, 3, 3))
@@ -209,6 +213,7 @@ def test_paper_configs_agree_with_reference_on_all_candidates():
     assert actions.n_choices > 0
     cells = np.repeat(np.flatnonzero(active), targets.count)
     tids = np.tile(np.arange(targets.count), int(active.sum()))
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
@@ -277,3 +282,38 @@ def test_filters_change_no_decision(name, cells, monkeypatch):
     assert fast.n_choices > 0
     for field in ("choice_state", "choice_action", "sub_ptr", "sub_refs"):
         assert np.array_equal(getattr(fast, field), getattr(plain, field)), field
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_vertex_check_never_calls_a_covered_pair_uncovered(n):
+    """tests/vertex_check.py stands in for the reference on the pairs it flags: on random
+    systems every flagged pair the reference re-decides (a sample) is uncovered by it too, and
+    no enabled pair is flagged."""
+    from .vertex_check import clearly_uncovered
+
+    rng = np.random.default_rng(n)
+    grid = Grid(np.full(n, -1.5), np.full(n, 1.5), (4,) * n if n == 2 else (3,) * n)
+    targets = TargetSets(grid, ((1,) * n, (2,) + (1,) * (n - 1), (1,) + (2,) * (n - 1)))
+    cells = np.repeat(np.arange(grid.n_cells), targets.count)
+    tids = np.tile(np.arange(targets.count), grid.n_cells)
+    flagged = 0
+    for _ in range(6):
+        A = rng.uniform(-1.5, 1.5, (n, n)) + 0.5 * np.eye(n)
+        A = A + np.eye(n) if abs(np.linalg.det(A)) < 0.2 else A
+        ulo, span = rng.uniform(-2, 0, n), rng.uniform(1, 4, n)
+        system = LinearSystem(A=A, B=np.diag(rng.uniform(0.3, 2.0, n)), q=np.zeros(n),
+                              u_lower=ulo, u_upper=ulo + span)
+        actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
+        out = clearly_uncovered(grid, system, targets, cells, tids)
+        enabled = np.isin(cells * targets.count + tids,
+                          actions.choice_state * targets.count + actions.choice_action)
+        assert not (out & enabled).any()
+        for k in rng.choice(np.flatnonzero(out), 8, replace=False):
+            mem = targets.members(tids[[k]])[0]
+            centre = grid.centres(cells[[k]])[0]
+            zlo, zhi = system.pre_box(grid.centres(mem[mem >= 0]))
+            covered, _ = reference_cover(centre - grid.width / 2, centre + grid.width / 2,
+                                         system.G, zlo, zhi)
+            assert not covered, (cells[k], tids[k])
+            flagged += 1
+    assert flagged == 48
