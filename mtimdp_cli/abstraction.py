@@ -12,11 +12,12 @@ from .arrays import distance_to_boxes, ranges
 from .budget import Budget, check_build, check_rows
 from .config import Config, pilot_size
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
-from .errors import ConfigError, InputError
+from .errors import ConfigError, InputError, Text
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows, robust_rows
 from .lumping import lumped_samples, lumped_system
 from .noise import step_samples
+from .nonlinear import residual_boxes
 from .paper_mode import alpha_enabled_pairs, both_cells_subregions, dynabs_transitions, floor_lower
 from .partition import Grid, Labels, label_cells
 from .system import LinearSystem
@@ -155,14 +156,14 @@ class Abstraction:
         if not self.actions.n_choices:
             out.append(no_action_reason(self))
         wide = self.mean_set_summary().get("widest_box_cells")
-        if wide and max(wide) >= 1:
+        # (target boxes are wider than a cell by design: module target_boxes)
+        if wide and max(wide) >= 1 and self.config.target_size is None:
             names = self.axis_names()
             axes = ", ".join(f"{names[k]} ({w:.3g})" for k, w in enumerate(wide) if w >= 1)
             out.append(f"the successor means are known only to a box up to a cell wide or more "
-                       f"along {axes} (system.target_size, system.models, q_uncertain): no "
+                       f"along {axes} (system.models, q_uncertain, the drift's enclosure): no "
                        f"sample lands in one cell for every mean, so those lower bounds are 0; "
-                       f"coarser cells along those axes, a smaller target box or model set "
-                       f"tighten them")
+                       f"coarser cells along those axes or a smaller model set tighten them")
         return out
 
     def axis_names(self) -> list[str]:
@@ -352,13 +353,29 @@ def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
                      actions: EnabledActions) -> MeanGroups:
     """The grouped mean-set boxes of every sub-region (one exact group without a model set)."""
     P = len(actions.sub_refs)
-    if config.models is None and config.target_size is None:
+    if config.models is None and config.target_size is None and config.drift is None:
         return exact_groups(P, grid.ndim)
     cells = np.repeat(actions.choice_state, actions.L)
     half = None if config.target_size is None else config.target_size / 2
     lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs,
                         half)
+    if config.drift is not None:  # the part of f the linear feedback leaves: per cell
+        used, inverse = np.unique(cells, return_inverse=True)
+        low = grid.lower + grid.multi_index(used) * grid.width
+        r_lo, r_hi = cell_residuals(config, low, low + grid.width)
+        lo, hi = lo + r_lo[inverse.ravel()], hi + r_hi[inverse.ravel()]
     return group_boxes(lo, hi, grid.width)
+
+
+def cell_residuals(config: Config, low: np.ndarray, high: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosures of ``f(x) - A x`` over cells (module nonlinear); a drift undefined somewhere
+    on a cell (log of a negative number, a division by 0) is refused naming the cell."""
+    try:
+        return residual_boxes(config.drift, config.A, low, high)
+    except (ValueError, ZeroDivisionError) as exc:
+        raise ConfigError("system.f", "a drift defined on every cell of the domain",
+                          Text(str(exc)), source=config.source) from None
 
 
 def pilot_text(summary: dict) -> str | None:

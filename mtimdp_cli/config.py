@@ -32,6 +32,7 @@ import yaml
 
 from .errors import ConfigError, Text
 from .horizon import Horizon
+from .nonlinear import Drift
 from .paper_mode import PaperMode
 from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
 from .spec.model import TYPES as SPEC_TYPES
@@ -55,6 +56,8 @@ class Field:
 
 F = Field
 NAME_MAX = 100
+#: Names system.constants may not take (system.f's own).
+RESERVED_NAMES = ("pi", "e", "sin", "cos", "exp", "log", "sqrt", "tanh", "abs")
 #: Most vertex models in system.models.
 MAX_MODELS = 64
 NAME_RE = re.compile(rf"[A-Za-z0-9_-][A-Za-z0-9._-]{{0,{NAME_MAX - 1}}}")
@@ -85,6 +88,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
                     "on system.A, B, q; the intervals hold for every model of the hull"),
         "q_uncertain": F("box", doc="{lower, upper}: a bounded additive term eta in this box "
                          "at every step (true drift q + eta)"),
+        "f": F("drift", doc="nonlinear drift: x+ = f(x) + B u + q + w, one expression per state "
+               "over x1..xn, system.constants, pi, e, + - * / ** (whole exponents) and sin, "
+               "cos, exp, log, sqrt, tanh, abs; system.A is then the linear part the feedback "
+               "cancels, and the bounds hold for the rest over each cell (lump 1)"),
+        "constants": F("constants", doc="named numbers for system.f, e.g. {g: 9.81, l: 1.0}"),
         "target_size": F("vector", shape=("n",), low=0.0, low_open=True,
                          doc="one-input systems without lumping: full widths of the box around "
                              "each target cell's centre that an action steers the mean into "
@@ -252,6 +260,7 @@ class Config:
     state_names: tuple[str, ...] | None = None  # axis names for figures (system.state_names)
     models: ModelSet | None = None  # the set the true model lies in (module uncertainty)
     target_size: np.ndarray | None = None  # (n,) target boxes of a one-input system
+    drift: Drift | None = None  # nonlinear f of x+ = f(x) + B u + q + w (module nonlinear)
 
     @property
     def ndim(self) -> int:
@@ -296,7 +305,9 @@ class Config:
                           else {}),
                        **(self.models.to_raw() if self.models else {}),
                        **({"target_size": _plain(self.target_size)}
-                          if self.target_size is not None else {})},
+                          if self.target_size is not None else {}),
+                       **({"f": list(self.drift.texts), "constants": dict(self.drift.constants)}
+                          if self.drift is not None else {})},
             "domain": {"lower": _plain(self.domain_lower), "upper": _plain(self.domain_upper)},
             "partition": {"cells": list(self.cells)},
             "inputs": {"lower": _plain(self.u_lower), "upper": _plain(self.u_upper)},
@@ -578,6 +589,7 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
                           "half of them aside to choose the window), or an unseen.window",
                           noise.count)
     models = _model_set(v, sysv, A, B, q, lump, un["rule"], vals["simulate"]["model"])
+    drift = _drift(v, sysv, n, lump, models is not None and sysv["models"] is not None)
     ex = vals["expect"]
     if ex.get("min_lower_bound") is not None and ex.get("at") is None:
         raise v.error("expect.at", "a state where expect.min_lower_bound must hold", None)
@@ -599,8 +611,32 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
         simulate=_simulate(vals["simulate"], base_dir),
         paper=PaperMode(**vals["paper"]), lump=lump, spec=spec,
         state_names=None if sysv["state_names"] is None else tuple(sysv["state_names"]),
-        models=models, target_size=target_size,
+        models=models, target_size=target_size, drift=drift,
     )
+
+
+def _drift(v: _Validator, sysv: dict, n: int, lump: int, has_models: bool) -> Drift | None:
+    """system.f parsed (module expressions): never evaluated as Python."""
+    from .expressions import ExpressionError, parse
+
+    texts, consts = sysv["f"], sysv["constants"] or {}
+    if texts is None:
+        if sysv["constants"] is not None:
+            raise v.error("system.constants", "system.f to use them", Text("no system.f"))
+        return None
+    if lump != 1:
+        raise v.error("system.lump", "1 with system.f (the lumped map of a nonlinear drift is "
+                      "not linear)", lump)
+    if has_models:
+        raise v.error("system.models", "no vertex models with system.f (a nonlinear drift's "
+                      "uncertainty: system.q_uncertain)", Text("both given"))
+    exprs = []
+    for i, text in enumerate(texts):
+        try:
+            exprs.append(parse(text, n, consts))
+        except ExpressionError as exc:
+            raise v.error(f"system.f[{i}]", str(exc), text) from None
+    return Drift(texts=tuple(texts), exprs=tuple(exprs), constants=tuple(consts.items()))
 
 
 def _check_target_boxes(v: _Validator, B: np.ndarray, lump: Any, method: str,
@@ -916,6 +952,22 @@ class _Validator:
             return lo, hi
         if f.kind == "models":
             return self.models(name, x, dims)
+        if f.kind == "constants":
+            if not isinstance(x, dict) or len(x) > 100 or not all(
+                    isinstance(k, str) and k.isidentifier() and _is_scalar_number(val)
+                    and math.isfinite(float(number(val))) for k, val in x.items()):
+                raise self.error(name, "a mapping of at most 100 {identifier: finite number}",
+                                 x)
+            clash = [k for k in x if k in RESERVED_NAMES or re.fullmatch(r"x\d+", k)]
+            if clash:
+                raise self.error(f"{name}.{clash[0]}", "a name that is not a state variable "
+                                 "x1..xn, pi, e or a function", Text(clash[0]))
+            return {k: float(number(val)) for k, val in x.items()}
+        if f.kind == "drift":
+            n = dims.get("n", -1)
+            if not isinstance(x, list) or len(x) != n:
+                raise self.error(name, f"a list of {n} expressions (one per state)", x)
+            return list(x)
         if f.kind == "true_model":
             if x in ("nominal", "random") or (isinstance(x, str) and re.fullmatch(
                     r"vertex:\d{1,4}", x)):

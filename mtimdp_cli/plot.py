@@ -429,7 +429,8 @@ def plot_partition(controller: Controller, path: str | Path, *, view: View = Vie
 
 
 def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray,
-                      path: str | Path, seed: int, runs: int = 3, view: View = View()) -> Path:
+                      path: str | Path, seed: int, runs: int = 3, view: View = View(),
+                      system=None) -> Path:
     """Closed-loop sample trajectories on top of the bound heatmap (2-D only).
 
     Parameters
@@ -440,6 +441,7 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     path : output PNG
     seed : seed of the noise
     runs : trajectories per start
+    system : the true per-step system (:func:`simulation.true_system`; default the nominal)
 
     Returns
     -------
@@ -460,7 +462,7 @@ def plot_trajectories(controller: Controller, noise_draw: NoiseDraw, starts: np.
     starts = np.asarray(starts, np.float64)
     x0 = np.repeat(starts, runs, axis=0)
     outcome, path_xy = rollout(controller, noise_draw, x0, np.random.default_rng(seed),
-                               record=True)
+                               record=True, system=system)
     fig, ax, handles = _heatmap_axes(plt, controller,
                                      f"{controller.name}: {len(x0)} closed-loop trajectories "
                                      f"(seed {seed}) over the certified lower bound",

@@ -34,6 +34,7 @@ from .config import Config
 from .controller import Controller, Status
 from .errors import InputError, MtimdpError
 from .noise import generate, load_samples
+from .nonlinear import NonlinearSystem
 from .system import LinearSystem
 
 #: Added to the config's noise seed for the default simulation seed: the build drew its samples
@@ -251,7 +252,8 @@ def false_alarm_note(starts: int, delta: float) -> str:
 
 def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
              seed: int, delta: float = 1e-3, progress: bool = False,
-             steps: int | None = None, system: LinearSystem | None = None) -> SimulationResult:
+             steps: int | None = None, system: LinearSystem | NonlinearSystem | None = None
+             ) -> SimulationResult:
     """Monte Carlo estimate of the reach-avoid probability of each start under the controller.
 
     Parameters
@@ -325,17 +327,24 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                             every_step_successes=every.astype(np.int64), extra=extra)
 
 
-def true_system(config: Config, model: str, seed: int) -> LinearSystem | None:
-    """The per-step system a simulation runs (``simulate.model``): None for the nominal one,
-    vertex I of ``system.models``, or a random member of the hull (weights and eta drawn from
-    ``seed``)."""
+def true_system(config: Config, model: str, seed: int) -> LinearSystem | NonlinearSystem | None:
+    """The per-step system a simulation runs (``simulate.model``): None for the nominal linear
+    one, vertex I of ``system.models``, or a random member of the hull (weights and eta drawn
+    from ``seed``). A nonlinear config's truth is its drift f (with eta from
+    ``system.q_uncertain`` for a vertex or random model)."""
     ms = config.models
     if model == "nominal" or ms is None:
-        return None
-    if model == "random":
-        return ms.random_member(np.random.default_rng([seed, 7]), config.u_lower,
-                                config.u_upper)
-    return ms.vertex(int(model.split(":")[1]), config.u_lower, config.u_upper)
+        member = None
+    elif model == "random":
+        member = ms.random_member(np.random.default_rng([seed, 7]), config.u_lower,
+                                  config.u_upper)
+    else:
+        member = ms.vertex(int(model.split(":")[1]), config.u_lower, config.u_upper)
+    if config.drift is None:
+        return member
+    q = config.q if member is None else member.q
+    return NonlinearSystem(drift=config.drift, B=config.B, q=q, u_lower=config.u_lower,
+                           u_upper=config.u_upper)
 
 
 def steps_of(controller: Controller, steps: int | None) -> int:
@@ -345,7 +354,8 @@ def steps_of(controller: Controller, steps: int | None) -> int:
 
 def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
             rng: np.random.Generator, record: bool = False, steps: int | None = None,
-            system: LinearSystem | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+            system: LinearSystem | NonlinearSystem | None = None
+            ) -> tuple[np.ndarray, np.ndarray | None]:
     """Run R closed-loop trajectories (vectorized over trajectories).
 
     Parameters
@@ -368,7 +378,7 @@ def rollout(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
 
 def rollout_steps(controller: Controller, noise_draw: NoiseDraw, x0: np.ndarray,
                   rng: np.random.Generator, record: bool = False, steps: int | None = None,
-                  system: LinearSystem | None = None
+                  system: LinearSystem | NonlinearSystem | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """:func:`rollout`, also returning ``strayed`` (R,) bool.
 

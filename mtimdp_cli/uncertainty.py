@@ -29,7 +29,7 @@ MAX_SEQUENCES = 4096
 #: Mean-set boxes are rounded outward to multiples of ``width / QUANTUM`` per axis (coarser,
 #: by doubling, until at most ``MAX_GROUPS`` distinct boxes remain): one histogram per box.
 QUANTUM = 16
-MAX_GROUPS = 64
+MAX_GROUPS = 256
 #: Relative outward widening of every computed box before rounding (float error of the
 #: products; in cell widths).
 BOX_SLACK = 1e-9

@@ -63,7 +63,7 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
         trajectory_starts,
     )
     from ..runs import load_run
-    from ..simulation import fresh_seed, noise_source
+    from ..simulation import fresh_seed, noise_source, true_system
     from ..solvers import bundled
 
     ctl = load_controller(folder)
@@ -111,8 +111,9 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
                    *plot_layer_heatmaps(ctl, tmp, fmt, view)]
         if source is not None:
             starts = trajectory_starts(ctl) if starts is None else starts
+            truth = true_system(cfg, cfg.simulate.get("model", "nominal"), seed)
             written.append(plot_trajectories(ctl, source, starts, tmp / f"trajectories.{fmt}",
-                                             seed=seed, view=view))
+                                             seed=seed, view=view, system=truth))
         if sim_file.is_file():
             written.append(plot_empirical(read_json(sim_file), tmp / f"empirical.{fmt}"))
     paths = [str(out / p.name) for p in written]
