@@ -284,14 +284,14 @@ def test_filters_change_no_decision(name, cells, monkeypatch):
         assert np.array_equal(getattr(fast, field), getattr(plain, field)), field
 
 
-@pytest.mark.parametrize("n", [2, 3])
-def test_vertex_check_never_calls_a_covered_pair_uncovered(n):
+@pytest.mark.parametrize("n,p", [(2, 2), (3, 3), (2, 3)])
+def test_vertex_check_never_calls_a_covered_pair_uncovered(n, p):
     """tests/vertex_check.py stands in for the reference on the pairs it flags: on random
-    systems every flagged pair the reference re-decides (a sample) is uncovered by it too, and
-    no enabled pair is flagged."""
+    systems (square B, and wide B with 3 inputs in 2-D) no enabled pair is flagged and every
+    flagged pair the reference re-decides (a sample) is uncovered by it too."""
     from .vertex_check import clearly_uncovered
 
-    rng = np.random.default_rng(n)
+    rng = np.random.default_rng(10 * n + p)
     grid = Grid(np.full(n, -1.5), np.full(n, 1.5), (4,) * n if n == 2 else (3,) * n)
     targets = TargetSets(grid, ((1,) * n, (2,) + (1,) * (n - 1), (1,) + (2,) * (n - 1)))
     cells = np.repeat(np.arange(grid.n_cells), targets.count)
@@ -300,20 +300,16 @@ def test_vertex_check_never_calls_a_covered_pair_uncovered(n):
     for _ in range(6):
         A = rng.uniform(-1.5, 1.5, (n, n)) + 0.5 * np.eye(n)
         A = A + np.eye(n) if abs(np.linalg.det(A)) < 0.2 else A
-        ulo, span = rng.uniform(-2, 0, n), rng.uniform(1, 4, n)
-        system = LinearSystem(A=A, B=np.diag(rng.uniform(0.3, 2.0, n)), q=np.zeros(n),
-                              u_lower=ulo, u_upper=ulo + span)
+        B = np.hstack([np.diag(rng.uniform(0.3, 2.0, n)), rng.uniform(-1, 1, (n, p - n))])
+        ulo, span = rng.uniform(-2, 0, p), rng.uniform(1, 4, p) / (1 + p - n)
+        system = LinearSystem(A=A, B=B, q=np.zeros(n), u_lower=ulo, u_upper=ulo + span)
+        assert system.square == (p == n)
         actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
         out = clearly_uncovered(grid, system, targets, cells, tids)
         enabled = np.isin(cells * targets.count + tids,
                           actions.choice_state * targets.count + actions.choice_action)
         assert not (out & enabled).any()
-        for k in rng.choice(np.flatnonzero(out), 8, replace=False):
-            mem = targets.members(tids[[k]])[0]
-            centre = grid.centres(cells[[k]])[0]
-            zlo, zhi = system.pre_box(grid.centres(mem[mem >= 0]))
-            covered, _ = reference_cover(centre - grid.width / 2, centre + grid.width / 2,
-                                         system.G, zlo, zhi)
-            assert not covered, (cells[k], tids[k])
-            flagged += 1
+        sample = rng.choice(np.flatnonzero(out), 8, replace=False)
+        assert verify_actions(grid, system, targets, actions, cells[sample], tids[sample]) == []
+        flagged += len(sample)
     assert flagged == 48

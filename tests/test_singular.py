@@ -23,6 +23,7 @@ from mtimdp_cli.system import LinearSystem
 from mtimdp_cli.target_sets import TargetSets
 
 from .conftest import CONFIGS
+from .vertex_check import check_and_drop_uncovered
 
 I2 = np.eye(2)
 CASES = {
@@ -69,6 +70,9 @@ def test_flat_images_agree_with_the_lp_reference_on_every_pair(name):
     assert np.all(actions.L >= 1)  # the bug: no solid elementary box, covered with L = 0
     cells = np.repeat(np.arange(grid.n_cells), targets.count)
     tids = np.tile(np.arange(targets.count), grid.n_cells)
+    # a cell vertex plainly outside every Pre set: not enabled (checked from the matrices);
+    # the LP reference re-decides every other pair
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
