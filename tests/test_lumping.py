@@ -27,6 +27,7 @@ from mtimdp_cli.system import LinearSystem
 from mtimdp_cli.target_sets import TargetSets
 
 from .conftest import CONFIGS
+from .vertex_check import check_and_drop_uncovered
 
 DI1 = CONFIGS / "double_integrator_1input.yaml"
 A_DI = np.array([[1.0, 1.0], [0.0, 1.0]])
@@ -299,6 +300,9 @@ def test_wide_b_agrees_with_the_vertex_reference_on_every_pair(name):
     assert actions.n_choices > 50 and np.any(actions.L > 1)
     cells = np.repeat(np.arange(grid.n_cells), targets.count)
     tids = np.tile(np.arange(targets.count), grid.n_cells)
+    # a cell vertex plainly outside every Pre set: not enabled (checked from the matrices);
+    # the vertex reference re-decides every other pair
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
@@ -387,6 +391,7 @@ def test_random_wide_2d_systems_match_shapely_hulls(system):
     actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
     cells = np.repeat(np.arange(grid.n_cells), targets.count)
     tids = np.tile(np.arange(targets.count), grid.n_cells)
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
@@ -401,10 +406,12 @@ def test_wide_3d_system_matches_the_qhull_reference():
     targets = TargetSets(grid, ((1, 1, 1), (2, 1, 1)))
     actions = enabled_actions(grid, system, targets, np.ones(grid.n_cells, bool))
     assert actions.n_choices > 20 and np.any(actions.L > 1)
-    # every enabled pair and 40 random others (the LP reference is slow: ~0.1 s a pair)
-    rng = np.random.default_rng(0)
-    cells = np.concatenate([actions.choice_state, rng.integers(0, grid.n_cells, 40)])
-    tids = np.concatenate([actions.choice_action, rng.integers(0, targets.count, 40)])
+    # every pair: those with a cell vertex plainly outside every Pre set are not enabled
+    # (checked from the matrices); the LP reference (~0.1 s a pair) re-decides all the others,
+    # the enabled pairs among them
+    cells = np.repeat(np.arange(grid.n_cells), targets.count)
+    tids = np.tile(np.arange(targets.count), grid.n_cells)
+    cells, tids = check_and_drop_uncovered(grid, system, targets, actions, cells, tids)
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
