@@ -650,11 +650,20 @@ def _group_checks(d: _Tra, S: int) -> tuple:
 def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
            ) -> tuple[IMDP, dict[int, str], int]:
     """Validate the parsed columns and turn them into an IMDP."""
+    S = d.n_states
+    checks = prism_fast.group_check(d, S) if d.compiled else _group_checks(d, S)
+    group = _validate(path, d, *checks)
+    _, _, g_start, _, _, dst_sorted = checks
+    return _to_imdp(path, d, g_start, dst_sorted, group, goal, avoid)
+
+
+def _validate(path: Path, d: _Tra, first_at: np.ndarray, n_groups: int, g_start: np.ndarray,
+              slo: np.ndarray, shi: np.ndarray, dst_sorted: bool) -> np.ndarray | None:
+    """Raise :class:`InputError` for the first line (in file order) that fails a check of
+    :func:`_group_checks` (whose results these are), a duplicate successor or an infeasible
+    choice; returns the choice of every line when finding duplicates needed it (else None)."""
     S, T = d.n_states, len(d.src)
     src, ch, dst, lo, hi, line = d.src, d.choice, d.dst, d.lo, d.hi, d.line
-    compiled = d.compiled
-    first_at, n_groups, g_start, slo, shi, dst_sorted = (
-        prism_fast.group_check(d, S) if compiled else _group_checks(d, S))
     g_src, g_ch = src[g_start], ch[g_start]
 
     def group_of(i: int) -> int:
@@ -714,7 +723,17 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
     if errors:
         at, message = min(errors, key=lambda e: e[0])
         raise InputError(path, message, line=at)
+    return group
 
+
+def _to_imdp(path: Path, d: _Tra, g_start: np.ndarray, dst_sorted: bool,
+             group: np.ndarray | None, goal: np.ndarray, avoid: np.ndarray
+             ) -> tuple[IMDP, dict[int, str], int]:
+    """The IMDP of validated columns (choices sorted by action id, successors by state), the
+    action labels and the number of absorbing self-loop choices dropped."""
+    S, T, n_groups = d.n_states, len(d.src), len(g_start)
+    src, ch, dst, lo, hi = d.src, d.choice, d.dst, d.lo, d.hi
+    g_src, g_ch = src[g_start], ch[g_start]
     # A state whose only choice is one sure self-loop is absorbing: drop that choice.
     g_len = np.diff(np.append(g_start, T))
     only = np.ones(n_groups, bool)
@@ -755,7 +774,7 @@ def _build(path: Path, d: _Tra, goal: np.ndarray, avoid: np.ndarray
     row_ptr = np.zeros(C + 1, np.int64)
     np.cumsum(row_len, out=row_ptr[1:])
     choice_row, row_ptr, cols, plo, phi = pool_rows(row_ptr, e_dst, e_lo, e_hi,
-                                                    compiled=compiled)
+                                                    compiled=d.compiled)
     try:
         imdp = IMDP(state_ptr=state_ptr, choice_action=ids[corder], choice_row=choice_row,
                     row_ptr=row_ptr, cols=cols, lo=plo, hi=phi, goal=goal, avoid=avoid)
