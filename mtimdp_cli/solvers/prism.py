@@ -121,22 +121,7 @@ def solve_prism(target: IMDP | str | Path, horizon: int, *, model: str = "imdp",
     with _workdir(workdir) as wd:
         exp = export_prism(target, wd, "model", K, model=model, eps=eps)
         t1 = time.perf_counter()
-        props = wd / "both.props"
-        upper_prop = exp.property.replace("Pmaxmin", "Pmaxmax")
-        props.write_text(f"filter(printall, {upper_prop})\n{exp.property}\n")
-        vec, strat = wd / "lower.txt", wd / "strategy.txt"
-        for f in (vec, strat):
-            f.unlink(missing_ok=True)
-        cmd = [exe]
-        if javamaxmem:
-            cmd += ["-javamaxmem", str(javamaxmem)]
-        cmd += ["-importmodel", "model.tra,sta,lab", "-ex", props.name, "-exportvector",
-                vec.name, "-exportstrat", f"{strat.name}:states=false"]
-        try:
-            proc = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, check=False)
-        except OSError as exc:
-            raise BackendError(f"could not run PRISM ({exe}): {exc}") from None
-        (wd / "prism.log").write_text(proc.stdout + proc.stderr)
+        proc, vec, strat = _run_prism(exe, wd, exp.property, javamaxmem)
         t2 = time.perf_counter()
         _check_prism_output(proc, exe, [vec, strat], wd if workdir is not None else None)
         n = exp.states
@@ -157,6 +142,30 @@ def solve_prism(target: IMDP | str | Path, horizon: int, *, model: str = "imdp",
                     policy_source="optimal (PRISM strategy)",
                     timings={"export": t1 - t0, "prism": t2 - t1, "read": t3 - t2,
                              "solve": t3 - t0})
+
+
+def _run_prism(exe: str, wd: Path, prop: str, javamaxmem: str | None
+               ) -> tuple[subprocess.CompletedProcess, Path, Path]:
+    """One PRISM run on the model exported in ``wd``: the optimistic property (``printall``)
+    then the robust one ``prop``, whose values and strategy are exported; its output goes to
+    ``wd/prism.log``. Returns the process and the vector and strategy files."""
+    props = wd / "both.props"
+    upper_prop = prop.replace("Pmaxmin", "Pmaxmax")
+    props.write_text(f"filter(printall, {upper_prop})\n{prop}\n")
+    vec, strat = wd / "lower.txt", wd / "strategy.txt"
+    for f in (vec, strat):
+        f.unlink(missing_ok=True)
+    cmd = [exe]
+    if javamaxmem:
+        cmd += ["-javamaxmem", str(javamaxmem)]
+    cmd += ["-importmodel", "model.tra,sta,lab", "-ex", props.name, "-exportvector",
+            vec.name, "-exportstrat", f"{strat.name}:states=false"]
+    try:
+        proc = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise BackendError(f"could not run PRISM ({exe}): {exc}") from None
+    (wd / "prism.log").write_text(proc.stdout + proc.stderr)
+    return proc, vec, strat
 
 
 def _tra_of(target: str | Path) -> Path:
