@@ -322,15 +322,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     tasks = plan_sweep(config, axes, out, method=method, backend=backend, runs=runs,
                        simulate=simulate, ship=ship, force=force,
                        memory_checks=budget.memory_checks)
-    # Refuse before the work: OUT must be a folder, and no run folder may replace foreign data.
-    if out.exists() and not out.is_dir():
-        raise OutputError(out, "exists and is not a folder")
-    for t in tasks:
-        check_replaceable(t.folder, force)
-    if best is not None:
-        check_replaceable(out / BEST_DIR, force)
-    check_reports([out / SUMMARY_JSON, out / SUMMARY_CSV,
-                   *(out / f"{m}-vs-{k}.png" for m, k in plots)], force)
+    _check_outputs(out, tasks, best, plots, force)
     order = sorted(tasks, key=lambda t: (*t.size, t.index)) if best or budget else list(tasks)
     done: dict[int, dict] = {}
     bar = progress_bar(len(tasks), progress)
@@ -353,16 +345,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
         archive = rec.pop("archive", None)
         if archive is not None:
             _unpack(archive, Path(task.folder), task.force)
-    chosen = None
-    if best is not None:
-        i = best_index(records, best)
-        if i is not None:
-            src = Path(tasks[i].folder)
-            with atomic_dir(out / BEST_DIR, force) as tmp:
-                shutil.copytree(src, tmp, dirs_exist_ok=True)
-            chosen = {"metric": best, "value": records[i][best], "task": records[i]["task"],
-                      "params": records[i]["params"], "from": records[i]["out"],
-                      "out": str(out / BEST_DIR)}
+    chosen = _copy_best(records, tasks, best, out, force) if best is not None else None
     written = write_summary(records, axes, out, best=chosen, budget=budget, config=config)
     pngs = [plot_sweep(records, m, k, out / f"{m}-vs-{k}.png") for m, k in plots]
     if lost is not None:  # the cluster went away: its reason, once the finished work is kept
@@ -371,6 +354,33 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
                            f"summary -> {out / SUMMARY_JSON}") from None
     return SweepResult(records=written, axes=list(axes), out=out, best=chosen, plots=pngs,
                        seconds=time.perf_counter() - t0, where=label)
+
+
+def _check_outputs(out: Path, tasks: Sequence[SweepTask], best: str | None,
+                   plots: Sequence[tuple[str, str]], force: bool) -> None:
+    """Refuse before the work: OUT must be a folder, and no run folder, best folder or report
+    may replace foreign data."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "exists and is not a folder")
+    for t in tasks:
+        check_replaceable(t.folder, force)
+    if best is not None:
+        check_replaceable(out / BEST_DIR, force)
+    check_reports([out / SUMMARY_JSON, out / SUMMARY_CSV,
+                   *(out / f"{m}-vs-{k}.png" for m, k in plots)], force)
+
+
+def _copy_best(records: list[dict], tasks: Sequence[SweepTask], best: str, out: Path,
+               force: bool) -> dict | None:
+    """Copy the run folder of the record maximizing ``best`` to ``OUT/best``; what the summary
+    says of it (None when no task ran)."""
+    i = best_index(records, best)
+    if i is None:
+        return None
+    with atomic_dir(out / BEST_DIR, force) as tmp:
+        shutil.copytree(Path(tasks[i].folder), tmp, dirs_exist_ok=True)
+    return {"metric": best, "value": records[i][best], "task": records[i]["task"],
+            "params": records[i]["params"], "from": records[i]["out"], "out": str(out / BEST_DIR)}
 
 
 def check_options(axes: Sequence[Axis], best: str | None,
