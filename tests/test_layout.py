@@ -116,3 +116,19 @@ def test_the_graph_sees_function_level_and_relative_imports():
     assert "mtimdp_cli.errors" in graph["mtimdp_cli.cli.main"]  # `from ..errors import`
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_names_set_on_enabled_actions_reach_the_modules_that_hold_them(monkeypatch):
+    """enabled_actions re-exports the names of its parts; setting one there (as tests'
+    monkeypatch does) sets it where the code that reads it lives."""
+    import mtimdp_cli.enabled_actions as ea
+    from mtimdp_cli import candidates, counting, cover
+
+    before = candidates.CHUNK_CANDIDATES
+    with monkeypatch.context() as mp:
+        mp.setattr(ea, "CHUNK_CANDIDATES", 7)
+        mp.setattr(ea, "_filtered_cover", None)
+        assert candidates.CHUNK_CANDIDATES == counting.CHUNK_CANDIDATES == 7
+        assert cover._filtered_cover is None and ea._filtered_cover is None
+    assert candidates.CHUNK_CANDIDATES == counting.CHUNK_CANDIDATES == before
+    assert cover._filtered_cover is ea._filtered_cover is not None
