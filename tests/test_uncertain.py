@@ -21,30 +21,36 @@ from mtimdp_cli.uncertainty import ModelSet, group_boxes, lumped_vertices, mean_
 
 ROOT = Path(__file__).resolve().parents[1]
 UNCERTAIN = ROOT / "configs" / "double_integrator_uncertain.yaml"
-#: Shipped configs small enough to build in a few seconds each.
-SMALL = ["double_integrator", "double_integrator_1input", "double_integrator_inf",
-         "double_integrator_safety", "double_integrator_sequence", "example1", "rotation",
-         "dynabs/robot", "dynabs/spacecraft_1d"]
+#: Every shipped config with exactly known means (the paper's drop rule has no robust form).
+SHIPPED = sorted(str(p.relative_to(ROOT / "configs").with_suffix(""))
+                 for p in [*(ROOT / "configs").glob("*.yaml"),
+                           *(ROOT / "configs" / "dynabs").glob("*.yaml")]
+                 if "rule: drop" not in p.read_text() and "models:" not in p.read_text())
 
 
-def counted_samples(cfg, ab):
+@pytest.mark.parametrize("name", SHIPPED)
+def test_a_point_mean_set_gives_the_exact_rows_bit_for_bit(name):
+    """The rows of 400 reference cells (any cell can be one; the rows do not depend on the
+    actions), from the config's own samples and window."""
+    from mtimdp_cli.abstraction import grid_of
+    from mtimdp_cli.config import pilot_size
+    from mtimdp_cli.intervals import offset_counts
     from mtimdp_cli.lumping import lumped_samples
 
-    raw = step_samples(cfg.noise, cfg.ndim, cfg.lump)
-    return lumped_samples(raw, cfg.A, cfg.lump)[ab.counts.pilot:]
-
-
-@pytest.mark.parametrize("name", SMALL)
-def test_a_point_mean_set_gives_the_exact_rows_bit_for_bit(name):
     cfg = load_config(ROOT / "configs" / f"{name}.yaml")
-    ab = build_abstraction(cfg)
-    refs = ab.rows.refs
+    grid = grid_of(cfg)
+    samples = lumped_samples(step_samples(cfg.noise, cfg.ndim, cfg.lump), cfg.A, cfg.lump)
+    pilot = pilot_size(len(samples)) if cfg.pilot is None else cfg.pilot
+    oc = offset_counts(samples, grid, cfg.unseen, cfg.window, pilot, cfg.margin)
+    rng = np.random.default_rng(0)
+    refs = np.sort(rng.choice(grid.n_cells, min(grid.n_cells, 400), replace=False))
+    exact = reference_rows(grid, oc, refs, cfg.beta)
     zero = np.zeros((1, cfg.ndim))
-    rows = robust_rows(ab.grid, ab.counts, counted_samples(cfg, ab), refs,
-                       np.zeros(len(refs), np.int64), zero, zero, cfg.beta)
+    rows = robust_rows(grid, oc, samples[oc.pilot:], refs, np.zeros(len(refs), np.int64), zero,
+                       zero, cfg.beta)
     for key in ("row_ptr", "cols", "lo", "hi"):
-        assert np.array_equal(getattr(rows, key), getattr(ab.rows, key)), key
-    assert rows.events == ab.rows.events
+        assert np.array_equal(getattr(rows, key), getattr(exact, key)), key
+    assert rows.events == exact.events
 
 
 def test_a_config_without_a_model_set_builds_the_paper_rows():
