@@ -404,6 +404,8 @@ def no_action_reason(ab: Abstraction) -> str:
     if not active.any():
         return f"{head}; every cell is goal or unsafe, no cell has an action to choose"
     names = ab.axis_names()
+    if c.target_size is not None:
+        return _no_target_box_reason(ab, head, names)
     spread = np.abs(system.A) @ grid.width
     reach = np.abs(system.B) @ (system.u_upper - system.u_lower)
     short = np.flatnonzero(spread > reach * (1 + 1e-9))
@@ -420,6 +422,23 @@ def no_action_reason(ab: Abstraction) -> str:
     return (f"{head}; no cell lies wholly in the Pre set of a target set (the states the inputs "
             f"steer onto its reference point){lumped}: widen inputs.lower/upper, change "
             f"partition.cells{mtp}, or check the domain, drift and goal and unsafe sets")
+
+
+def _no_target_box_reason(ab: Abstraction, head: str, names: list[str]) -> str:
+    """Target boxes: along an axis the input does not move, every vertex of a cell lands
+    within the cell's spread ``|A| width``, and a box must hold that spread plus one cell to
+    contain a target cell's centre for sure."""
+    system, grid, size = ab.system, ab.grid, ab.config.target_size
+    still = np.flatnonzero(system.B[:, 0] == 0)
+    need = np.abs(system.A) @ grid.width + grid.width
+    short = [k for k in still if size[k] < need[k]]
+    if short:
+        axes = " and ".join(f"{names[k]} ({size[k]:.3g} < {need[k]:.3g})" for k in short)
+        return (f"{head}; along {axes} the input does not move the state, and system.target_size "
+                f"is below a cell's spread |A| width plus one cell, so no target centre is "
+                f"reachable from every vertex of a cell: widen system.target_size there")
+    return (f"{head}; no cell reaches a target box from all its vertices within the inputs: "
+            f"widen system.target_size or inputs.lower/upper, or change partition.cells")
 
 
 def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,

@@ -172,3 +172,15 @@ def test_a_one_input_system_without_target_boxes_is_refused_as_before():
                                           r"\(needs system.lump: 2 or auto, or "
                                           r"system.target_size\)"):
         parse_config(raw, source="d.yaml")
+
+
+def test_a_target_box_too_small_to_reach_warns_with_the_axis_and_the_size_needed():
+    raw = read_config_file(ROOT / "configs" / "nonlinear" / "pendulum.yaml")
+    raw["system"]["target_size"] = [0.02, 0.01]
+    cfg = parse_config(raw, source="p.yaml", base_dir=ROOT / "configs" / "nonlinear")
+    ab = build_abstraction(cfg)
+    assert ab.actions.n_choices == 0
+    (warning,) = [w for w in ab.warnings() if w.startswith("no state-action")]
+    # the spread along the angle: |A| width + width = (0.02 + 0.05 * 0.05) + 0.02
+    assert "along angle [rad] (0.02 < 0.0425) the input does not move the state" in warning
+    assert warning.endswith("widen system.target_size there")

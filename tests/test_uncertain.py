@@ -294,3 +294,20 @@ def test_build_json_says_what_the_certificate_covers():
     s = ab.summary()["mean_sets"]
     assert s["vertex_models"] == 2 and s["groups"] == ab.means.count
     assert "convex hull of the 2 vertex models" in s["covers"]
+
+
+def test_a_model_set_wider_than_a_cell_warns_that_the_lower_bounds_are_zero():
+    raw = read_config_file(UNCERTAIN)
+    raw["system"]["q_uncertain"] = {"lower": [-0.02, -0.8], "upper": [0.02, 0.8]}
+    ab = build_abstraction(parse_config(raw, source="u.yaml"))
+    (warning,) = [w for w in ab.warnings() if "known only to a box" in w]
+    wide = ab.summary()["mean_sets"]["widest_box_cells"]
+    assert wide[1] >= 1.6 and wide[0] < 1  # eta alone spans 1.6 velocity cells
+    assert f"along velocity [m/s] ({wide[1]:.3g})" in warning
+    assert "position" not in warning
+    # the bounds say so: no single velocity cell gets a positive lower bound from such a row
+    rows = ab.rows
+    wide_rows = np.flatnonzero(ab.means.hi[rows.groups, 1] - ab.means.lo[rows.groups, 1] >= 1)
+    body = np.concatenate([np.arange(rows.row_ptr[r], rows.row_ptr[r + 1] - 1)
+                           for r in wide_rows[:50]])
+    assert np.all(rows.lo[body] == 0)
