@@ -110,13 +110,34 @@ def test_estimate_bounds_the_measured_peak(path, method, over):
 DEFAULT_24_GIB = int(DEFAULT_SHARE * 24 * 2**30 * 0.85)
 
 
-def test_spacecraft_stp_fits_the_default_limits():
+def _estimate_once(monkeypatch, cfg, method):
+    """``actions_estimate(cfg, method)``, and the same object to :func:`check_build`'s own call
+    of it (a pure function of the config: on DynAbs's spacecraft each call takes 5-30 s), which
+    is counted; every other call (the sampled estimate) is made as usual."""
+    import mtimdp_cli.budget as budget
+
+    real = budget.actions_estimate
+    est = real(cfg, method)
+    calls = []
+
+    def once(config, m, sample=None):
+        if config is cfg and m == method and sample is None:
+            calls.append(m)
+            return est
+        return real(config, m, sample)
+
+    monkeypatch.setattr(budget, "actions_estimate", once)
+    return est, calls
+
+
+@pytest.mark.slow
+def test_spacecraft_stp_fits_the_default_limits(monkeypatch):
     """DynAbs's 158,125-cell partition, STP: the template query counts 6,970,115 single-cell
     candidates (the single-target box gave 717,165,466, ~12 min of work, refused), a few more
     than the 6,052,073 enabled pairs of the recorded build; 2.4 GB: the default limits of a
     24 GiB machine let it build."""
     cfg = load_config(DYN / "spacecraft.yaml")
-    est = actions_estimate(cfg, "stp")
+    est, calls = _estimate_once(monkeypatch, cfg, "stp")
     assert est.pairs == 6_970_115
     assert 6_052_073 <= est.enabled <= est.pairs
     assert 1e9 < est.nbytes < 4e9
@@ -125,20 +146,23 @@ def test_spacecraft_stp_fits_the_default_limits():
     with pytest.raises(BudgetError) as err:  # a tight limit: refused on memory, with the figure
         check_build(cfg, "stp", Budget(1 << 30))
     assert "needs about 2.27 GB of memory" in str(err.value)
+    assert calls == ["stp", "stp"]  # both checks judged this estimate
 
 
-def test_spacecraft_mtp_is_counted_exactly_and_passes():
+@pytest.mark.slow
+def test_spacecraft_mtp_is_counted_exactly_and_passes(monkeypatch):
     """DynAbs's partition, MTP: the template query counts the build's 102,293,875 candidates
     (its anchor boxes held 5.5e10, "139 GB", refused); the enabled pairs (63,371,853 measured)
     are bounded; the memory bound holds the measured 14.0 GB peak of the whole build; the work
     is above the 194-261 s the enabled actions took and under the limit."""
     cfg = load_config(DYN / "spacecraft.yaml")
-    est = actions_estimate(cfg, "mtp")
+    est, calls = _estimate_once(monkeypatch, cfg, "mtp")
     assert est.pairs == 102_293_875  # = the build's candidate_pairs (benchmarks/README.md)
     assert 63_371_853 <= est.enabled <= est.pairs
     assert 14.0e9 < est.nbytes < 20e9
     assert 194 < est.ops / OPS_PER_SECOND < 600 and est.ops < WORK_LIMIT
     check_build(cfg, "mtp", Budget(DEFAULT_24_GIB))  # the whole check passes: it builds by default
+    assert calls == ["mtp"]
 
 
 def _brute(H, lo, hi, blo, bhi):

@@ -142,8 +142,10 @@ SPEC_CASES = [
     ("guard-over-40", _guard_over(40),
      "spec.dfa.transitions: expected guards over at most 16 regions (the automaton reads every "
      "valuation of them), got 40 regions, 2^40 valuations"),
-    ("chain-20000", _chain(20000),
-     "spec.dfa.states: expected at most 1000 states, got 20000 states"),
+    # twice the limit: the same refusal as 20,000 states, whose 2.3 MB of YAML PyYAML's pure
+    # Python parser took ~50 s to read
+    ("chain-2000", _chain(2000),
+     "spec.dfa.states: expected at most 1000 states, got 2000 states"),
 ]
 
 

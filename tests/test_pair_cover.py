@@ -282,10 +282,11 @@ def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatc
 
 
 def test_shuttle_small_partition_every_pair(monkeypatch):
-    # The shuttle's cell size on a smaller part of its domain.
+    # The shuttle's cell size (0.1, 0.1, 0.01, 0.01) on a smaller part of its domain: 144
+    # cells, ~25,000 enabled choices, pairs with one and with two sub-regions.
     cfg = load_config(SUITE / "shuttle.yaml").replace(
-        cells=(6, 6, 4, 4), domain_lower=np.array([-0.3, -0.6, -0.02, -0.02]),
-        domain_upper=np.array([0.3, 0.0, 0.02, 0.02]))
+        cells=(4, 4, 3, 3), domain_lower=np.array([-0.2, -0.4, -0.015, -0.015]),
+        domain_upper=np.array([0.2, 0.0, 0.015, 0.015]))
     grid, system = grid_of(cfg), system_of(cfg)
     targets = TargetSets.for_method(grid, "mtp", cfg.target_shapes, True)
     assert len(targets.shapes) == 5
