@@ -13,6 +13,7 @@ from .budget import Budget, check_build, check_rows
 from .config import Config, pilot_size
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .errors import ConfigError, InputError, Text
+from .every_step import failure_bounds, intermediate_boxes, partial_sums, with_failures
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows, robust_rows
 from .lumping import lumped_samples, lumped_system
@@ -233,6 +234,7 @@ class Abstraction:
             "horizon_steps": c.task_horizon.fields()["horizon_steps"],
             "horizon_lumped": c.task_horizon.json(),
             "lump": c.lump,
+            **({"every_step": True} if c.spec.every_step and c.lump > 1 else {}),
             "input_matrix": "square" if self.system.square else "wide",
             **({"mean_sets": self.mean_set_summary()} if self.mean_set_summary() else {}),
             "warnings": self.warnings(),
@@ -285,6 +287,7 @@ def build_abstraction(config: Config, method: str | None = None,
         if samples is None:
             samples = step_samples(config.noise, config.ndim, config.lump)
         n_step = len(samples)
+        per_step = samples
         samples = lumped_samples(samples, config.A, config.lump)
         # unseen.pilot, or by default a share of the samples (config.pilot_size)
         pilot = pilot_size(len(samples)) if config.pilot is None else config.pilot
@@ -336,17 +339,34 @@ def build_abstraction(config: Config, method: str | None = None,
                                keys % means.count, means.lo, means.hi, config.beta)
         if paper.lower_floor > 0:
             rows = replace(rows, lo=floor_lower(rows.lo, rows.hi, paper.lower_floor))
+        sub_row = rows.row_of(model_actions.sub_refs, None if means.exact else means.of)
+        if config.spec.every_step and config.lump > 1:
+            rows, sub_row = every_step_rows(config, grid, system, labels, model_actions, rows,
+                                            sub_row, per_step, oc)
     with st.stage("imdp"):
         # A floored hull no longer contains its sub-region rows (that is its unsoundness), so
         # the model keeps only the hull then.
         imdp = assemble_imdp(grid, labels, model_actions, rows,
                              keep_subregions=(method == "mtp") and paper.sound,
                              absent_lower=None if paper.lower_floor > 0 else 0.0,
-                             sub_groups=None if means.exact else means.of)
+                             sub_row=sub_row)
     timings = st.close()
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
                        timings=timings, step_samples=n_step, means=means)
+
+
+def every_step_rows(config: Config, grid: Grid, system: LinearSystem, labels: Labels,
+                    actions: EnabledActions, rows: ReferenceRows, sub_row: np.ndarray,
+                    per_step: np.ndarray, oc: OffsetCounts) -> tuple[ReferenceRows, np.ndarray]:
+    """Rows whose sink also holds the bound of an intermediate failure (module every_step)."""
+    cells = np.repeat(actions.choice_state, actions.L)
+    lo, hi = intermediate_boxes(grid, config.A, config.B, config.q, system, cells,
+                                actions.sub_refs)
+    W = partial_sums(per_step, config.A, config.lump)[oc.pilot:]
+    cap = int(np.abs(oc.window).max()) + 1
+    fail, events = failure_bounds(grid, labels.unsafe, lo, hi, W, cap, config.beta)
+    return with_failures(rows, sub_row, fail, events)
 
 
 def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
@@ -454,18 +474,17 @@ def goal_distance(grid: Grid, targets: TargetSets, actions: EnabledActions,
 
 def assemble_imdp(grid: Grid, labels: Labels, actions: EnabledActions, rows: ReferenceRows,
                   keep_subregions: bool, absent_lower: float | None = 0.0,
-                  sub_groups: np.ndarray | None = None) -> IMDP:
+                  sub_row: np.ndarray | None = None) -> IMDP:
     """Pool the reference rows and the interval hulls of multi-region choices into one iMDP.
 
-    ``sub_groups`` (sum L,): the mean-set group of each sub-region (its row is that of its
-    reference cell and group), or None without a model set.
+    ``sub_row`` (sum L,): the row of each sub-region; default the row of its reference cell.
 
     ``absent_lower`` is the hull's lower bound of a successor that some sub-region row does not
     list: 0 (sound), or ``None`` for the least lower bound of the rows that list it (the
     paper's reading, see :mod:`paper_mode`; NOT sound).
     """
     S = grid.n_cells + 1
-    ref_row = rows.row_of(actions.sub_refs, sub_groups)  # sub-region -> its row
+    ref_row = rows.row_of(actions.sub_refs) if sub_row is None else sub_row
     L = actions.L
     choice_row = np.empty(actions.n_choices, np.int64)
     single = L == 1

@@ -195,6 +195,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
                             doc="horizon inf: cap on interval-iteration steps"),
         "steps": F("int", default=200, low=1, high=10**6,
                    doc="horizon inf: steps per simulated trajectory"),
+        "every_step": F("bool", default=False,
+                        doc="lumped systems (system.lump > 1): certify that no intermediate "
+                            "time step leaves the domain or enters an unsafe cell, not only the "
+                            "lumped times (default false: the paper's event; true costs a PAC "
+                            "event per boundary state-action and lowers bounds near the "
+                            "boundary)"),
         "regions": F("regions", doc="temporal: {name: [boxes]}"),
         "ltlf": F("str", doc="temporal: co-safe LTLf formula over the region names"),
         "dfa": F("dfa", doc="temporal: {states, initial, accepting, transitions}"),
@@ -589,6 +595,9 @@ def parse_config(raw: Any, *, source: str = "<config>", base_dir: Path | None = 
                           "half of them aside to choose the window), or an unseen.window",
                           noise.count)
     models = _model_set(v, sysv, A, B, q, lump, un["rule"], vals["simulate"]["model"])
+    if spec.every_step and lump > 1 and models is not None:
+        raise v.error("spec.every_step", "false with system.models or q_uncertain (the "
+                      "intermediate states of a model set are not bounded yet)", True)
     drift = _drift(v, sysv, n, lump, models is not None and sysv["models"] is not None)
     ex = vals["expect"]
     if ex.get("min_lower_bound") is not None and ex.get("at") is None:

@@ -351,7 +351,8 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
     model = model or cfg.simulate.get("model", "nominal")
     check_true_model(cfg, model)
     res = simulate(ctl, source, starts, runs, seed, delta, progress=progress,
-                   steps=cfg.spec.steps, system=true_system(cfg, model, seed))
+                   steps=cfg.spec.steps, system=true_system(cfg, model, seed),
+                   every_step=cfg.spec.every_step)
     data = {"folder": str(folder), **res.to_dict(), "noise": source.description,
             "model": model,
             "alpha_union": ctl.alpha_union, "guarantee": ctl.guarantee,

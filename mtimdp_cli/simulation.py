@@ -192,6 +192,7 @@ class SimulationResult:
     extra: dict = field(default_factory=dict)
     lump: int = 1
     every_step_successes: np.ndarray | None = None
+    every_step: bool = False  # the bounds (and ``successes``) are of the every-step event
 
     @property
     def n_starts(self) -> int:
@@ -217,9 +218,13 @@ class SimulationResult:
         ]
         lumped = {} if self.lump == 1 else {
             "lump": self.lump, "horizon_steps": self.horizon * self.lump,
-            "certified_event": f"goal / unsafe / outside checked at the lumped times (every "
-                               f"{self.lump} steps): what the bound certifies",
-            "every_step_event": "also fails on an unsafe cell or leaving the domain at any "
+            "certified_event": "every step: also fails on an unsafe cell or leaving the domain "
+                               "at any intermediate step (spec.every_step)" if self.every_step
+            else f"goal / unsafe / outside checked at the lumped times (every {self.lump} "
+                 f"steps): what the bound certifies",
+            "every_step_event": "certified (spec.every_step): the rate and violations above "
+                                "are of this event" if self.every_step else
+                                "also fails on an unsafe cell or leaving the domain at any "
                                 "intermediate step: checked by simulation only, not certified",
             "every_step_mean_rate": float(np.mean(self.every_step_successes) / self.runs)
             if self.n_starts else 0.0,
@@ -252,8 +257,8 @@ def false_alarm_note(starts: int, delta: float) -> str:
 
 def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, runs: int,
              seed: int, delta: float = 1e-3, progress: bool = False,
-             steps: int | None = None, system: LinearSystem | NonlinearSystem | None = None
-             ) -> SimulationResult:
+             steps: int | None = None, system: LinearSystem | NonlinearSystem | None = None,
+             every_step: bool = False) -> SimulationResult:
     """Monte Carlo estimate of the reach-avoid probability of each start under the controller.
 
     Parameters
@@ -277,6 +282,9 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
     system : LinearSystem, optional
         The TRUE per-step system the trajectories follow (:func:`true_system`); default the
         controller's nominal one.
+    every_step : bool
+        The bounds certify every time step (``spec.every_step``): a start's rate, interval and
+        violation are those of the every-step event.
 
     Returns
     -------
@@ -313,8 +321,9 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
             controller, noise_draw, starts[idx // runs], rng, steps=steps, system=system)
     key = (np.arange(total) // runs) * len(OUTCOMES) + outcome
     counts = np.bincount(key, minlength=P * len(OUTCOMES)).reshape(P, len(OUTCOMES))
-    successes = counts[:, GOAL]
     every = np.bincount(np.arange(total)[(outcome == GOAL) & ~strayed] // runs, minlength=P)
+    every_step = every_step and controller.lump > 1
+    successes = every if every_step else counts[:, GOAL]
     ci_lo, ci_hi = clopper_pearson(successes, runs, delta)
     cell = controller.grid.locate(starts)
     bound = np.where(cell < controller.n_cells,
@@ -324,7 +333,8 @@ def simulate(controller: Controller, noise_draw: NoiseDraw, starts: np.ndarray, 
                             ci_upper=ci_hi, bound=bound, violation=ci_hi < bound,
                             delta=float(delta), seed=int(seed), horizon=controller.horizon,
                             seconds=time.perf_counter() - t0, lump=controller.lump,
-                            every_step_successes=every.astype(np.int64), extra=extra)
+                            every_step_successes=every.astype(np.int64), extra=extra,
+                            every_step=every_step)
 
 
 def true_system(config: Config, model: str, seed: int) -> LinearSystem | NonlinearSystem | None:

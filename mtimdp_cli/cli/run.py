@@ -60,6 +60,14 @@ def run(config: Path, method: str | None, out: Path | None, backend: str, runs: 
         sim = r["simulation"]
         lines.append(f"simulation: {sim['starts']} starts x {sim['runs']} runs, "
                      f"{sim['violations']} violations of the bound")
+        if "lump" in sim:  # both events: the one the bound certifies, and the other
+            if b.get("every_step"):
+                lines.append(f"simulation: every time step certified (spec.every_step): mean "
+                             f"rate {sim['every_step_mean_rate']:.4f}")
+            else:
+                lines.append(f"simulation: certified at the lumped times: mean rate "
+                             f"{sim['certified_mean_rate']:.4f}; every time step (not "
+                             f"certified; spec.every_step): {sim['every_step_mean_rate']:.4f}")
         if false_alarm_note(sim["starts"], sim["delta"]):
             lines.append(f"simulation: {false_alarm_note(sim['starts'], sim['delta'])}")
     lines += [f"expect {e['check']}: want {e['want']}, "

@@ -109,12 +109,16 @@ def simulate_cmd(folder: Path, x0: tuple[str, ...], sample: str | None, all_cell
     note = false_alarm_note(n_starts, data["delta"])
     if note:
         summary += f"\n{note}"
-    if "lump" in data:
+    if "lump" in data and data["certified_event"].startswith("every step"):
+        summary += (f"\nlump {data['lump']}: K = {data['horizon']} lumped steps = "
+                    f"{data['horizon_steps']} time steps; the bound certifies every time step "
+                    f"(spec.every_step; mean rate {data['every_step_mean_rate']:.4f})")
+    elif "lump" in data:
         summary += (f"\nlump {data['lump']}: K = {data['horizon']} lumped steps = "
                     f"{data['horizon_steps']} time steps; the bound certifies the labels at "
                     f"lumped times only (mean rate {data['certified_mean_rate']:.4f}); with "
                     f"every intermediate step checked too: {data['every_step_mean_rate']:.4f} "
-                    "(simulation only, not certified)")
+                    "(simulation only, not certified; spec.every_step certifies it)")
     if limit is not None and v > limit:
         summary += f"\nexpect.max_violations = {limit} EXCEEDED"
     table = "\n".join(r.rstrip() for r in rows) + "\n" if len(rows) > 1 else ""

@@ -52,6 +52,8 @@ class Spec:
     ltlf : str or None, the formula as written.
     dfa_raw : dict or None, the explicit automaton as written.
     dfa : DFA or None, the automaton of a temporal task.
+    every_step : bool, certify the state at every time step of a lumped abstraction, not only
+        at the lumped times.
     """
 
     type: str = "reach_avoid"
@@ -63,10 +65,13 @@ class Spec:
     ltlf: str | None = None
     dfa_raw: dict | None = None
     dfa: DFA | None = None
+    every_step: bool = False  # lumped systems: certify every time step (module every_step)
 
     def to_raw(self) -> dict:
         out: dict[str, Any] = {"type": self.type, "tolerance": self.tolerance,
                                "max_iterations": self.max_iterations, "steps": self.steps}
+        if self.every_step:
+            out["every_step"] = True
         if self.regions:
             out["regions"] = {k: [{"lower": b[0].tolist(), "upper": b[1].tolist()} for b in v]
                               for k, v in self.regions.items()}
@@ -116,7 +121,11 @@ def make_spec(v: Any, values: dict, horizon: Any, goal_given: bool, goal: np.nda
             raise v.error(f"spec.{temporal_keys[0]}", "no automaton keys unless spec.type is "
                           "temporal", Text(f"spec.type {typ}"))
         return Spec(type=typ, infinite=infinite, tolerance=values["tolerance"],
-                    max_iterations=values["max_iterations"], steps=values["steps"])
+                    max_iterations=values["max_iterations"], steps=values["steps"],
+                    every_step=bool(values.get("every_step")))
+    if values.get("every_step"):
+        raise v.error("spec.every_step", "false for a temporal task (its regions are read at the "
+                      "lumped times)", True)
     if not regions:
         raise v.error("spec.regions", "at least one named region {name: [boxes]} for a temporal "
                       "task", Text("nothing"))
