@@ -124,7 +124,8 @@ NAMED = [
      "inputs, labelling, method, name, noise, paper, partition, seed, simulate, spec, system, "
      "targets, unsafe, unseen), got unknown key"),
     ("unknown key in a section", lambda r: r["system"].update(C=[[1]]),
-     "c.yaml: system.C: expected a known key (one of A, B, lump, models, q, q_uncertain, state_names), got unknown key"),
+     "c.yaml: system.C: expected a known key (one of A, B, constants, f, lump, models, q, "
+     "q_uncertain, state_names, target_size), got unknown key"),
     ("wrong shape of A", lambda r: r["system"].update(A=[[1, 1, 0], [0, 1, 0]]),
      "c.yaml: system.A: expected a 2 x 2 matrix (list of rows), got [[1, 1, 0], [0, 1, 0]]"),
     ("non-invertible B", lambda r: r["system"].update(B=[[1, 2], [2, 4]]),
