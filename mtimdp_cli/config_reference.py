@@ -158,8 +158,14 @@ def render() -> str:
     return "\n".join(out)
 
 
+USAGE = "usage: python -m mtimdp_cli.config_reference [PAGE.md]  (no argument: stdout)"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if len(args) > 1 or (args and args[0].startswith("-")):  # --help is not a file name
+        print(USAGE, file=sys.stderr if args[0] not in ("-h", "--help") else sys.stdout)
+        return 0 if args[0] in ("-h", "--help") else 2
     text = render()
     if args:
         Path(args[0]).write_text(text, encoding="utf-8")
