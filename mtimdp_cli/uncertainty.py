@@ -135,8 +135,9 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet | None, T: in
     vertex sequence s the mean is ``A_s x + B_s u + q_s + sum_t R_s[t] eta_t``, so ``m - c =
     (A_s - A0) x + (B_s - B0) u + (q_s - q0) + ...``. With a square B0 the input is affine in x,
     ``u = B0^-1 (c - q0 - A0 x)``, and the box over the cell is exact for each s; with a wide B0
-    or a target box (the input rule is not affine) u is bounded by the box U instead (sound,
-    looser), and the target box is added (the nominal mean is anywhere in it).
+    u is bounded by the box U instead (sound, looser). With a target box the nominal mean is
+    anywhere in the target box that the cell can reach, and the input in the range that reaches
+    it (:func:`_target_means`).
     """
     A0, B0, q0 = nominal.A, nominal.B, nominal.q
     if models is None:
@@ -149,6 +150,10 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet | None, T: in
     c = grid.centres(refs)
     e_mid = (models.eta_lower + models.eta_upper) / 2
     e_rad = (models.eta_upper - models.eta_lower) / 2
+    u_lo = np.broadcast_to(nominal.u_lower, (len(xc), len(nominal.u_lower)))
+    u_hi = np.broadcast_to(nominal.u_upper, u_lo.shape)
+    if not aimed:
+        nom_lo, nom_hi, u_lo, u_hi = _target_means(nominal, xc, half, c, target_half)
     lo = np.full(xc.shape, np.inf)
     hi = np.full(xc.shape, -np.inf)
     for s in range(len(A_s)):  # few sequences; vectorized over the sub-regions
@@ -161,16 +166,48 @@ def mean_boxes(grid: Grid, nominal: LinearSystem, models: ModelSet | None, T: in
             mid = xc @ M.T + (c - q0) @ N.T + (q_s[s] - q0) + eta_mid
             rad = half @ np.abs(M).T + eta_rad
         else:
-            uc = (nominal.u_lower + nominal.u_upper) / 2
-            ur = (nominal.u_upper - nominal.u_lower) / 2
+            uc, ur = (u_lo + u_hi) / 2, (u_hi - u_lo) / 2
             M = A_s[s] - A0
-            mid = xc @ M.T + dB @ uc + (q_s[s] - q0) + eta_mid
-            rad = half @ np.abs(M).T + np.abs(dB) @ ur + eta_rad
+            mid = xc @ M.T + uc @ dB.T + (q_s[s] - q0) + eta_mid
+            rad = half @ np.abs(M).T + ur @ np.abs(dB).T + eta_rad
         np.minimum(lo, mid - rad, out=lo)
         np.maximum(hi, mid + rad, out=hi)
-    if not aimed:  # the nominal mean anywhere in the target box
-        lo, hi = lo - target_half, hi + target_half
+    if not aimed:  # plus where the nominal mean can be
+        lo, hi = lo + nom_lo, hi + nom_hi
     return lo, hi
+
+
+def _target_means(nominal: LinearSystem, xc: np.ndarray, half: np.ndarray, c: np.ndarray,
+                  target_half: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Target boxes (one input): where the nominal mean ``A x + b u + q`` can be, relative to
+    c, and which inputs the controller can use, for x anywhere in the cell.
+
+    The mean is in the target box and in the box of ``A Q + q + b U``: their intersection, per
+    axis (along an axis the input does not move, that is the cell's own spread, often far less
+    than the box). The input satisfies ``b_i u in [c_i - h_i - (A x + q)_i, c_i + h_i -
+    (A x + q)_i]`` on every axis with ``b_i != 0``, hence lies in the intersection over those
+    axes of these intervals widened over the cell, and in U.
+
+    Returns
+    -------
+    lo, hi : (P, n) the mean's box minus c; u_lo, u_hi : (P, 1) the inputs' range.
+    """
+    b = nominal.B[:, 0]
+    r_mid = xc @ nominal.A.T + nominal.q
+    r_rad = half @ np.abs(nominal.A).T
+    ul, uh = nominal.u_lower[0], nominal.u_upper[0]
+    reach_lo = r_mid - r_rad + np.minimum(b * ul, b * uh)
+    reach_hi = r_mid + r_rad + np.maximum(b * ul, b * uh)
+    lo = np.maximum(c - target_half, reach_lo) - c
+    hi = np.minimum(c + target_half, reach_hi) - c
+    u_lo = np.full(len(xc), ul)
+    u_hi = np.full(len(xc), uh)
+    for i in np.flatnonzero(b != 0):
+        a1 = (c[:, i] - target_half[i] - (r_mid[:, i] + r_rad[:, i])) / b[i]
+        a2 = (c[:, i] + target_half[i] - (r_mid[:, i] - r_rad[:, i])) / b[i]
+        u_lo = np.maximum(u_lo, np.minimum(a1, a2))
+        u_hi = np.minimum(u_hi, np.maximum(a1, a2))
+    return lo, hi, u_lo[:, None], np.maximum(u_hi, u_lo)[:, None]
 
 
 @dataclass(frozen=True, eq=False)

@@ -184,3 +184,30 @@ def test_a_target_box_too_small_to_reach_warns_with_the_axis_and_the_size_needed
     # the spread along the angle: |A| width + width = (0.02 + 0.05 * 0.05) + 0.02
     assert "along angle [rad] (0.02 < 0.0425) the input does not move the state" in warning
     assert warning.endswith("widen system.target_size there")
+
+
+@pytest.mark.parametrize("name", ["building_par_15x25", "drone_spring_par"])
+def test_every_true_mean_lies_in_the_mean_box_of_its_action(name):
+    """The box is the target box cut to what the cell can reach (along the building's radiator
+    axis, which the input does not move, far less than the box), plus the model set's spread
+    over the inputs the controller can use: checked on the vertex models and random members."""
+    cfg = load_config(ROOT / "configs" / "dynabs_aaai23" / f"{name}.yaml")
+    ab = build_abstraction(cfg)
+    act, grid, g = ab.actions, ab.grid, ab.means
+    rng = np.random.default_rng(4)
+    pick = rng.choice(act.n_choices, min(act.n_choices, 400), replace=False)
+    k = np.repeat(pick, 20)
+    x = grid.centres(act.choice_state[k]) + rng.uniform(-0.5, 0.5, (len(k), 2)) * grid.width
+    c = grid.centres(act.sub_refs[k])
+    u, gap = box_input(ab.system, x, c, cfg.target_size / 2)
+    assert np.all(gap == 0)
+    grp = g.of[k]
+    ms = cfg.models
+    truths = [ms.vertex(i, cfg.u_lower, cfg.u_upper) for i in range(ms.n_vertices)] + \
+        [ms.random_member(rng, cfg.u_lower, cfg.u_upper) for _ in range(10)]
+    for truth in truths:
+        m = truth.step(x, u) - c
+        assert np.all(m >= g.lo[grp] * grid.width - 1e-12)
+        assert np.all(m <= g.hi[grp] * grid.width + 1e-12)
+    if name.startswith("building"):  # the radiator axis: the cell's spread, not the box
+        assert (g.hi[grp, 1] - g.lo[grp, 1]).max() * grid.width[1] < cfg.target_size[1] / 2
