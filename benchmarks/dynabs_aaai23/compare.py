@@ -9,7 +9,7 @@ run_dynabs.sh).
         [--mtimdp PATH] [--timeout S] [--table-only]
 
 NAME: config names without .yaml (default: all). --table-only: no runs, the table from --save's
-file. Columns: enabled state-action pairs; mean certified lower bound over all cells (DynAbs:
+file. --dynabs-only: DynAbs's runs alone, from measured.json. Columns: enabled state-action pairs; mean certified lower bound over all cells (DynAbs:
 PRISM's vector over its partition cells, 1 - value for 'avoid'); fraction of cells with a
 positive bound; the closed-loop figure each tool reports (mtimdp: certified mean rate of
 `simulate` and its violations; DynAbs: only the drone's experiment, fraction of cells whose
@@ -141,8 +141,14 @@ def table(results: dict, measured: dict) -> str:
         m_pos = s.get("reach_fraction")
         d_pos = (d["cells_with_positive_bound"] / d["cells_counted"]
                  if d.get("cells_counted") else None)
-        m_loop = (f"{sim['certified_mean_rate']:.4f} ({sim.get('violations')})"
-                  if sim.get("certified_mean_rate") is not None else "n/a")
+        if sim.get("certified_mean_rate") is not None:
+            m_loop = f"{sim['certified_mean_rate']:.4f} ({sim.get('violations')})"
+        elif sim.get("violations") is not None:   # horizon inf: no mean rate is reported
+            m_loop = f"{sim.get('violations')} violations of {sim.get('starts')} starts"
+        else:
+            m_loop = "n/a"
+        if sim.get("model"):
+            m_loop += f", {sim['model']}"
         fs = (d.get("drone_fraction_safe") or {}).get("by_f", {})
         d_loop = f"f=1: {fs['1.0']:.3f} of cells safe" if "1.0" in fs else "n/a"
         m_wall, d_wall = rec.get("wall_s"), d.get("wall_s")
@@ -162,6 +168,31 @@ def table(results: dict, measured: dict) -> str:
     return "\n".join(lines)
 
 
+def dynabs_table(measured: dict) -> str:
+    """DynAbs's runs alone (measured.json), one row per run."""
+    lines = ["| DynAbs run | cells | enabled pairs | transitions | spec | mean bound (all cells) | "
+             "cells with bound > 0 | drone experiment: cells safe at f = 0 / 1 / 2 | whole s "
+             "(to PRISM's answer) | CPU s | peak MB | load start / end |", "|" + "---|" * 12]
+    for k, d in measured.items():
+        fs = (d.get("drone_fraction_safe") or {}).get("by_f", {})
+        exp = " / ".join(f"{fs[f]:.3f}" if f in fs else "n/a" for f in ("0.0", "1.0", "2.0")) \
+            if fs else "n/a"
+        wall = f"{d.get('wall_s')} ({d.get('time_to_prism_result_s', 'n/a')})"
+        if d.get("stopped"):
+            wall = f"stopped at {d.get('wall_s')} ({d.get('last_stage_reached', '?')}" + \
+                (f", {d['enabled_actions_progress']}" if d.get("enabled_actions_progress") else "") + ")"
+        mean = d.get("mean_certified_bound_all_cells")
+        pos = d.get("cells_with_positive_bound")
+        m = re.search(r"\[(F\S*)", d.get("spec", ""))
+        spec = d.get("spec", "n/a").split(":")[0] + (f" {m.group(1)}" if m else "")
+        lines.append(f"| {k} | {fmt(d.get('cells'))} | {fmt(d.get('enabled_pairs'))} | "
+                     f"{fmt(d.get('transitions'))} | {spec} | {fmt(mean, '{:.4f}')} | "
+                     f"{fmt(pos)} | {exp} | {wall} | {d.get('cpu_s', 'n/a')} | "
+                     f"{fmt(d.get('peak_rss_mb'))} | {d['load_1min_start_end'][0]} / "
+                     f"{d['load_1min_start_end'][1]} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*")
@@ -169,13 +200,19 @@ def main(argv=None) -> int:
     ap.add_argument("--save", type=Path, default=None,
                     help="write the mtimdp records here (JSON); with --table-only, read them")
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--dynabs-only", action="store_true", help="print DynAbs's runs alone")
     ap.add_argument("--mtimdp", default=None)
     ap.add_argument("--timeout", type=float, default=1800)
+    ap.add_argument("--config-dir", type=Path, default=CONFIGS,
+                    help="where the NAME.yaml files are (default configs/dynabs_aaai23)")
     a = ap.parse_args(argv)
     measured = json.loads(MEASURED.read_text()) if MEASURED.exists() else {}
-    cfgs = sorted(CONFIGS.glob("*.yaml"))
+    if a.dynabs_only:
+        print(dynabs_table(measured))
+        return 0
+    cfgs = sorted(a.config_dir.glob("*.yaml"))
     if a.names:
-        cfgs = [CONFIGS / f"{n}.yaml" for n in a.names]
+        cfgs = [a.config_dir / f"{n}.yaml" for n in a.names]
     if a.table_only:
         if not a.save or not a.save.exists():
             ap.error("--table-only needs --save FILE with earlier results")

@@ -72,6 +72,23 @@ def parse_log(path):
     m = re.search(r"Time for model checking: ([\d.]+) seconds", text)
     if m:
         out["prism_model_checking_s"] = float(m.group(1))
+    stages_seen = [label for marker, label in (
+        ("Computing partition of the state space", "partition"),
+        ("Defining backward reachable sets", "backward reachable sets"),
+        ("Defining target points", "target points"),
+        ("Computing set of enabled actions", "enabled actions"),
+        ("Compose enabled actions", "composing enabled actions"),
+        ("Computing transition probabilities", "transition probabilities"),
+        ("Export abstraction as PRISM model", "writing the PRISM model"),
+        ("Starting PRISM", "PRISM"),
+        ("Monte Carlo simulations to determine controller safety", "drone experiment"),
+        ("APPLICATION FINISHED", "finished")) if marker in text]
+    if stages_seen:
+        out["last_stage_reached"] = stages_seen[-1]
+    if out.get("last_stage_reached") == "enabled actions":
+        # get_enabled_actions prints every 39th action (print_every=39)
+        out["enabled_actions_progress"] = (f"about {39 * text.count('Action to ')} of "
+                                           f"{out.get('actions_total', '?')} actions done")
     if "Traceback" in text:
         out["error"] = text[text.rfind("Traceback"):][-1500:]
     return out
@@ -92,8 +109,9 @@ def parse_outputs(outdir):
             for line in f:
                 p = line.split()
                 if len(p) == 5 and p[4].startswith("a_"):
-                    pairs.add((p[0], p[1]))
+                    pairs.add((p[0], p[1], p[4]))
         out["enabled_pairs"] = len(pairs)
+        out["_pair_labels"] = [lab for _, _, lab in pairs]
     lab = os.path.join(case, "Abstraction_interval.lab")
     goal = set()
     if os.path.exists(lab):
@@ -143,6 +161,11 @@ def main():
         rec["dynabs_output_dir"] = a.outdir
         o = parse_outputs(a.outdir)
         cells = o.pop("_raw_vector_cells", None)
+        labels = o.pop("_pair_labels", [])
+        if "--model drone" in a.command and log.get("actions_total"):
+            # the drone's one extra action (targets.extra, the point (11, 0)) is the last index
+            extra = f"a_{log['actions_total'] - 1}"
+            rec["enabled_pairs_of_extra_action"] = sum(1 for lab in labels if lab == extra)
         # Seconds from the start to DynAbs's files (by mtime): the abstraction written (.tra) and
         # PRISM's answer (vector); what follows is result export (and the drone's experiment).
         t0 = calendar.timegm(time.strptime(a.start, "%Y-%m-%dT%H:%M:%SZ"))
