@@ -323,11 +323,12 @@ def build_abstraction(config: Config, method: str | None = None,
         model_actions = both_cells_subregions(actions, targets) \
             if paper.mtp_rows == "both" and method == "mtp" else actions
     with st.stage("intervals"):
-        means = sub_region_means(config, grid, system, model_actions)
-        # a mean set spreads the successors: the pilot's window grows by its extent
-        extra = int(np.ceil(np.abs(np.concatenate([means.lo, means.hi])).max(initial=0)))
-        oc = offset_counts(samples, grid, config.unseen, config.window, pilot,
-                           config.margin + extra)
+        boxes = sub_region_boxes(config, grid, system, model_actions)
+        # the noise window; a mean set shifts it per box (intervals.robust_rows)
+        oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
+        means = exact_groups(len(model_actions.sub_refs), grid.ndim) if boxes is None else \
+            group_boxes(*boxes, grid.width, refs=model_actions.sub_refs,
+                        max_pairs=row_limit(budget, oc.counts.size, grid.ndim))
         if means.exact:
             refs = np.unique(model_actions.sub_refs)
             check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
@@ -369,12 +370,20 @@ def every_step_rows(config: Config, grid: Grid, system: LinearSystem, labels: La
     return with_failures(rows, sub_row, fail, events)
 
 
-def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
-                     actions: EnabledActions) -> MeanGroups:
-    """The grouped mean-set boxes of every sub-region (one exact group without a model set)."""
-    P = len(actions.sub_refs)
+def row_limit(budget: Budget, offsets: int, n: int) -> int | None:
+    """Most (reference cell, mean box) rows that fit half the memory limit
+    (:func:`budget.check_rows`'s bytes per entry), or None without a limit."""
+    if budget.memory is None:
+        return None
+    return max(1, int(budget.memory / 2 / (offsets * (8 * n + 51))))
+
+
+def sub_region_boxes(config: Config, grid: Grid, system: LinearSystem,
+                     actions: EnabledActions) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mean-set box of every sub-region, (sum L, n) lower and upper ends of ``m - c`` in
+    state units, or None: every mean is its reference point."""
     if config.models is None and config.target_size is None and config.drift is None:
-        return exact_groups(P, grid.ndim)
+        return None
     cells = np.repeat(actions.choice_state, actions.L)
     half = None if config.target_size is None else config.target_size / 2
     lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs,
@@ -384,7 +393,7 @@ def sub_region_means(config: Config, grid: Grid, system: LinearSystem,
         low = grid.lower + grid.multi_index(used) * grid.width
         r_lo, r_hi = cell_residuals(config, low, low + grid.width)
         lo, hi = lo + r_lo[inverse.ravel()], hi + r_hi[inverse.ravel()]
-    return group_boxes(lo, hi, grid.width)
+    return lo, hi
 
 
 def cell_residuals(config: Config, low: np.ndarray, high: np.ndarray

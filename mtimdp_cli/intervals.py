@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import ranges
 from .partition import Grid
 
 #: Relative outward rounding of every bound, so float error never makes an interval too tight.
@@ -199,16 +200,18 @@ def robust_rows(grid: Grid, oc: OffsetCounts, counted: np.ndarray, refs: np.ndar
     The successor is ``m + w`` with ``m - c`` anywhere in the box ``[mean_lo[g], mean_hi[g]]``
     of the row's group g (cell widths). Landing in cell ``j + d`` then has probability at least
     that of the *eroded* event ``w + M ⊂ C_{j+d}`` and at most that of the *dilated* event
-    ``(w + M) ∩ C_{j+d} ≠ ∅``; leaving the listed region R (the window clipped to the grid) at
-    most that of "some mean leaves R" and at least that of "every mean leaves R". Each is a
-    fixed event (the boxes come from the config, not from the samples), counted on the samples
-    and bounded by :func:`pac_bounds`. Per axis a sample's box ``z + [lo, hi]`` meets the cells
-    ``floor(z + lo + 1/2) .. floor(z + hi + 1/2)`` (half-open cells), so with ``lo = hi = 0``
-    every count is today's (:func:`reference_rows`, bit for bit).
+    ``(w + M) ∩ C_{j+d} ≠ ∅``; leaving the listed region R at most that of "some mean leaves R"
+    and at least that of "every mean leaves R". R is the noise window shifted by the group's
+    box (``[lo + floor(mean_lo), hi + ceil(mean_hi)]`` per axis), clipped to the grid. Each is
+    a fixed event (the boxes come from the config, the window from it or the pilot split, not
+    from the counted samples), counted on the samples and bounded by :func:`pac_bounds`. Per axis
+    a sample's box ``z + [lo, hi]`` meets the cells ``floor(z + lo + 1/2) .. floor(z + hi +
+    1/2)`` (half-open cells), so with ``lo = hi = 0`` every count is :func:`reference_rows`'s,
+    bit for bit.
 
     Parameters
     ----------
-    grid, oc : the partition and the offset window (rule "window" only).
+    grid, oc : the partition and the noise offset window (rule "window" only).
     counted : (Z, n) the counting samples (the pilot split removed).
     refs, groups : (R,) reference cell and group of each row, distinct pairs sorted by
         (ref, group).
@@ -218,64 +221,74 @@ def robust_rows(grid: Grid, oc: OffsetCounts, counted: np.ndarray, refs: np.ndar
     if oc.rule != "window":
         raise ValueError("intervals robust to a set of means need the window rule")
     refs, groups = np.asarray(refs, np.int64), np.asarray(groups, np.int64)
-    Z, n = len(counted), grid.ndim
-    win_lo, win_hi = oc.window[:, 0], oc.window[:, 1]
-    size = win_hi - win_lo + 1
-    W = int(np.prod(size))
     z = np.asarray(counted, np.float64) / grid.width
-    G = len(mean_lo)
-    eroded = np.zeros((G, W), np.int64)
-    dilated = np.zeros((G, W), np.int64)
-    J = grid.multi_index(refs)
-    clip = np.concatenate([np.maximum(win_lo, -J), np.minimum(win_hi, grid.shape - 1 - J)], 1)
-    stay_all = np.zeros(len(refs), np.int64)  # samples whose every mean stays in R
-    stay_some = np.zeros(len(refs), np.int64)  # ... whose some mean does
-    else_events = 0
-    for g in range(G):  # few groups; everything inside is vectorized over samples
+    parts, per_row, events = [], np.zeros(len(refs), np.int64), 0
+    for g in range(len(mean_lo)):  # few groups; everything inside is vectorized
         rows_g = np.flatnonzero(groups == g)
         if not len(rows_g):
             continue
-        first = np.floor(z + mean_lo[g] + 0.5).astype(np.int64)
-        last = np.floor(z + mean_hi[g] + 0.5).astype(np.int64)
-        tup, cnt = _row_counts(np.concatenate([first, last], 1))
-        a, b = tup[:, :n], tup[:, n:]
-        eroded[g] = _eroded_histogram(a, b, cnt, win_lo, size)
-        dilated[g] = _box_histogram(np.maximum(a, win_lo), np.minimum(b, win_hi), cnt, win_lo,
-                                    size)
-        uc, inv = np.unique(clip[rows_g], axis=0, return_inverse=True)
-        s_all, s_some = _clip_counts(a, b, cnt, uc[:, :n], uc[:, n:])
-        stay_all[rows_g], stay_some[rows_g] = s_all[inv.ravel()], s_some[inv.ravel()]
-        exact = np.array_equal(mean_lo[g], mean_hi[g])
-        else_events += len(uc) * (1 if exact else 2)
-    D = oc.offsets
-    strides = np.array([int(np.prod(grid.cells[a + 1:])) for a in range(n)], np.int64)
-    succ_axis = J[:, None, :] + D[None, :, :]
-    listed = np.all((succ_axis >= 0) & (succ_axis < grid.shape), axis=-1)  # (R, W)
-    lo_d = pac_bounds(Z - eroded, Z, beta)[0]
-    hi_d = pac_bounds(Z - dilated, Z, beta)[1]
-    lo_e = pac_bounds(stay_some, Z, beta)[0]  # every mean leaves R: outside it, `stay_some`
-    hi_e = pac_bounds(stay_all, Z, beta)[1]  # some mean leaves R: outside it, `stay_all`
-    cols_full = refs[:, None] + (D @ strides)[None, :]
-    per_row = listed.sum(axis=1) + 1
+        window = np.stack([oc.window[:, 0] + np.floor(mean_lo[g]).astype(np.int64),
+                           oc.window[:, 1] + np.ceil(mean_hi[g]).astype(np.int64)], 1)
+        part = _group_rows(grid, z, refs[rows_g], window, mean_lo[g], mean_hi[g], beta)
+        per_row[rows_g] = part[0]
+        parts.append((rows_g, part))
+        events += part[4]
     row_ptr = np.concatenate([[0], np.cumsum(per_row)]).astype(np.int64)
     T = int(row_ptr[-1])
     cols, lo, hi = np.empty(T, np.int64), np.empty(T), np.empty(T)
-    sink_pos = row_ptr[1:] - 1
+    for rows_g, (lens, c, a, b, _) in parts:  # each group's entries into its rows' places
+        at = ranges(row_ptr[rows_g], lens)
+        cols[at], lo[at], hi[at] = c, a, b
+    return ReferenceRows(refs=refs, row_ptr=row_ptr, cols=cols, lo=lo, hi=hi, events=events,
+                         groups=groups)
+
+
+def _group_rows(grid: Grid, z: np.ndarray, refs: np.ndarray, window: np.ndarray,
+                mean_lo: np.ndarray, mean_hi: np.ndarray, beta: float):
+    """The rows of one group's reference cells (increasing): per-row lengths, then cols, lo,
+    hi of all its entries (sink last in each row) and the events they used."""
+    Z, n = z.shape
+    win_lo, win_hi = window[:, 0], window[:, 1]
+    size = win_hi - win_lo + 1
+    first = np.floor(z + mean_lo + 0.5).astype(np.int64)
+    last = np.floor(z + mean_hi + 0.5).astype(np.int64)
+    tup, cnt = _row_counts(np.concatenate([first, last], 1))
+    a, b = tup[:, :n], tup[:, n:]
+    eroded = _eroded_histogram(a, b, cnt, win_lo, size)
+    dilated = _box_histogram(np.maximum(a, win_lo), np.minimum(b, win_hi), cnt, win_lo, size)
+    J = grid.multi_index(refs)
+    clip = np.concatenate([np.maximum(win_lo, -J), np.minimum(win_hi, grid.shape - 1 - J)], 1)
+    uc, inv = np.unique(clip, axis=0, return_inverse=True)
+    s_all, s_some = _clip_counts(a, b, cnt, uc[:, :n], uc[:, n:])
+    stay_all, stay_some = s_all[inv.ravel()], s_some[inv.ravel()]
+    axes = [np.arange(lo, hi + 1) for lo, hi in window]
+    D = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, n)
+    strides = np.array([int(np.prod(grid.cells[k + 1:])) for k in range(n)], np.int64)
+    succ = J[:, None, :] + D[None, :, :]
+    listed = np.all((succ >= 0) & (succ < grid.shape), axis=-1)  # (R_g, W_g)
+    lo_d = pac_bounds(Z - eroded, Z, beta)[0]
+    hi_d = pac_bounds(Z - dilated, Z, beta)[1]
+    lens = listed.sum(axis=1) + 1
+    ptr = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+    T = int(ptr[-1])
+    cols, lo, hi = np.empty(T, np.int64), np.empty(T), np.empty(T)
+    sink = ptr[1:] - 1
     body = np.ones(T, bool)
-    body[sink_pos] = False
+    body[sink] = False
     r_idx, w_idx = np.nonzero(listed)
-    cols[body] = cols_full[r_idx, w_idx]
-    lo[body], hi[body] = lo_d[groups[r_idx], w_idx], hi_d[groups[r_idx], w_idx]
-    cols[sink_pos], lo[sink_pos], hi[sink_pos] = grid.sink, lo_e, hi_e
-    # Union bound: per group, an offset used by one of its rows is one event when the box is a
-    # point (eroded = dilated), two when the eroded cell can hold a sample, else one (dilated).
-    offset_events = 0
-    for g in range(G):
-        used = int(listed[groups == g].any(axis=0).sum())
-        width = mean_hi[g] - mean_lo[g]
-        offset_events += used * (1 if not width.any() else 2 if np.all(width < 1) else 1)
-    return ReferenceRows(refs=refs, row_ptr=row_ptr, cols=cols, lo=lo, hi=hi,
-                         events=offset_events + else_events, groups=groups)
+    cols[body] = refs[r_idx] + D[w_idx] @ strides
+    lo[body], hi[body] = lo_d[w_idx], hi_d[w_idx]
+    cols[sink] = grid.sink
+    lo[sink] = pac_bounds(stay_some, Z, beta)[0]  # every mean leaves R: outside it, stay_some
+    hi[sink] = pac_bounds(stay_all, Z, beta)[1]  # some mean leaves R: outside it, stay_all
+    # Union bound: an offset used by a row is one event when the box is a point (eroded =
+    # dilated), two when the eroded cell can hold a sample, else one (dilated); the sink's
+    # events are one per clipping of the window (two unless the box is a point).
+    width = mean_hi - mean_lo
+    point = not width.any()
+    per_offset = 1 if point else 2 if np.all(width < 1) else 1
+    events = int(listed.any(axis=0).sum()) * per_offset + len(uc) * (1 if point else 2)
+    return lens, cols, lo, hi, events
 
 
 def _row_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

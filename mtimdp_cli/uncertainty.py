@@ -238,23 +238,49 @@ class MeanGroups:
 
 
 def group_boxes(lo: np.ndarray, hi: np.ndarray, width: np.ndarray,
-                max_groups: int = MAX_GROUPS) -> MeanGroups:
+                max_groups: int = MAX_GROUPS, refs: np.ndarray | None = None,
+                max_pairs: int | None = None) -> MeanGroups:
     """Round the (P, n) boxes of ``m - c`` (state units) outward to a lattice of cell fractions
     and group equal ones. The lattice starts at ``width / QUANTUM`` and is coarsened by halving
-    ``quantum`` until at most ``max_groups`` boxes remain (a coarser box is still an outer one).
+    ``quantum`` until at most ``max_groups`` boxes remain and, given the sub-regions' reference
+    cells ``refs``, at most ``max_pairs`` distinct (reference cell, box) rows. If even whole
+    cells give too many rows, every sub-region takes the hull of the boxes of its reference
+    cell (one row per reference cell, as without a mean set). Coarser boxes and hulls are still
+    outer ones.
     """
     lo_c = np.asarray(lo) / width
     hi_c = np.asarray(hi) / width
     slack = BOX_SLACK * (1 + np.maximum(np.abs(lo_c), np.abs(hi_c)))
     lo_c, hi_c = lo_c - slack, hi_c + slack
+    out = _rounded(lo_c, hi_c, max_groups, refs, max_pairs)
+    if out is None:  # one box per reference cell: the hull of its sub-regions' boxes
+        _, inv = np.unique(refs, return_inverse=True)
+        inv = inv.ravel()
+        h_lo = np.full((inv.max() + 1, lo_c.shape[1]), np.inf)
+        h_hi = np.full_like(h_lo, -np.inf)
+        np.minimum.at(h_lo, inv, lo_c)
+        np.maximum.at(h_hi, inv, hi_c)
+        out = _rounded(h_lo[inv], h_hi[inv], max_groups, None, None)
+    return out
+
+
+def _rounded(lo_c: np.ndarray, hi_c: np.ndarray, max_groups: int, refs: np.ndarray | None,
+             max_pairs: int | None) -> MeanGroups | None:
+    """:func:`group_boxes` on a lattice: None when whole cells still give too many rows."""
     quantum = QUANTUM
+    n = lo_c.shape[1] if lo_c.ndim == 2 else 0
     while True:
         key = np.concatenate([np.floor(lo_c * quantum), np.ceil(hi_c * quantum)], axis=1)
         uniq, of = np.unique(key.astype(np.int64), axis=0, return_inverse=True)
-        if len(uniq) <= max_groups or quantum == 1:
+        pairs_ok = refs is None or max_pairs is None or \
+            len(np.unique(np.asarray(refs) * len(uniq) + of.ravel())) <= max_pairs
+        if len(uniq) <= max_groups and pairs_ok:
+            break
+        if quantum == 1:
+            if not pairs_ok:
+                return None
             break
         quantum //= 2
-    n = lo_c.shape[1] if lo_c.ndim == 2 else 0
     return MeanGroups(lo=uniq[:, :n] / quantum, hi=uniq[:, n:] / quantum,
                       of=of.ravel().astype(np.int64), quantum=quantum)
 

@@ -100,11 +100,13 @@ def test_eroded_and_dilated_counts_match_brute_force_over_the_means():
             every, some = brute_counts(z, mean_lo[g], mean_hi[g], d)
             assert a == pac_bounds(len(z) - every, len(z), 1e-3)[0]
             assert b == pac_bounds(len(z) - some, len(z), 1e-3)[1]
-        region = (np.maximum(-2, -J[r]), np.minimum(2, grid.shape - 1 - J[r]))
+        # the noise window [-2, 2] shifted by the group's box, clipped to the grid
+        region = (np.maximum(-2 + np.floor(mean_lo[g]).astype(int), -J[r]),
+                  np.minimum(2 + np.ceil(mean_hi[g]).astype(int), grid.shape - 1 - J[r]))
         every, some = brute_counts(z, mean_lo[g], mean_hi[g], None, region)
         assert lo[-1] == pac_bounds(some, len(z), 1e-3)[0]  # every mean leaves the region
         assert hi[-1] == pac_bounds(every, len(z), 1e-3)[1]  # some mean leaves it
-        # the row lists every window offset inside the grid
+        # the row lists every offset of that window inside the grid
         assert len(cols) - 1 == np.prod(region[1] - region[0] + 1)
 
 
@@ -311,3 +313,20 @@ def test_a_model_set_wider_than_a_cell_warns_that_the_lower_bounds_are_zero():
     body = np.concatenate([np.arange(rows.row_ptr[r], rows.row_ptr[r + 1] - 1)
                            for r in wide_rows[:50]])
     assert np.all(rows.lo[body] == 0)
+
+
+def test_too_many_rows_fall_back_to_one_hull_per_reference_cell():
+    rng = np.random.default_rng(6)
+    refs = np.repeat(np.arange(50), 20)
+    lo = -rng.uniform(0, 2, (1000, 2))
+    hi = rng.uniform(0, 2, (1000, 2))
+    width = np.array([1.0, 0.5])
+    g = group_boxes(lo, hi, width, refs=refs, max_pairs=50)
+    pairs = np.unique(refs * g.count + g.of)
+    assert len(pairs) == 50  # one row per reference cell
+    assert np.all(g.lo[g.of] * width <= lo) and np.all(g.hi[g.of] * width >= hi)
+    for r in range(50):  # the hull of that cell's boxes, rounded outward
+        sel = refs == r
+        assert np.all(g.lo[g.of[sel]] * width <= lo[sel].min(axis=0))
+    loose = group_boxes(lo, hi, width, refs=refs, max_pairs=10**6)
+    assert len(np.unique(refs * loose.count + loose.of)) > 50
