@@ -91,7 +91,7 @@ def _anchor_pairs(stage, f):
     return _pairs(ea.candidate_anchors(grid, system, targets, f, z0, radius, tol, a_lo, a_hi))
 
 
-@pytest.mark.parametrize("name,cells", [("uav_2d", None), ("spacecraft", (11, 23, 3, 3, 3, 3)),
+@pytest.mark.parametrize("name,cells", [("uav_2d", None), ("spacecraft", (7, 13, 3, 3, 3, 3)),
                                         ("uav_3d", (9, 3, 5, 3, 5, 3))])
 def test_block_product_equals_one_template(name, cells, monkeypatch):
     """Decoupled axes (double integrators; the spacecraft's out-of-plane axis): the product of

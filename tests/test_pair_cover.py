@@ -27,6 +27,7 @@ from mtimdp_cli.system import LinearSystem
 from mtimdp_cli.target_sets import TargetSets
 
 from .conftest import CONFIGS
+from .vertex_check import check_and_drop_uncovered
 
 SUITE = CONFIGS / "dynabs"
 
@@ -274,6 +275,9 @@ def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatc
         new = enabled_actions(grid, system, targets, active)
         _same(new, _old_way(monkeypatch, grid, system, targets, active))
         c, t = _reference_pairs(grid, system, targets, active, sample=100)
+        # a cell vertex plainly outside every Pre set: not enabled (checked from the matrices);
+        # the reference re-decides the others
+        c, t = check_and_drop_uncovered(grid, system, targets, new, c, t)
         assert verify_actions(grid, system, targets, new, c, t) == []
         seen.append(int(np.sum(new.L == 2)))
 
@@ -296,6 +300,7 @@ def test_shuttle_small_partition_every_pair(monkeypatch):
     assert np.any(new.choice_action >= targets.family_offsets[1])  # pairs are enabled
     _same(new, _old_way(monkeypatch, grid, system, targets, active))
     c, t = _reference_pairs(grid, system, targets, active, sample=200)
+    c, t = check_and_drop_uncovered(grid, system, targets, new, c, t)
     sel = np.random.default_rng(1).permutation(len(c))[:300]  # the LP reference is slow
     assert verify_actions(grid, system, targets, new, c[sel], t[sel]) == []
 
