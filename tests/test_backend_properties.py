@@ -288,6 +288,7 @@ def positive_imdp(draw) -> IMDP:
     return pool_model(n, rows, choices, goal, avoid)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(m=positive_imdp(), K=st.integers(0, 5))
 def test_storm_equals_the_engine_on_random_models(m, K):

@@ -186,6 +186,7 @@ def check_lost(tmp_path: Path, sweep: subprocess.Popen, reason: str) -> list[dic
     return records
 
 
+@pytest.mark.slow
 def test_kill_9_of_the_only_worker(tmp_path):
     from distributed import Client, LocalCluster
 

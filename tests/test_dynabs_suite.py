@@ -228,6 +228,7 @@ def _check_closed_loop(sim: dict) -> None:
     assert bound.mean() > 0.05 and (bound > 0).mean() > 0.5, bound.mean()  # not vacuous
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,method", [(n, m) for n in sorted(CLOSED_LOOP)
                                          for m in ("stp", "mtp")])
 def test_closed_loop_finds_no_violated_bound(name, method, tmp_path):

@@ -673,6 +673,7 @@ def check_infinite(m, prod, task, controller, nature, table):
     return sol
 
 
+@pytest.mark.slow
 @random_settings(25)
 @given(small_imdp())
 def test_random_reach_avoid_infinite(m):
@@ -682,6 +683,7 @@ def test_random_reach_avoid_infinite(m):
         check_infinite(m, prod, task, c, n, table)
 
 
+@pytest.mark.slow
 @random_settings(25)
 @given(st.data())
 def test_random_safety_infinite(data):

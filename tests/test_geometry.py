@@ -228,6 +228,7 @@ def _choices_by_anchor(ab):
     return out
 
 
+@pytest.mark.slow
 def test_lattice_keeps_exactly_the_anchors_on_the_lattice():
     cfg = load_config(CONFIGS / "example1.yaml").replace(cells=(100, 100), singletons=True)
     full = _choices_by_anchor(build_abstraction(cfg, "mtp"))

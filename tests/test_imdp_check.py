@@ -37,6 +37,7 @@ DAMAGE = ["none", "col_range", "col_order", "nan", "negative", "above_one", "lo_
           "infeasible_lo", "infeasible_hi", "hull_lo", "hull_hi", "hull_missing", "hull_extra"]
 
 
+@pytest.mark.slow
 @settings(max_examples=250, deadline=None, suppress_health_check=[
     HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(m=st.one_of(random_imdp(), random_imdp(subregions=True),

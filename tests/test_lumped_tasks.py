@@ -295,6 +295,7 @@ def test_lumped_temporal_controller_returns_T_inputs_that_land_on_the_reference(
 
 
 # -- safety with horizon inf -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_lumped_safety_with_horizon_inf_is_below_every_finite_value(runs, tmp_path):
     cfg_fin, folder_fin, _ = runs["safety"]
     raw = read_config_file(SAF)

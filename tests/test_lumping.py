@@ -306,6 +306,7 @@ def test_wide_b_agrees_with_the_vertex_reference_on_every_pair(name):
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
+@pytest.mark.slow
 def test_wide_lp_fallback_decides_the_same(monkeypatch):
     import mtimdp_cli.enabled_actions as ea
 
@@ -395,6 +396,7 @@ def test_random_wide_2d_systems_match_shapely_hulls(system):
     assert verify_actions(grid, system, targets, actions, cells, tids) == []
 
 
+@pytest.mark.slow
 def test_wide_3d_system_matches_the_qhull_reference():
     """3-D, 4 inputs: K = 6 facet directions, so unions go through the LP fallback; the
     reference builds its facets with qhull from the images of U's 16 vertices."""

@@ -103,6 +103,7 @@ def pair_instances(draw, n):
     return G, blo, bhi
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_closed_form_equals_elementary_boxes_and_reference(n):
     @settings(max_examples=40 if n < 4 else 15, deadline=None)
@@ -257,6 +258,7 @@ def _reference_pairs(grid, system, targets, active, sample=300, seed=0):
 GRIDS = {2: (5, 5), 3: (4, 3, 3), 4: (3, 3, 2, 2)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatch):
     """Closed form + exact candidates = elementary test on the reachable box, on every pair;
@@ -285,6 +287,7 @@ def test_every_pair_of_small_grids_equals_elementary_and_reference(n, monkeypatc
     assert sum(seen) > 0  # two-cell sub-partitions occurred
 
 
+@pytest.mark.slow
 def test_shuttle_small_partition_every_pair(monkeypatch):
     # The shuttle's cell size (0.1, 0.1, 0.01, 0.01) on a smaller part of its domain: 144
     # cells, ~25,000 enabled choices, pairs with one and with two sub-regions.
@@ -305,6 +308,7 @@ def test_shuttle_small_partition_every_pair(monkeypatch):
     assert verify_actions(grid, system, targets, new, c[sel], t[sel]) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,cells", [("shuttle", (12, 8, 3, 3)),
                                         ("building_2room", (9, 9, 5, 5)),
                                         ("uav_2d", None)])

@@ -112,6 +112,7 @@ def invoke(*args: str):
     return CliRunner().invoke(cli, list(args), catch_exceptions=False)
 
 
+@pytest.mark.slow
 @needs_matplotlib
 def test_cli_plot(folder, tmp_path):
     r = invoke("plot", str(folder))

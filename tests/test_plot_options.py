@@ -92,6 +92,7 @@ def captured(monkeypatch, measure=None) -> list:
     return figures
 
 
+@pytest.mark.slow
 def test_temporal_regions_are_drawn_with_their_names(sequence, tmp_path):
     res = invoke("plot", sequence, "--format", "svg", "--out", tmp_path)
     assert res.exit_code == 0, res.output
@@ -119,6 +120,7 @@ def test_region_boxes_sit_where_the_config_puts_them(sequence, tmp_path, monkeyp
     assert labels == ["a", "b", "c", "c"]
 
 
+@pytest.mark.slow
 def test_partition_legend_leaves_out_what_the_task_has_not(sequence, di, tmp_path):
     invoke("plot", sequence, "--format", "svg", "--out", tmp_path / "seq")
     text = svg_texts(tmp_path / "seq" / "partition.svg")

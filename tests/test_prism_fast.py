@@ -197,6 +197,7 @@ def to_double(m: int, e: int) -> tuple[float, bool]:
     return prism_fast._kernels()["to_double"](np.uint64(m), e)
 
 
+@pytest.mark.slow
 @settings(max_examples=3000, deadline=None)
 @given(m=st.one_of(st.integers(1, 10 ** 19 - 1), st.integers(1, 2 ** 64 - 1).filter(
     lambda m: m < 10 ** 19), st.integers(2 ** 52, 2 ** 54)), e=st.integers(-360, 320))

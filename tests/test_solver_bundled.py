@@ -354,6 +354,7 @@ def single_region(m: IMDP, pick: int) -> IMDP:
                 row_ptr=m.row_ptr, cols=m.cols, lo=m.lo, hi=m.hi, goal=m.goal, avoid=m.avoid)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(m=random_model(subregions=True), horizon=HORIZONS)
 def test_random_subregion_model(m, horizon):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
@@ -158,6 +159,7 @@ ROUNDING_STUCK = IMDP(
     avoid=np.array([False, False, False, True, False]))
 
 
+@pytest.mark.slow
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_imdp())
 @example(ROUNDING_STUCK)

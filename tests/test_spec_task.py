@@ -287,6 +287,7 @@ def test_solve_with_prism_checks_the_product(tmp_path):
     assert check["max_abs_diff"] <= 1e-9 and check["model_states"] > 100
 
 
+@pytest.mark.slow
 def test_plot_draws_one_heatmap_per_automaton_state(tmp_path):
     pytest.importorskip("matplotlib")
     run_config(CONFIGS / "double_integrator_sequence.yaml", tmp_path / "s",

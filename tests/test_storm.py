@@ -38,6 +38,7 @@ def di(tmp_path_factory):
     return build_abstraction(load_config(di_config(tmp_path_factory.mktemp("di")))).imdp
 
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(m=random_imdp(subregions=True), horizon=st.integers(0, 6),
        kind=st.sampled_from(["imdp", "rmdp"]))

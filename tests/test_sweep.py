@@ -203,6 +203,7 @@ def dask_cluster():
     cluster.close()
 
 
+@pytest.mark.slow
 def test_local_cluster_equals_local_run(tmp_path, dask_cluster):
     from distributed import get_task_stream
 
@@ -376,6 +377,7 @@ def test_predict():
     assert sweep.parse_memory("2.5GiB") == 2560 and sweep.parse_memory("800") == 800
 
 
+@pytest.mark.slow
 def test_plot_and_jobs(tmp_path):
     pytest.importorskip("matplotlib")
     import matplotlib.image as mpimg
