@@ -34,8 +34,9 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check mtimdp_cli tests benchmarks
 
 # pytest exits 5 when it collected nothing: that must fail CI, not pass silently.
+# -n auto: pytest-xdist, one worker per core; worksteal evens out the few long tests.
 test: lint
-	$(BIN)/python -m pytest; s=$$?; \
+	$(BIN)/python -m pytest -n auto --dist worksteal; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$s
 
 bench: $(VENV)/.installed-test
