@@ -11,12 +11,13 @@ import numpy as np
 from .arrays import distance_to_boxes, ranges
 from .budget import Budget, check_build, check_rows
 from .config import Config, pilot_size
+from .config_model import grid_of, system_of
 from .enabled_actions import EnabledActions, enabled_actions, keep_nearest
 from .errors import ConfigError, InputError, Text
 from .every_step import failure_bounds, intermediate_boxes, partial_sums, with_failures
 from .imdp import IMDP
 from .intervals import OffsetCounts, ReferenceRows, offset_counts, reference_rows, robust_rows
-from .lumping import lumped_samples, lumped_system
+from .lumping import lumped_samples
 from .noise import step_samples
 from .nonlinear import residual_boxes
 from .paper_mode import alpha_enabled_pairs, both_cells_subregions, dynabs_transitions, floor_lower
@@ -240,20 +241,6 @@ class Abstraction:
             "warnings": self.warnings(),
             "timings": self.timings,
         }
-
-
-def system_of(config: Config) -> LinearSystem:
-    """The model the abstraction is built on: the T-step (lumped) system, T = ``config.lump``
-    (the config's own system when T = 1)."""
-    if config.lump == 1:
-        return LinearSystem(A=config.A, B=config.B, q=config.q, u_lower=config.u_lower,
-                            u_upper=config.u_upper)
-    return lumped_system(config.A, config.B, config.q, config.u_lower, config.u_upper,
-                         config.lump)
-
-
-def grid_of(config: Config) -> Grid:
-    return Grid(lower=config.domain_lower, upper=config.domain_upper, cells=config.cells)
 
 
 def build_abstraction(config: Config, method: str | None = None,
