@@ -12,14 +12,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mtimdp_cli.abstraction import build_abstraction
 from mtimdp_cli.cli.main import cli
-from mtimdp_cli.config import load_config
 from mtimdp_cli.runs import load_run, save_build
 from mtimdp_cli.solvers.bundled import solve
 from mtimdp_cli.solvers.prism import DEFAULT_EPS, explicit_model, export_prism, read_prism
 
-from .test_prism import DYNABS_LAB, DYNABS_TRA, di_config, write_model
+from .test_prism import DYNABS_LAB, DYNABS_TRA, write_model
 
 KEYS = {"backend", "model", "horizon", "lower", "upper", "reach_fraction", "mean_lower",
         "min_lower", "max_lower", "policy_source", "alpha_union", "alpha_paper", "guarantee",
@@ -31,10 +29,9 @@ def run(*args, env=None):
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory) -> Path:
+def built(tmp_path_factory, di11) -> Path:
     """A built double integrator run folder (11 x 11 cells, MTP), never modified."""
-    tmp = tmp_path_factory.mktemp("built")
-    return save_build(build_abstraction(load_config(di_config(tmp))), tmp / "run")
+    return save_build(di11, tmp_path_factory.mktemp("built") / "run")
 
 
 @pytest.fixture

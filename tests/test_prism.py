@@ -12,12 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mtimdp_cli.abstraction import build_abstraction
-from mtimdp_cli.config import load_config
 from mtimdp_cli.errors import BackendError, InputError, ModelError
 from mtimdp_cli.imdp import IMDP, from_entries
 from mtimdp_cli.solvers import reference
@@ -37,7 +34,6 @@ from mtimdp_cli.solvers.solution import NO_ACTION
 from .rows import hull_row
 from .rows import pool_model as model
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 LINE = re.compile(r"^(\d+) (\d+) (\d+) \[([^\s\],]+),([^\s\],]+)\] (\S+)$")
 
 
@@ -45,18 +41,9 @@ LINE = re.compile(r"^(\d+) (\d+) (\d+) \[([^\s\],]+),([^\s\],]+)\] (\S+)$")
 # Models
 # --------------------------------------------------------------------------------------------
 
-def di_config(tmp: Path, cells: int = 11) -> Path:
-    """The double integrator config with ``cells`` x ``cells`` cells (11: 122 states, MTP)."""
-    raw = yaml.safe_load((CONFIGS / "double_integrator.yaml").read_text())
-    raw["partition"]["cells"] = [cells, cells]
-    path = tmp / f"di{cells}.yaml"
-    path.write_text(yaml.safe_dump(raw))
-    return path
-
-
 @pytest.fixture(scope="module")
-def di(tmp_path_factory) -> IMDP:
-    return build_abstraction(load_config(di_config(tmp_path_factory.mktemp("di")))).imdp
+def di(di11) -> IMDP:
+    return di11.imdp
 
 
 @st.composite

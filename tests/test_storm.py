@@ -15,8 +15,6 @@ import stormpy  # noqa: F401  (a missing stormpy must fail this module, not skip
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mtimdp_cli.abstraction import build_abstraction
-from mtimdp_cli.config import load_config
 from mtimdp_cli.errors import BackendError
 from mtimdp_cli.solvers.bundled import solve
 from mtimdp_cli.solvers.prism import explicit_model
@@ -28,14 +26,14 @@ from mtimdp_cli.solvers.storm import (
     storm_model,
 )
 
-from .test_prism import di_config, model, random_imdp
+from .test_prism import model, random_imdp
 
 TOL = 1e-9
 
 
 @pytest.fixture(scope="module")
-def di(tmp_path_factory):
-    return build_abstraction(load_config(di_config(tmp_path_factory.mktemp("di")))).imdp
+def di(di11):
+    return di11.imdp
 
 
 @pytest.mark.slow
