@@ -9,12 +9,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "mtimdp_cli"
 
-#: Edges the graph is allowed to keep, each with the reason.
-ALLOWED = {
-    # The command registry: the group is defined in cli.main, which imports cli.commands last to
-    # register the subcommands, and each subcommand module imports the group from cli.main.
-    ("mtimdp_cli.cli.main", "mtimdp_cli.cli.commands"),
-}
+#: Edges the graph is allowed to keep, each with the reason (none today).
+ALLOWED: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, tuple[Path, list[str]]]:
@@ -113,7 +109,7 @@ def test_the_graph_sees_function_level_and_relative_imports():
     graph = import_graph()
     assert "mtimdp_cli.config_model" in graph["mtimdp_cli.budget"]  # inside a function
     assert "mtimdp_cli.zonotope" in graph["mtimdp_cli.system"]  # inside a method
-    assert "mtimdp_cli.errors" in graph["mtimdp_cli.cli.main"]  # `from ..errors import`
+    assert "mtimdp_cli.errors" in graph["mtimdp_cli.cli.group"]  # `from ..errors import`
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
 

@@ -8,7 +8,7 @@ import click
 
 from ..errors import MtimdpError as UsageFailure
 from .cluster import cluster_options, executor_for
-from .main import (
+from .group import (
     budget_of,
     cli,
     common_options,

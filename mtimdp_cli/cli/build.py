@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .main import (
+from .group import (
     budget_of,
     cli,
     common_options,

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from .main import UserError
+from .group import UserError
 
 
 def cluster_options(f: Callable) -> Callable:

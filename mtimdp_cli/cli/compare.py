@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from ..errors import ConfigError
-from .main import cli, common_options, emit, show_progress
+from .group import cli, common_options, emit, show_progress
 
 
 @cli.command()

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..solvers import EXPORT_ROOT
-from .main import cli, common_options, emit, force_option
+from .group import cli, common_options, emit, force_option
 
 #: Default folder of DRN exports, relative to the current directory.
 DRN_ROOT = "storm_models"

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import MtimdpError
-from .main import cli, common_options, emit, warn
+from .group import cli, common_options, emit, warn
 from .simulate import parse_x0
 
 #: Figure formats (the files' extension); the same list as ``plot.FORMATS``, kept here so that

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import click
 
 from ..errors import MtimdpError
-from .main import cli, common_options, emit, show_progress, warn
+from .group import cli, common_options, emit, show_progress, warn
 
 if TYPE_CHECKING:
     import numpy as np

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..solvers import BACKENDS
-from .main import (
+from .group import (
     budget_of,
     cli,
     common_options,

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from .cluster import cluster_options, executor_for
-from .main import (
+from .group import (
     cli,
     common_options,
     emit,
