@@ -32,7 +32,8 @@ def _pyplot() -> Any:
     try:
         import matplotlib
     except ImportError:
-        raise MtimdpError("matplotlib is not installed: pip install 'mtimdp-cli[plot]'") from None
+        raise MtimdpError("matplotlib is not installed: `make plot` in a clone of the repository "
+                          "(into its editable .venv), or pip install 'mtimdp-cli[plot]'") from None
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 

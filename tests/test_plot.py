@@ -104,7 +104,8 @@ def test_missing_matplotlib_is_a_clear_error(folder, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import now raises ImportError
     with pytest.raises(MtimdpError) as e:
         plot_heatmap(ctl, tmp_path / "h.png")
-    assert str(e.value) == "matplotlib is not installed: pip install 'mtimdp-cli[plot]'"
+    assert str(e.value) == ("matplotlib is not installed: `make plot` in a clone of the repository "
+                            "(into its editable .venv), or pip install 'mtimdp-cli[plot]'")
     assert not (tmp_path / "h.png").exists()
 
 

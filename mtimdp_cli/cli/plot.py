@@ -47,7 +47,8 @@ def plot_cmd(folder: Path, out: Path | None, x0: tuple[str, ...], seed: int | No
     `mtimdp simulate`, empirical (each start's rate against its certified bound). Goal and
     unsafe cells are outlined, a temporal task's regions drawn as named boxes; axis names come
     from the config's system.state_names; --axes chooses the two axes shown.
-    Needs matplotlib: pip install 'mtimdp-cli[plot]'.
+    Needs matplotlib: `make plot` in a clone (the same editable environment), or
+    pip install 'mtimdp-cli[plot]'.
     """
     from ..output import atomic_files, read_json
     from ..pipeline import SIMULATION_FILE, load_controller, load_run_config, simulation_noise
