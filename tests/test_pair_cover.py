@@ -309,16 +309,23 @@ def test_shuttle_small_partition_every_pair(monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,cells", [("shuttle", (12, 8, 3, 3)),
-                                        ("building_2room", (9, 9, 5, 5)),
-                                        ("uav_2d", None)])
-def test_suite_models_same_decisions_as_the_elementary_test(name, cells, monkeypatch):
-    cfg = load_config(SUITE / f"{name}.yaml")
-    cfg = cfg.replace(cells=cells) if cells else cfg
+@pytest.mark.parametrize("name,cells,domain", [
+    ("shuttle", (12, 8, 3, 3), None),
+    ("building_2room", (9, 9, 5, 5), None),
+    # the UAV's cells (2, 1.5, 2, 1.5) on a part of its domain that holds the goal and a part
+    # of the obstacle (its whole 7 x 4 x 7 x 4 partition took the elementary test ~30 s)
+    ("uav_2d", (5, 4, 5, 2), ([-3, -3, -3, 0], [7, 3, 7, 3]))])
+def test_suite_models_same_decisions_as_the_elementary_test(name, cells, domain, monkeypatch):
+    cfg = load_config(SUITE / f"{name}.yaml").replace(cells=cells)
+    if domain:
+        cfg = cfg.replace(domain_lower=np.array(domain[0], float),
+                          domain_upper=np.array(domain[1], float))
+        assert np.allclose(grid_of(cfg).width, grid_of(load_config(SUITE / f"{name}.yaml")).width)
     grid, system = grid_of(cfg), system_of(cfg)
     lab = label_cells(grid, cfg.goal, cfg.unsafe, cfg.goal_rule)
     targets = TargetSets.for_method(grid, "mtp", cfg.target_shapes, True)
     active = ~(lab.goal | lab.unsafe)
+    assert not domain or (lab.goal.any() and lab.unsafe.any())  # the part keeps both
     new = enabled_actions(grid, system, targets, active)
     old = _old_way(monkeypatch, grid, system, targets, active)
     assert np.any(new.L == 2)
