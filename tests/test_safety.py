@@ -669,14 +669,19 @@ def test_the_expect_block_fails_when_the_guarantee_regresses(tmp_path, monkeypat
 
 # --- 13. the Python API ----------------------------------------------------------------------
 
-def test_readme_python_build_and_solve_runs_and_agrees_with_the_cli(tmp_path):
+def test_documented_python_build_and_solve_runs_and_agrees_with_the_cli(tmp_path):
+    """The lower-level build-and-solve example (README.md or the user guide's page on the
+    Python API, docs/controller.md) runs as written and gives the CLI's values."""
     import json
     import re
 
     import numpy as np
 
-    readme = (ROOT / "README.md").read_text()
-    block = re.search(r"```python\n(from mtimdp_cli.abstraction import.*?)```", readme, re.S)
+    pages = [ROOT / "README.md", ROOT / "docs" / "controller.md"]
+    text = "\n".join(p.read_text() for p in pages if p.is_file())
+    block = re.search(r"```python\n(from mtimdp_cli.abstraction import(?:(?!```).)*?"
+                      r"\bsol = solve\(.*?)```", text, re.S)
+    assert block, "no build-and-solve example in README.md or docs/controller.md"
     code = block.group(1).replace("configs/", str(CONFIGS) + "/")
     scope: dict = {}
     exec(code, scope)  # the README's own lines
