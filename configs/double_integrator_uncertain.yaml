@@ -49,3 +49,8 @@ simulate:
   runs: 200
   delta: 1.0e-6
   model: vertex:0
+expect:                  # CI gate (`mtimdp batch`); measured 0.5930 and 0.6413, minus 0.005
+  min_reach_fraction: 0.588
+  min_lower_bound: 0.636
+  at: [-2.5, -2.5]
+  max_violations: 0

@@ -17,6 +17,7 @@ system:
   f: ["x1 + tau * x2", "x2 + tau * (mu * (1 - x1**2) * x2 - x1)"]
   constants: {tau: 0.1, mu: 1.0}
   target_size: [0.22, 0.02]
+  state_names: ["position x1 [-]", "velocity x2 [-]"]   # dimensionless
 domain:
   lower: [-2, -2]
   upper: [2, 2]
