@@ -34,6 +34,8 @@ def clearly_uncovered(grid, system, targets, cells: np.ndarray, tids: np.ndarray
     c = grid.centres(np.where(members >= 0, members, 0))  # (P, m, n)
     # what B u must be: c - q - A x, for every (pair, vertex, member): (P, V, m, n)
     rhs = c[:, None, :, :] - system.q - (x @ system.A.T)[:, :, None, :]
+    if system.square and np.linalg.cond(system.B) > 1e9:  # no inverse to trust: flag nothing
+        return np.zeros(len(cells), bool)
     if system.square:  # u = B^-1 (c - q - A x) in U
         u = np.linalg.solve(system.B, rhs[..., None])[..., 0]
         width = system.u_upper - system.u_lower
@@ -46,14 +48,22 @@ def clearly_uncovered(grid, system, targets, cells: np.ndarray, tids: np.ndarray
 
 
 def _outside_hull(system, points: np.ndarray) -> np.ndarray:
-    """(..., F) signed distances of ``points`` (..., n) past the facets of B U, over its size."""
-    from scipy.spatial import ConvexHull
+    """(..., F) signed distances of ``points`` (..., n) past the facets of B U, over its size;
+    all -inf (nothing flagged, the reference decides every pair) when B U is flat (B of lower
+    rank, or a zero-width input) and has no facets of full dimension."""
+    from scipy.spatial import ConvexHull, QhullError
 
     p = system.B.shape[1]
     corners = system.u_lower + (system.u_upper - system.u_lower) * np.array(
         list(itertools.product([0.0, 1.0], repeat=p)))
     image = corners @ system.B.T
-    hull = ConvexHull(image)
+    s = np.linalg.svd(image - image.mean(axis=0), compute_uv=False)
+    if s.min() <= 1e-9 * s.max():
+        return np.full(points.shape[:-1] + (1,), -np.inf)
+    try:
+        hull = ConvexHull(image)
+    except QhullError:
+        return np.full(points.shape[:-1] + (1,), -np.inf)
     normals, offsets = hull.equations[:, :-1], hull.equations[:, -1]  # unit normals
     size = float(np.abs(image - image.mean(axis=0)).max())
     return (points @ normals.T + offsets) / size
