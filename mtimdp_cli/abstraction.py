@@ -313,16 +313,20 @@ def build_abstraction(config: Config, method: str | None = None,
         boxes = sub_region_boxes(config, grid, system, model_actions)
         # the noise window; a mean set shifts it per box (intervals.robust_rows)
         oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
+        # a row of a box's group lists the noise window widened by the box (at most this)
+        per_row = oc.counts.size if boxes is None else int(np.prod(
+            oc.window[:, 1] - oc.window[:, 0] + 1 + np.ceil(
+                (boxes[1] - boxes[0]).max(axis=0, initial=0) / grid.width).astype(int) + 2))
         means = exact_groups(len(model_actions.sub_refs), grid.ndim) if boxes is None else \
             group_boxes(*boxes, grid.width, refs=model_actions.sub_refs,
-                        max_pairs=row_limit(budget, oc.counts.size, grid.ndim))
+                        max_pairs=row_limit(budget, per_row, grid.ndim))
         if means.exact:
             refs = np.unique(model_actions.sub_refs)
             check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
             rows = reference_rows(grid, oc, refs, config.beta)
         else:
             keys = np.unique(model_actions.sub_refs * means.count + means.of)
-            check_rows(len(keys), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
+            check_rows(len(keys), per_row, grid.ndim, budget, f"{config.source}: ")
             rows = robust_rows(grid, oc, samples[oc.pilot:], keys // means.count,
                                keys % means.count, means.lo, means.hi, config.beta)
         if paper.lower_floor > 0:
