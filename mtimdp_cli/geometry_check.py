@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from .tolerance import SHRINK
+from .tolerance import NUM_TOL, SHRINK
 
 #: A piece thinner than this (relative to the cell width) counts as empty.
 RADIUS_TOL = 1e-9
@@ -175,15 +175,17 @@ def _shapely_polys(lo, hi, polys) -> tuple[bool, np.ndarray]:
     from shapely.geometry import box
 
     cell = box(lo[0], lo[1], hi[0], hi[1])
-    eps = 1e-12 * cell.area
     rest = cell.difference(shapely.union_all(polys)) if polys else cell
-    covered = rest.area <= eps
+    # Up to rounding: a piece counts when it holds a disk of radius NUM_TOL times the cell's
+    # width (an area test missed 1e-6-wide slivers along an edge, which the build does not).
+    tol = NUM_TOL * float(np.min(hi - lo))
+    covered = rest.is_empty or rest.buffer(-tol).is_empty
     used = np.zeros(len(polys), bool)
     for k, p in enumerate(polys):
         part = cell.intersection(p)
         if k:
             part = part.difference(shapely.union_all(polys[:k]))
-        used[k] = part.area > eps
+        used[k] = not part.is_empty and not part.buffer(-tol).is_empty
     return covered, used
 
 
