@@ -199,9 +199,11 @@ def test_kill_9_of_the_only_worker(tmp_path):
             with Client(local) as client:
                 client.wait_for_workers(1, timeout=20)
                 sweep = start_sweep(tmp_path, address)
-                # the first task's run folder written: kill the worker during the second
-                wait_until(lambda: (tmp_path / "sw" / "seed=0" / "solution.json").exists()
-                           or sweep.poll() is not None, 25)
+                # the first task's run folder written and its result collected (the scheduler
+                # forgot its task): kill the worker during the second
+                wait_until(lambda: sweep.poll() is not None or (
+                    (tmp_path / "sw" / "seed=0" / "solution.json").exists()
+                    and len(local.scheduler.tasks) < 4), 25)
             t0 = time.monotonic()
             os.kill(w.pid, signal.SIGKILL)
             records = check_lost(tmp_path, sweep, f"no workers at {address} after 6 s")
