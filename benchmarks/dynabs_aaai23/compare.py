@@ -80,13 +80,25 @@ def mtimdp_exe(given: str | None) -> str:
     return str(venv) if venv.exists() else (shutil.which("mtimdp") or "mtimdp")
 
 
+def code_state() -> str:
+    """The mtimdp code a run used: the commit, and whether mtimdp_cli/ had uncommitted edits."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=ROOT).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "mtimdp_cli"],
+                               capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        return head + (" + uncommitted mtimdp_cli changes" if dirty else "")
+    except OSError:
+        return "unknown"
+
+
 def run_one(exe: str, cfg: Path, simulate: bool, timeout: float) -> dict:
     out_dir = Path(tempfile.mkdtemp(prefix=f"aaai23_{cfg.stem}_"))
     time_file = out_dir.parent / f"{out_dir.name}.time"
     cmd = [exe, "run", str(cfg), "--out", str(out_dir), "--json", "--force", "-q"]
     if not simulate:
         cmd.append("--no-simulate")
-    rec = {"command": " ".join(["mtimdp"] + cmd[1:]), "start_utc":
+    rec = {"command": " ".join(["mtimdp"] + cmd[1:]), "mtimdp_code": code_state(), "start_utc":
            time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_1min_start": load1()}
     try:
         p = subprocess.run(["/usr/bin/time", "-v", "-o", str(time_file)] + cmd,
@@ -127,7 +139,7 @@ def ratio(a, b) -> str:
 def table(results: dict, measured: dict) -> str:
     head = ("| config | DynAbs run | enabled pairs mtimdp / DynAbs | mean bound mtimdp / DynAbs "
             "(diff) | cells with bound > 0 mtimdp / DynAbs | closed loop mtimdp (violations) / "
-            "DynAbs | whole s mtimdp / DynAbs (DynAbs/mtimdp) | peak MB mtimdp / DynAbs "
+            "DynAbs | whole s mtimdp / DynAbs [to PRISM's answer] (DynAbs/mtimdp) | peak MB mtimdp / DynAbs "
             "(ratio) | load mtimdp / DynAbs |")
     lines = [head, "|" + "---|" * 9]
     for name, rec in results.items():
@@ -153,16 +165,18 @@ def table(results: dict, measured: dict) -> str:
         d_loop = f"f=1: {fs['1.0']:.3f} of cells safe" if "1.0" in fs else "n/a"
         m_wall, d_wall = rec.get("wall_s"), d.get("wall_s")
         if d.get("stopped"):
-            d_wall_s = f">{d_wall} (stopped)"
+            d_wall_s = f">{d_wall} (stopped: {d.get('last_stage_reached', '?')})"
         else:
-            d_wall_s = fmt(d_wall, "{}")
+            d_wall_s = f"{fmt(d_wall, '{}')} [{d.get('time_to_prism_result_s', 'n/a')}]"
         m_mem, d_mem = rec.get("peak_rss_mb"), d.get("peak_rss_mb")
         status = "" if rec.get("exit_status") == 0 else f" (mtimdp exit {rec.get('exit_status')})"
         lines.append(
             f"| {name}{status} | {key or 'none'} | {fmt(m_pairs)} / {fmt(d_pairs)} | "
             f"{fmt(m_mean, '{:.4f}')} / {fmt(d_mean, '{:.4f}')} ({diff}) | "
             f"{fmt(m_pos, '{:.3f}')} / {fmt(d_pos, '{:.3f}')} | {m_loop} / {d_loop} | "
-            f"{fmt(m_wall, '{}')} / {d_wall_s} ({ratio(d_wall, m_wall)}) | "
+            f"{fmt(m_wall, '{}')} / {d_wall_s} ({ratio(d_wall, m_wall)}"
+            f"{'' if d.get('stopped') else ' [' + ratio(d.get('time_to_prism_result_s'), m_wall) + ']'}"
+            f"{', at least' if d.get('stopped') else ''}) | "
             f"{fmt(m_mem)} / {fmt(d_mem)} ({ratio(d_mem, m_mem)}) | "
             f"{rec.get('load_1min_start', 'n/a')} / {(d.get('load_1min_start_end') or ['n/a'])[0]} |")
     return "\n".join(lines)
@@ -230,6 +244,10 @@ def main(argv=None) -> int:
                   f"{rec.get('peak_rss_mb')} MB", file=sys.stderr, flush=True)
             if a.save:
                 a.save.write_text(json.dumps(results, indent=2) + "\n")
+    for name, rec in results.items():   # measured.json may have grown since the runs
+        cfg = a.config_dir / f"{name}.yaml"
+        if cfg.exists():
+            rec["dynabs_key"] = dynabs_key(name, cfg, measured)
     print(table(results, measured))
     return 0 if all(r.get("exit_status") == 0 for r in results.values()) else 1
 

@@ -142,6 +142,7 @@ def main():
     ap.add_argument("--time-file", required=True)
     ap.add_argument("--log", required=True)
     ap.add_argument("--outdir", default="")
+    ap.add_argument("--output-root", default="", help="DynAbs's output/ folder")
     ap.add_argument("--json", required=True)
     a = ap.parse_args()
 
@@ -155,8 +156,23 @@ def main():
     if a.rc in (124, 130, 137) or (a.rc != 0 and "timed out" in open(a.log, errors="replace").read()):
         rec["stopped"] = f"stopped by run_dynabs.sh after {a.timeout} s (TIMEOUT)"
     rec.update(parse_time_file(a.time_file))
+    if rec.get("stopped") and "wall_s" not in rec:
+        rec["wall_s"] = float(a.timeout)
+        rec["wall_s_note"] = ("at least: stopped at the cap; SIGINT did not end it within 30 s, so "
+                              "timeout's SIGKILL ended /usr/bin/time too (no peak memory)")
     log = parse_log(a.log)
     rec.update(log)
+    # The run's own output folder: Ab_<model>_<the datetime DynAbs prints at its start>
+    # (core/preprocessing/master_classes.py:154-160); the folder passed in is only a fallback
+    # (with two runs of one model at a time, the newest folder may be the other run's).
+    lt = open(a.log, errors="replace").read() if os.path.exists(a.log) else ""
+    m = re.search(r"PROGRAM STARTED AT \n(\S+)", lt)
+    mm = re.search(r"--model (\S+)", a.command)
+    if m and mm:
+        root = a.output_root or (os.path.dirname(a.outdir.rstrip("/")) if a.outdir else "")
+        guess = os.path.join(root, f"Ab_{mm.group(1)}_{m.group(1)}")
+        if os.path.isdir(guess):
+            a.outdir = guess
     if a.outdir:
         rec["dynabs_output_dir"] = a.outdir
         o = parse_outputs(a.outdir)

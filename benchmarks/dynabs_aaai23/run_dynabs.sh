@@ -65,5 +65,5 @@ for name in "${RUNS[@]}"; do
   echo "  exit $rc, load $load0 -> $load1, output ${outdir:-none}"
   "$PY" "$HERE/parse_dynabs.py" --name "$name" --command "$cmd" --commit "$COMMIT" --rc "$rc" \
       --timeout "$TIMEOUT" --start "$t0" --load "$load0" "$load1" --time-file "$OUT/$name.time" \
-      --log "$OUT/$name.log" --outdir "${outdir:-}" --json "$HERE/measured.json"
+      --log "$OUT/$name.log" --outdir "${outdir:-}" --output-root "$DYNABS/output" --json "$HERE/measured.json"
 done
