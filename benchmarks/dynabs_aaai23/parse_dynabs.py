@@ -5,6 +5,7 @@ result vector (PRISM_interval_vector.csv), the drone's fraction_safe_parametric=
 log (DynAbs's stage times), and /usr/bin/time -v's report. Standard library only, so any python
 runs it.
 """
+
 import argparse
 import calendar
 import csv
@@ -72,25 +73,31 @@ def parse_log(path):
     m = re.search(r"Time for model checking: ([\d.]+) seconds", text)
     if m:
         out["prism_model_checking_s"] = float(m.group(1))
-    stages_seen = [label for marker, label in (
-        ("Computing partition of the state space", "partition"),
-        ("Defining backward reachable sets", "backward reachable sets"),
-        ("Defining target points", "target points"),
-        ("Computing set of enabled actions", "enabled actions"),
-        ("Compose enabled actions", "composing enabled actions"),
-        ("Computing transition probabilities", "transition probabilities"),
-        ("Export abstraction as PRISM model", "writing the PRISM model"),
-        ("Starting PRISM", "PRISM"),
-        ("Monte Carlo simulations to determine controller safety", "drone experiment"),
-        ("APPLICATION FINISHED", "finished")) if marker in text]
+    stages_seen = [
+        label
+        for marker, label in (
+            ("Computing partition of the state space", "partition"),
+            ("Defining backward reachable sets", "backward reachable sets"),
+            ("Defining target points", "target points"),
+            ("Computing set of enabled actions", "enabled actions"),
+            ("Compose enabled actions", "composing enabled actions"),
+            ("Computing transition probabilities", "transition probabilities"),
+            ("Export abstraction as PRISM model", "writing the PRISM model"),
+            ("Starting PRISM", "PRISM"),
+            ("Monte Carlo simulations to determine controller safety", "drone experiment"),
+            ("APPLICATION FINISHED", "finished"),
+        )
+        if marker in text
+    ]
     if stages_seen:
         out["last_stage_reached"] = stages_seen[-1]
     if out.get("last_stage_reached") == "enabled actions":
         # get_enabled_actions prints every 39th action (print_every=39)
-        out["enabled_actions_progress"] = (f"about {39 * text.count('Action to ')} of "
-                                           f"{out.get('actions_total', '?')} actions done")
+        out["enabled_actions_progress"] = (
+            f"about {39 * text.count('Action to ')} of {out.get('actions_total', '?')} actions done"
+        )
     if "Traceback" in text:
-        out["error"] = text[text.rfind("Traceback"):][-1500:]
+        out["error"] = text[text.rfind("Traceback") :][-1500:]
     return out
 
 
@@ -125,7 +132,7 @@ def parse_outputs(outdir):
     vec = os.path.join(case, "PRISM_interval_vector.csv")
     if os.path.exists(vec):
         vals = [float(r[0]) for r in csv.reader(open(vec)) if r]
-        cells = vals[3:]   # the first three rows are DynAbs's absorbing/deadlock/goal states
+        cells = vals[3:]  # the first three rows are DynAbs's absorbing/deadlock/goal states
         out["_raw_vector_cells"] = cells
     return out
 
@@ -153,13 +160,17 @@ def main():
         "load_1min_start_end": a.load,
         "exit_status": a.rc,
     }
-    if a.rc in (124, 130, 137) or (a.rc != 0 and "timed out" in open(a.log, errors="replace").read()):
+    if a.rc in (124, 130, 137) or (
+        a.rc != 0 and "timed out" in open(a.log, errors="replace").read()
+    ):
         rec["stopped"] = f"stopped by run_dynabs.sh after {a.timeout} s (TIMEOUT)"
     rec.update(parse_time_file(a.time_file))
     if rec.get("stopped") and "wall_s" not in rec:
         rec["wall_s"] = float(a.timeout)
-        rec["wall_s_note"] = ("at least: stopped at the cap; SIGINT did not end it within 30 s, so "
-                              "timeout's SIGKILL ended /usr/bin/time too (no peak memory)")
+        rec["wall_s_note"] = (
+            "at least: stopped at the cap; SIGINT did not end it within 30 s, so "
+            "timeout's SIGKILL ended /usr/bin/time too (no peak memory)"
+        )
     log = parse_log(a.log)
     rec.update(log)
     # The run's own output folder: Ab_<model>_<the datetime DynAbs prints at its start>
@@ -185,8 +196,10 @@ def main():
         # Seconds from the start to DynAbs's files (by mtime): the abstraction written (.tra) and
         # PRISM's answer (vector); what follows is result export (and the drone's experiment).
         t0 = calendar.timegm(time.strptime(a.start, "%Y-%m-%dT%H:%M:%SZ"))
-        for key, pat in (("time_to_model_written_s", "Abstraction_interval.tra"),
-                         ("time_to_prism_result_s", "PRISM_interval_vector.csv")):
+        for key, pat in (
+            ("time_to_model_written_s", "Abstraction_interval.tra"),
+            ("time_to_prism_result_s", "PRISM_interval_vector.csv"),
+        ):
             f = glob.glob(os.path.join(a.outdir, "N=*_0", pat))
             if f:
                 rec[key] = round(os.path.getmtime(f[0]) - t0, 1)
@@ -194,13 +207,17 @@ def main():
         if cells is not None:
             # DynAbs's loadPRISMresults: for 'avoid' specs the certified safety bound is 1 - the
             # vector (PRISM computes Pminmax of reaching "failed").
-            spec_avoid = "--model building_temp" in a.command or "--model anaesthesia_delivery" in a.command
+            spec_avoid = (
+                "--model building_temp" in a.command or "--model anaesthesia_delivery" in a.command
+            )
             bounds = [1 - v for v in cells] if spec_avoid else cells
             tb = re.search(r"--timebound (\d+)", a.command)
             bound = f"F<={tb.group(1)}" if tb else "F"
-            rec["spec"] = (f"avoid: Pminmax=? [{bound} \"failed\"], reported 1 - value (stay in the "
-                           "partition)") if spec_avoid else \
-                f"reachavoid: Pmaxmin=? [{bound} \"reached\"]"
+            rec["spec"] = (
+                (f'avoid: Pminmax=? [{bound} "failed"], reported 1 - value (stay in the partition)')
+                if spec_avoid
+                else f'reachavoid: Pmaxmin=? [{bound} "reached"]'
+            )
             rec["spec"] += "" if tb else " (unbounded)"
             rec["mean_certified_bound_all_cells"] = round(sum(bounds) / len(bounds), 6)
             rec["cells_with_positive_bound"] = sum(1 for b in bounds if b > 0)
@@ -221,9 +238,9 @@ def main():
             rows = list(csv.reader(open(fs[0], encoding="utf-8-sig"), delimiter=";"))
             rec["drone_fraction_safe"] = {
                 "what": "DynAbs's harmonic_oscillator experiment: per deviation factor f (spring "
-                        "= nom + f (max - nom), mass = nom + f (min - nom)), the fraction of cells "
-                        "whose empirical reach rate (drone_mc_iter runs from a uniform random "
-                        "start in the cell, at most 100 steps) is >= the certified bound",
+                "= nom + f (max - nom), mass = nom + f (min - nom)), the fraction of cells "
+                "whose empirical reach rate (drone_mc_iter runs from a uniform random "
+                "start in the cell, at most 100 steps) is >= the certified bound",
                 "file": os.path.basename(fs[0]),
                 "by_f": {r[0]: float(r[1]) for r in rows[1:] if len(r) > 1 and r[1] != ""},
             }

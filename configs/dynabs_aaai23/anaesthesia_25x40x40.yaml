@@ -25,7 +25,7 @@ system:
     - [0.005]
     - [0.003]
   lump: 1   # DynAbs's lump = 1: no lumping (the model is under-actuated)
-  state_names: ["compartment 1 concentration", "compartment 2 concentration", "compartment 3 concentration"]
+  state_names: ["compartment 1 concentration [model units]", "compartment 2 concentration [model units]", "compartment 3 concentration [model units]"]
   target_size: [0.56, 0.7, 0.7]   # full width per axis of DynAbs's target set (target_set_size)
 domain:
   lower: [1, 0, 0]
