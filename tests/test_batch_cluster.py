@@ -19,6 +19,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from .cluster_procs import free_port, spawn, stop, wait_until, worker
+
 pytest.importorskip("distributed")
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,36 +43,6 @@ def write_configs(folder: Path) -> list[Path]:
         path.write_text(yaml.safe_dump(raw, sort_keys=False))
         paths.append(path)
     return paths
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def spawn(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-
-
-def worker(address: str) -> subprocess.Popen:
-    return spawn("-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
-                 "--host", "127.0.0.1", "--no-dashboard")
-
-
-def wait_until(what, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while not what():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.1)
-
-
-def stop(*procs: subprocess.Popen) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-        p.wait(10)
 
 
 def start_batch(tmp_path: Path, address: str) -> subprocess.Popen:

@@ -24,6 +24,7 @@ from click.testing import CliRunner
 
 from mtimdp_cli.cli.main import cli
 
+from .cluster_procs import free_port, spawn, stop, wait_until, worker
 from .test_sweep import small_config
 
 pytest.importorskip("distributed")
@@ -129,36 +130,6 @@ def test_bad_timeout_is_one_line(tmp_path):
 
 # ---------------------------------------------------------------------------------------------
 # kill -9 during a sweep
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def spawn(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-
-
-def worker(address: str) -> subprocess.Popen:
-    return spawn("-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
-                 "--host", "127.0.0.1", "--no-dashboard")
-
-
-def wait_until(what, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while not what():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.1)
-
-
-def stop(*procs: subprocess.Popen) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-        p.wait(10)
-
 
 def start_sweep(tmp_path: Path, address: str) -> subprocess.Popen:
     cfg = small_config(tmp_path)
