@@ -134,9 +134,18 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                      "offsets and temporaries")
     elif samples_bytes:
         budget.check(src + "noise", samples_bytes * 6.0, "the samples file and its offsets")
-    if getattr(config, "target_size", None) is not None:
-        pass  # target boxes count their candidates themselves (target_boxes.target_box_actions)
-    elif N > SAMPLE_CELLS:  # a far too big model is refused from a sample, in well under 1 s
+    # target boxes count their own candidates (target_boxes.target_box_actions)
+    if getattr(config, "target_size", None) is None:
+        _check_actions(config, method, budget, src, N)
+    if config.window is not None:
+        W = float(np.prod(config.window[:, 1] - config.window[:, 0] + 1))
+        check_rows(N, W, n, budget, src)
+
+
+def _check_actions(config, method: str, budget: Budget, src: str, N: float) -> None:
+    """The enabled-actions stage: a far too big model is refused from a sample of its cells,
+    in well under a second; closer to the limits, the exact count decides."""
+    if N > SAMPLE_CELLS:
         quick = actions_estimate(config, method, sample=SAMPLE_CELLS)
         mem = quick.nbytes > SAMPLE_MARGIN * budget.memory
         work = quick.ops > SAMPLE_MARGIN * budget.work
@@ -145,14 +154,10 @@ def check_build(config, method: str, budget: Budget, samples_bytes: int | None =
                          f"about {quick.pairs:.2g} candidate (cell, target set) pairs, "
                          f"estimated from {quick.sampled} sampled cells of {N:.4g}",
                          ops=quick.ops if work else 0.0, rate=OPS_PER_SECOND)
-    if getattr(config, "target_size", None) is None:
-        est = actions_estimate(config, method)
-        budget.check(src + "target sets", est.nbytes,
-                     f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
-                     f"{est.enabled:.4g} enabled", ops=est.ops, rate=OPS_PER_SECOND)
-    if config.window is not None:
-        W = float(np.prod(config.window[:, 1] - config.window[:, 0] + 1))
-        check_rows(N, W, n, budget, src)
+    est = actions_estimate(config, method)
+    budget.check(src + "target sets", est.nbytes,
+                 f"{est.pairs:.4g} candidate (cell, target set) pairs in chunks, up to "
+                 f"{est.enabled:.4g} enabled", ops=est.ops, rate=OPS_PER_SECOND)
 
 
 #: Cells whose candidates :func:`check_build` counts first (a seeded random sample, labelled
