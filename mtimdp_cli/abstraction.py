@@ -310,31 +310,8 @@ def build_abstraction(config: Config, method: str | None = None,
         model_actions = both_cells_subregions(actions, targets) \
             if paper.mtp_rows == "both" and method == "mtp" else actions
     with st.stage("intervals"):
-        boxes = sub_region_boxes(config, grid, system, model_actions)
-        # the noise window; a mean set shifts it per box (intervals.robust_rows)
-        oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
-        # a row of a box's group lists the noise window widened by the box (at most this)
-        per_row = oc.counts.size if boxes is None else int(np.prod(
-            oc.window[:, 1] - oc.window[:, 0] + 1 + np.ceil(
-                (boxes[1] - boxes[0]).max(axis=0, initial=0) / grid.width).astype(int) + 2))
-        means = exact_groups(len(model_actions.sub_refs), grid.ndim) if boxes is None else \
-            group_boxes(*boxes, grid.width, refs=model_actions.sub_refs,
-                        max_pairs=row_limit(budget, per_row, grid.ndim))
-        if means.exact:
-            refs = np.unique(model_actions.sub_refs)
-            check_rows(len(refs), oc.counts.size, grid.ndim, budget, f"{config.source}: ")
-            rows = reference_rows(grid, oc, refs, config.beta)
-        else:
-            keys = np.unique(model_actions.sub_refs * means.count + means.of)
-            check_rows(len(keys), per_row, grid.ndim, budget, f"{config.source}: ")
-            rows = robust_rows(grid, oc, samples[oc.pilot:], keys // means.count,
-                               keys % means.count, means.lo, means.hi, config.beta)
-        if paper.lower_floor > 0:
-            rows = replace(rows, lo=floor_lower(rows.lo, rows.hi, paper.lower_floor))
-        sub_row = rows.row_of(model_actions.sub_refs, None if means.exact else means.of)
-        if config.spec.every_step and config.lump > 1:
-            rows, sub_row = every_step_rows(config, grid, system, labels, model_actions, rows,
-                                            sub_row, per_step, oc)
+        oc, means, rows, sub_row = interval_rows(config, grid, system, labels, model_actions,
+                                                 samples, per_step, pilot, budget)
     with st.stage("imdp"):
         # A floored hull no longer contains its sub-region rows (that is its unsoundness), so
         # the model keeps only the hull then.
@@ -346,6 +323,41 @@ def build_abstraction(config: Config, method: str | None = None,
     return Abstraction(config=config, method=method, grid=grid, system=system, labels=labels,
                        targets=targets, actions=actions, counts=oc, rows=rows, imdp=imdp,
                        timings=timings, step_samples=n_step, means=means)
+
+
+def interval_rows(config: Config, grid: Grid, system: LinearSystem, labels: Labels,
+                  actions: EnabledActions, samples: np.ndarray, per_step: np.ndarray,
+                  pilot: int, budget: Budget
+                  ) -> tuple[OffsetCounts, MeanGroups, ReferenceRows, np.ndarray]:
+    """The PAC rows of the sub-regions: the noise window's counts, the mean-set groups, the
+    rows and each sub-region's row (module intervals; with a set of means, robust rows; with
+    ``spec.every_step``, the intermediate failures moved to the sink)."""
+    boxes = sub_region_boxes(config, grid, system, actions)
+    # the noise window; a mean set shifts it per box (intervals.robust_rows)
+    oc = offset_counts(samples, grid, config.unseen, config.window, pilot, config.margin)
+    where = f"{config.source}: "
+    if boxes is None:
+        means = exact_groups(len(actions.sub_refs), grid.ndim)
+        refs = np.unique(actions.sub_refs)
+        check_rows(len(refs), oc.counts.size, grid.ndim, budget, where)
+        rows = reference_rows(grid, oc, refs, config.beta)
+    else:
+        # a row of a box's group lists the noise window widened by the box (at most this)
+        per_row = int(np.prod(oc.window[:, 1] - oc.window[:, 0] + 3 + np.ceil(
+            (boxes[1] - boxes[0]).max(axis=0, initial=0) / grid.width).astype(int)))
+        means = group_boxes(*boxes, grid.width, refs=actions.sub_refs,
+                            max_pairs=row_limit(budget, per_row, grid.ndim))
+        keys = np.unique(actions.sub_refs * means.count + means.of)
+        check_rows(len(keys), per_row, grid.ndim, budget, where)
+        rows = robust_rows(grid, oc, samples[oc.pilot:], keys // means.count,
+                           keys % means.count, means.lo, means.hi, config.beta)
+    if config.paper.lower_floor > 0:
+        rows = replace(rows, lo=floor_lower(rows.lo, rows.hi, config.paper.lower_floor))
+    sub_row = rows.row_of(actions.sub_refs, None if boxes is None else means.of)
+    if config.spec.every_step and config.lump > 1:
+        rows, sub_row = every_step_rows(config, grid, system, labels, actions, rows, sub_row,
+                                        per_step, oc)
+    return oc, means, rows, sub_row
 
 
 def every_step_rows(config: Config, grid: Grid, system: LinearSystem, labels: Labels,
