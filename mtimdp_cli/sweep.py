@@ -63,13 +63,13 @@ from .sweep_report import (
     summary_csv,
     write_summary,
 )
-from .sweep_schedule import Budget, _over_budget, best_index, parse_memory, predict
+from .sweep_schedule import SweepLimits, _over_budget, best_index, parse_memory, predict
 
 # The grid (sweep_grid), the budgets (sweep_schedule), shipping run folders (shipping) and the
 # reports (sweep_report) have modules of their own; their names are re-exported here.
 __all__ = [
     "BEST_DIR", "CHECK_SECONDS", "CSV_COLUMNS", "MAX_POINTS", "METRICS", "SUMMARY_CSV",
-    "SUMMARY_JSON", "Axis", "Budget", "SweepError", "SweepResult", "SweepTask", "best_index",
+    "SUMMARY_JSON", "Axis", "SweepError", "SweepLimits", "SweepResult", "SweepTask", "best_index",
     "check_options", "check_points", "grid_points", "parse_memory", "parse_plot", "parse_set",
     "parse_sets", "plan_sweep", "plot_sweep", "point_label", "predict", "record_line",
     "run_sweep", "run_sweep_task", "skipped_record", "summary_csv", "write_summary",
@@ -279,7 +279,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
               method: str | None = None, backend: str = "bundled", runs: int | None = None,
               simulate: bool = True, executor: Any = None, slots: int | None = None,
               where: str | None = None, ship: bool = False, best: str | None = None,
-              budget: Budget = Budget(), plots: Sequence[tuple[str, str]] = (),  # noqa: B008
+              budget: SweepLimits = SweepLimits(), plots: Sequence[tuple[str, str]] = (),  # noqa: B008
               progress: bool = False, force: bool = False) -> SweepResult:
     """Run every grid point of ``axes`` over ``config``; write the summary, plots and best.
 
@@ -306,7 +306,7 @@ def run_sweep(config: Path, axes: Sequence[Axis], out: Path, jobs: int = 1, *,
     best : str, optional
         A :data:`METRICS` name: the record maximizing it is reported and its folder copied to
         ``OUT/best``; the grid then runs coarse to fine.
-    budget : Budget
+    budget : SweepLimits
         Time and memory budgets (coarse to fine, see :func:`predict`).
     plots : sequence of (metric, key)
         One PNG each: the metric against a swept key.

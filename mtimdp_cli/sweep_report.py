@@ -14,7 +14,7 @@ from typing import Any
 
 from .output import atomic_files, to_jsonable, write_reports_marked
 from .sweep_grid import Axis, _value_text
-from .sweep_schedule import Budget
+from .sweep_schedule import SweepLimits
 
 SUMMARY_JSON = "summary.json"
 
@@ -50,7 +50,7 @@ CSV_COLUMNS = ("status", "message", *(k for k in _RESULT_KEYS), "cells", "sample
 
 
 def write_summary(records: list[dict], axes: Sequence[Axis], out: Path, *, best: dict | None,
-                  budget: Budget, config: Path) -> list[dict]:
+                  budget: SweepLimits, config: Path) -> list[dict]:
     """Write ``summary.json`` (grid, budget, best, records) and ``summary.csv`` atomically."""
     data = {"config": str(config), "axes": [{"key": a.key, "values": list(a.values)}
                                             for a in axes],

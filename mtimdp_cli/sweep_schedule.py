@@ -24,7 +24,7 @@ _SIZE = re.compile(r"(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)(?:i?[bB])?")
 
 
 @dataclass(frozen=True)
-class Budget:
+class SweepLimits:
     """Limits of a sweep: wall seconds, and peak memory per task in MiB (either optional);
     ``memory_checks=False`` also switches off the memory checks of each run's stages
     (``--max-memory none``, as for ``run``)."""
@@ -85,7 +85,7 @@ def predict(task: SweepTask, finished: Sequence[SweepTask], records: dict[int, d
 
 
 def _over_budget(task: SweepTask, finished: list[SweepTask], records: dict[int, dict],
-                 budget: Budget, elapsed: float) -> str:
+                 budget: SweepLimits, elapsed: float) -> str:
     if budget.seconds is not None:
         if elapsed >= budget.seconds:
             return f"not started: the time budget of {budget.seconds:g} s was spent"

@@ -342,19 +342,19 @@ def test_budgets_stop_coarse_to_fine(tmp_path):
     axes = sweep.parse_sets(["partition.cells=[13,11,15]"])
     # 1 MiB: the first (coarsest) task runs; its measured peak predicts the others over budget.
     r = sweep.run_sweep(cfg, axes, tmp_path / "mem", simulate=False, best="mean_lower",
-                        budget=sweep.Budget(memory_mb=1.0))
+                        budget=sweep.SweepLimits(memory_mb=1.0))
     assert [x["status"] for x in r.records] == ["skipped", "passed", "skipped"]
     assert r.records[0]["message"].startswith("not started: predicted peak memory ")
     assert r.best["task"] == "cells=11" and r.ok
     assert not (tmp_path / "mem" / "cells=13").exists()
     # A spent time budget starts nothing.
     r = sweep.run_sweep(cfg, axes, tmp_path / "time", simulate=False,
-                        budget=sweep.Budget(seconds=1e-9))
+                        budget=sweep.SweepLimits(seconds=1e-9))
     assert {x["status"] for x in r.records} == {"skipped"} and r.best is None
     assert "time budget of 1e-09 s was spent" in r.records[0]["message"]
     # A generous one runs everything.
     r = sweep.run_sweep(cfg, axes, tmp_path / "all", simulate=False,
-                        budget=sweep.Budget(seconds=600, memory_mb=1e6))
+                        budget=sweep.SweepLimits(seconds=600, memory_mb=1e6))
     assert [x["status"] for x in r.records] == ["passed"] * 3
 
 

@@ -75,7 +75,7 @@ def sweep(config: Path, sets: tuple[str, ...], out: Path, jobs: int, scheduler: 
     axes = sw.parse_sets(sets)
     plot_pairs = [sw.parse_plot(p) for p in plots]
     memory = None if max_memory is None else sw.parse_memory(max_memory)
-    limits = sw.Budget(budget, memory, memory_checks=max_memory is None or memory is not None)
+    limits = sw.SweepLimits(budget, memory, memory_checks=max_memory is None or memory is not None)
     sw.check_options(axes, best, plot_pairs)
     with executor_for(scheduler, local_dask, jobs) as cluster:
         r = sw.run_sweep(config, axes, out, jobs, method=method, backend=backend, runs=runs,
