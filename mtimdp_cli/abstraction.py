@@ -29,6 +29,9 @@ from .timing import Stages
 from .uncertainty import MeanGroups, exact_groups, group_boxes, mean_boxes
 
 STAGES = ["noise", "partition", "target_sets", "actions", "intervals", "imdp"]
+#: Farthest a successor mean may lie from its reference point, in cells (farther: an overflow,
+#: or a spread whose window of offsets no memory holds).
+MAX_MEAN_SPREAD = 1e6
 #: A build whose ``alpha_union`` exceeds this is warned about (a confidence below 95 %), with
 #: the ``confidence.beta`` that brings it to this level (``suggested_beta``).
 ALPHA_WARN = 0.05
@@ -389,13 +392,27 @@ def sub_region_boxes(config: Config, grid: Grid, system: LinearSystem,
         return None
     cells = np.repeat(actions.choice_state, actions.L)
     half = None if config.target_size is None else config.target_size / 2
-    lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs,
-                        half)
-    if config.drift is not None:  # the part of f the linear feedback leaves: per cell
-        used, inverse = np.unique(cells, return_inverse=True)
-        low = grid.lower + grid.multi_index(used) * grid.width
-        r_lo, r_hi = cell_residuals(config, low, low + grid.width)
-        lo, hi = lo + r_lo[inverse.ravel()], hi + r_hi[inverse.ravel()]
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+        lo, hi = mean_boxes(grid, system, config.models, config.lump, cells, actions.sub_refs,
+                            half)
+        if config.drift is not None:  # the part of f the linear feedback leaves: per cell
+            used, inverse = np.unique(cells, return_inverse=True)
+            low = grid.lower + grid.multi_index(used) * grid.width
+            r_lo, r_hi = cell_residuals(config, low, low + grid.width)
+            lo, hi = lo + r_lo[inverse.ravel()], hi + r_hi[inverse.ravel()]
+    # Overflow, or a spread no window of offsets could list: refused before any counting
+    spread = np.maximum(np.abs(lo), np.abs(hi)) / grid.width
+    bad = ~np.all(spread <= MAX_MEAN_SPREAD, axis=1)  # NaN and inf included
+    if bad.any():
+        first = int(np.argmax(bad))
+        cell, far = int(cells[first]), float(np.nan_to_num(spread[first].max(), nan=np.inf))
+        key = "system.f" if config.drift is not None else \
+            "system.models" if config.models is not None else "system.target_size"
+        raise ConfigError(key, f"successor means within {MAX_MEAN_SPREAD:g} cells of the "
+                          "reference point on every cell",
+                          Text(f"{far:.3g} cells on cell {cell} (centre "
+                               f"{grid.centres(np.array([cell]))[0].tolist()})"),
+                          source=config.source)
     return lo, hi
 
 

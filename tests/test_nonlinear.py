@@ -230,6 +230,8 @@ BAD = [
     ({"f": ["x1", "log(x1)"]}, "system.f: expected a drift defined on every cell of the "
      "domain, got log of an interval that reaches 0 or below"),
     ({"lump": 2, "target_size": None}, "system.lump: expected 1 with system.f"),
+    ({"f": ["x1 + tau * x2", "exp(exp(exp(100 * x2)))"]}, "system.f: expected successor means "
+     "within 1e+06 cells of the reference point on every cell, got 1.8e+308 cells on cell"),
     ({"models": [{"A": [[1, 0], [0, 1]]}]}, "system.models: expected no vertex models with "
      "system.f"),
 ]

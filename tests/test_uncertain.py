@@ -330,3 +330,22 @@ def test_too_many_rows_fall_back_to_one_hull_per_reference_cell():
         assert np.all(g.lo[g.of[sel]] * width <= lo[sel].min(axis=0))
     loose = group_boxes(lo, hi, width, refs=refs, max_pairs=10**6)
     assert len(np.unique(refs * loose.count + loose.of)) > 50
+
+
+def test_means_that_overflow_are_refused_before_any_counting(tmp_path):
+    from click.testing import CliRunner
+
+    from mtimdp_cli.cli.main import cli
+
+    raw = read_config_file(UNCERTAIN)
+    raw["system"]["models"] = [{"A": [[1, 1e308], [0, 1e308]]}]  # finite entries, inf products
+    path = tmp_path / "u.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump(raw))
+    r = CliRunner().invoke(cli, ["run", str(path), "--out", str(tmp_path / "o"), "-q"])
+    assert r.exit_code == 2
+    assert r.output.strip().splitlines()[-1].startswith(
+        f"Error: {path}: system.models: expected successor means within 1e+06 cells of the "
+        "reference point on every cell, got ")
+    assert not (tmp_path / "o").exists()
