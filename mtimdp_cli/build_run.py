@@ -113,6 +113,10 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
     # their product by `solve --backend prism`
     asked = prism is True
     prism = prism is not False and cfg.spec.type == "reach_avoid" and cfg.horizon is not None
+    skipped = None if prism or not asked else (
+        f"no PRISM files: the build's PRISM model states finite-horizon reach-avoid, this task "
+        f"is {cfg.spec.type}{' with horizon inf' if cfg.horizon is None else ''}; "
+        f"`mtimdp solve DIR --backend prism` exports and solves its product")
     out = Path(out) if out is not None else Path("runs") / f"{cfg.name}-{method or cfg.method}"
     prism_dir = Path(prism_dir) if prism_dir is not None else None
     check_replaceable(out, force)  # before the work, not after it
@@ -145,6 +149,7 @@ def build_run(config: Config | str | Path, out: str | Path | None = None, *,
         seconds={"export": time.perf_counter() - t0} if exported else None)
     prism_folder = exported.folder if exported else out / PRISM_SUBDIR if prism else None
     s = read_json(out / BUILD_FILE)  # the summary with the seconds of writing it
+    note = note or skipped
     if note:
         s["warnings"] = [*s.get("warnings", []), Note(note)]
     return {**s, "out": str(out), "prism": str(prism_folder) if prism_folder else None,

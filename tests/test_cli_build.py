@@ -131,3 +131,16 @@ def test_verify_geometry_agrees_and_a_disagreement_fails(tmp_path, monkeypatch):
     assert bad.output == ("Error: geometry check: 1 disagreements with the reference, first: "
                           "cell 7, target 3: x\n")
     assert not (tmp_path / "bad").exists()
+
+
+def test_asking_for_prism_files_of_a_task_they_cannot_state_says_so(tmp_path):
+    from pathlib import Path
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "double_integrator_safety.yaml"
+    r = CliRunner().invoke(cli, ["build", str(cfg), "--out", str(tmp_path / "s"), "--prism"])
+    assert r.exit_code == 0, r.output
+    assert ("no PRISM files: the build's PRISM model states finite-horizon reach-avoid, this "
+            "task is safety; `mtimdp solve DIR --backend prism` exports and solves its "
+            "product") in r.output
+    assert not (tmp_path / "s" / "prism").exists()
+    assert (tmp_path / "s" / "build.json").is_file()
