@@ -673,9 +673,21 @@ def check_infinite(m, prod, task, controller, nature, table):
     return sol
 
 
+#: A minimizing controller against an optimistic nature: state 0 can be kept in state 0 by
+#: nature (an end component of action 1), so the upper sequence stays at 1 there and its greedy
+#: choice was action 0 (value 0.78125); the verified guess (0.125) must choose the policy too.
+EC_CASE = IMDP(state_ptr=np.array([0, 2, 3, 3, 3]), choice_action=np.array([0, 1, 0]),
+               choice_row=np.array([0, 1, 2]), row_ptr=np.array([0, 3, 7, 11]),
+               cols=np.array([0, 1, 2, 0, 1, 2, 3, 0, 1, 2, 3]), lo=np.zeros(11),
+               hi=np.array([0, 0.25, 0.75, 1, 0.125, 0, 0, 0, 0, 0.125, 1]),
+               goal=np.array([False, False, True, False]),
+               avoid=np.array([False, False, False, False]))
+
+
 @pytest.mark.slow
 @random_settings(25)
 @given(small_imdp())
+@example(EC_CASE)
 def test_random_reach_avoid_infinite(m):
     prod, task, table = reach_avoid_product(m.goal, m.avoid), ra_task(m.goal, m.avoid), \
         vertex_table(m)

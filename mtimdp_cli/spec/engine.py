@@ -565,6 +565,10 @@ class Layered:
                 guess = self._verify(plans, free, lo, hi, tolerance)
                 if guess is not None:
                     hi[free], verified = guess[free], True
+                    if not c_max:  # the policy greedy for U (F(U) <= U): its value is <= U
+                        greedy = self._step(plans, lo, hi)[2]
+                        sel = free & (greedy >= 0)
+                        choice[sel] = greedy[sel]
                     gap = float(np.max((hi - lo)[free], initial=0.0))
                     converged = gap <= tolerance
                 else:  # a failed phase costs VERIFY_STEPS steps: back off (doubling)
