@@ -32,3 +32,12 @@ def distance_to_boxes(x: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     gap = np.maximum(np.maximum(boxes[None, :, 0] - x[:, None], x[:, None] - boxes[None, :, 1]),
                      0.0)
     return np.sqrt((gap**2).sum(-1)).min(axis=1)
+
+
+def prefix_sums(a: np.ndarray) -> np.ndarray:
+    """Running sums along every axis: ``out[i] = sum of a[j] over j <= i`` (per axis), the
+    n-D summed-area table (or, from +-1 at box corners, the boxes' indicator counts)."""
+    out = np.asarray(a)
+    for ax in range(out.ndim):
+        out = np.cumsum(out, axis=ax)
+    return out

@@ -19,8 +19,11 @@ union bound pays one event for the interior and one per distinct boundary box.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
+from .arrays import prefix_sums, ranges
 from .intervals import ReferenceRows, pac_bounds
 from .lumping import powers
 from .partition import Grid
@@ -150,16 +153,12 @@ def _failures(sat: np.ndarray, shape: np.ndarray, z: np.ndarray, a: np.ndarray,
 
 def _summed_area(mask: np.ndarray) -> np.ndarray:
     """Summed-area table with a zero border: ``S[i] = sum of mask[< i]`` per axis."""
-    S = mask.astype(np.int64)
-    for ax in range(S.ndim):
-        S = np.cumsum(S, axis=ax)
+    S = prefix_sums(mask.astype(np.int64))
     return np.pad(S, [(1, 0)] * S.ndim)
 
 
 def _box_count(sat: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
     """Cells of the mask in the index boxes ``first .. last`` (..., n), inclusive."""
-    import itertools
-
     n = first.shape[-1]
     total = np.zeros(first.shape[:-1], np.int64)
     for corner in itertools.product((0, 1), repeat=n):
@@ -180,8 +179,6 @@ def with_failures(rows: ReferenceRows, sub_row: np.ndarray, fail: np.ndarray,
     f = uk[:, 1]
     lens = np.diff(rows.row_ptr)[base]
     row_ptr = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
-    from .arrays import ranges
-
     entry = ranges(rows.row_ptr[base], lens)
     owner = np.repeat(np.arange(len(base)), lens)
     lo, hi = rows.lo[entry].copy(), rows.hi[entry].copy()

@@ -14,11 +14,12 @@ state); the true transition function may then lie outside the model.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import ranges
+from .arrays import prefix_sums, ranges
 from .partition import Grid
 
 #: Relative outward rounding of every bound, so float error never makes an interval too tight.
@@ -315,8 +316,6 @@ def _box_histogram(a: np.ndarray, b: np.ndarray, cnt: np.ndarray, win_lo: np.nda
                    size: np.ndarray) -> np.ndarray:
     """(W,) for each window offset, the samples whose cell box ``a..b`` contains it: +-1 at the
     2^n corners of each box (inclusion-exclusion), then a running sum along every axis."""
-    import itertools
-
     ok = np.all(a <= b, axis=1)
     a, b, cnt = a[ok] - win_lo, b[ok] - win_lo, cnt[ok].astype(np.int64)
     ext = tuple(size + 1)
@@ -327,9 +326,7 @@ def _box_histogram(a: np.ndarray, b: np.ndarray, cnt: np.ndarray, win_lo: np.nda
         sign = -1 if upper.sum() % 2 else 1
         diff += sign * np.bincount(np.ravel_multi_index(tuple(idx.T), ext), weights=cnt,
                                    minlength=diff.size).astype(np.int64)
-    out = diff.reshape(ext)
-    for ax in range(len(size)):
-        out = np.cumsum(out, axis=ax)
+    out = prefix_sums(diff.reshape(ext))
     return out[tuple(slice(0, s) for s in size)].ravel()
 
 

@@ -200,13 +200,11 @@ def _target_means(nominal: LinearSystem, xc: np.ndarray, half: np.ndarray, c: np
     reach_hi = r_mid + r_rad + np.maximum(b * ul, b * uh)
     lo = np.maximum(c - target_half, reach_lo) - c
     hi = np.minimum(c + target_half, reach_hi) - c
-    u_lo = np.full(len(xc), ul)
-    u_hi = np.full(len(xc), uh)
-    for i in np.flatnonzero(b != 0):
-        a1 = (c[:, i] - target_half[i] - (r_mid[:, i] + r_rad[:, i])) / b[i]
-        a2 = (c[:, i] + target_half[i] - (r_mid[:, i] - r_rad[:, i])) / b[i]
-        u_lo = np.maximum(u_lo, np.minimum(a1, a2))
-        u_hi = np.minimum(u_hi, np.maximum(a1, a2))
+    # the inputs for some x of the cell: those of the cell's centre into the box widened by
+    # the cell's spread (target_boxes.feasible_inputs on that box)
+    from .target_boxes import feasible_inputs  # noqa: PLC0415 - only target boxes need it
+
+    u_lo, u_hi = feasible_inputs(nominal, xc, c, target_half + r_rad)
     return lo, hi, u_lo[:, None], np.maximum(u_hi, u_lo)[:, None]
 
 

@@ -143,3 +143,29 @@ def test_every_step_is_refused_where_it_has_no_meaning():
     raw["system"]["q_uncertain"] = {"lower": [0, 0], "upper": [0.01, 0.01]}
     with pytest.raises(ConfigError, match=r"spec.every_step: expected false with system.models"):
         parse_config(raw, source="s.yaml")
+
+
+def test_intermediate_boxes_hold_the_true_intermediate_means_with_a_wide_lumped_b():
+    """lump 3 with one input: B_T is 2 x 3 (wide), the inputs are not affine in x and the
+    boxes bound them by U^T; every intermediate mean of the controller's inputs lies inside."""
+    raw = read_config_file(DI1)
+    raw["system"]["lump"] = 3
+    raw["horizon"] = 15
+    raw["method"] = "stp"
+    raw.pop("expect", None)
+    cfg = parse_config(raw, source=str(DI1), base_dir=DI1.parent)
+    ab = build_abstraction(cfg)
+    system, grid, act = ab.system, ab.grid, ab.actions
+    assert not system.square
+    rng = np.random.default_rng(7)
+    pick = rng.choice(act.n_choices, 200, replace=False)
+    cells, refs = act.choice_state[pick], act.sub_refs[act.sub_ptr[pick]]
+    lo, hi = intermediate_boxes(grid, cfg.A, cfg.B, cfg.q, system, cells, refs)
+    assert lo.shape == (200, 2, 2)
+    for _ in range(5):
+        x = grid.centres(cells) + rng.uniform(-0.5, 0.5, (200, 2)) * grid.width
+        u = np.clip(split_inputs(system.input_to(x, grid.centres(refs)), 3), cfg.u_lower,
+                    cfg.u_upper)
+        for t in range(1, 3):
+            x = x @ cfg.A.T + u[:, t - 1] @ cfg.B.T + cfg.q
+            assert np.all(x >= lo[:, t - 1] - 1e-9) and np.all(x <= hi[:, t - 1] + 1e-9)
