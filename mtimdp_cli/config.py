@@ -36,7 +36,7 @@ from .nonlinear import Drift
 from .paper_mode import PaperMode
 from .spec.model import DEFAULT_TOLERANCE, Spec, make_spec
 from .spec.model import TYPES as SPEC_TYPES
-from .uncertainty import ModelSet
+from .uncertainty import ModelSet, true_model_allowed
 
 
 @dataclass(frozen=True)
@@ -671,9 +671,9 @@ def _model_set(v: _Validator, sysv: dict, A: np.ndarray, B: np.ndarray, q: np.nd
     """The set the true model lies in (None: the nominal model is exact)."""
     vertices, box = sysv["models"], sysv["q_uncertain"]
     if vertices is None and box is None:
-        if sim_model != "nominal":
-            raise v.error("simulate.model", "nominal (the config has no system.models or "
-                          "system.q_uncertain)", sim_model)
+        allowed = true_model_allowed(sim_model, 0)
+        if allowed:
+            raise v.error("simulate.model", allowed, sim_model)
         return None
     if rule != "window":
         raise v.error("unseen.rule", "window (the paper's drop rule has no meaning for a set of "
@@ -690,9 +690,9 @@ def _model_set(v: _Validator, sysv: dict, A: np.ndarray, B: np.ndarray, q: np.nd
         raise v.error("system.models", f"at most {MAX_SEQUENCES} lumped vertex sequences "
                       f"(models ** lump)", Text(f"{ms.n_vertices} models, lump {lump}: "
                                                 f"{ms.n_vertices ** lump}"))
-    if sim_model.startswith("vertex:") and int(sim_model[7:]) >= ms.n_vertices:
-        raise v.error("simulate.model", f"vertex:0 .. vertex:{ms.n_vertices - 1} (one per "
-                      "system.models entry)", sim_model)
+    allowed = true_model_allowed(sim_model, ms.n_vertices)
+    if allowed:
+        raise v.error("simulate.model", allowed, sim_model)
     return ms
 
 

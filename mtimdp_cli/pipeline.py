@@ -367,12 +367,10 @@ def simulate_run(folder: Path, starts: np.ndarray | None = None, *, all_cells: b
 
 def check_true_model(cfg: Config, model: str) -> None:
     """Refuse a ``simulate --model`` the run's config cannot give."""
-    n = 0 if cfg.models is None else cfg.models.n_vertices
-    ok = model == "nominal" or (n and (model == "random" or (
-        model.startswith("vertex:") and model[7:].isdigit() and int(model[7:]) < n)))
-    if not ok:
-        allowed = "nominal (the config has no system.models or q_uncertain)" if not n else \
-            f"nominal, random or vertex:0 .. vertex:{n - 1}"
+    from .uncertainty import true_model_allowed
+
+    allowed = true_model_allowed(model, 0 if cfg.models is None else cfg.models.n_vertices)
+    if allowed:
         raise ConfigError("simulate.model", allowed, model, source=cfg.source)
 
 

@@ -87,6 +87,18 @@ class ModelSet:
         return self.member(w, eta, u_lower, u_upper)
 
 
+def true_model_allowed(model: str, vertices: int) -> str | None:
+    """None if ``model`` (``simulate.model``, ``simulate --model``) names a true system of a
+    set of ``vertices`` vertex models (0: no model set), else what is allowed."""
+    if model == "nominal" or (vertices and (model == "random" or (
+            model.startswith("vertex:") and model[7:].isdigit()
+            and int(model[7:]) < vertices))):
+        return None
+    if not vertices:
+        return "nominal (the config has no system.models or system.q_uncertain)"
+    return f"nominal, random or vertex:0 .. vertex:{vertices - 1} (one per system.models entry)"
+
+
 def lumped_vertices(models: ModelSet, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                         np.ndarray]:
     """The T-step vertex sequences: ``(A_s, B_s, q_s, R_s)`` with shapes (S, n, n), (S, n, T m),

@@ -262,7 +262,9 @@ def test_the_paper_drop_rule_and_a_missing_vertex_are_refused():
         parse_config(raw, source="u.yaml")
     raw = _raw()
     raw["simulate"] = {"model": "vertex:2"}
-    with pytest.raises(ConfigError, match=r"simulate.model: expected vertex:0 .. vertex:1"):
+    with pytest.raises(ConfigError, match=r"simulate.model: expected nominal, random or "
+                                          r"vertex:0 .. vertex:1 \(one per system.models "
+                                          r"entry\), got 'vertex:2'"):
         parse_config(raw, source="u.yaml")
     raw = read_config_file(ROOT / "configs" / "double_integrator.yaml")
     raw["simulate"] = {"model": "random"}
@@ -281,7 +283,8 @@ def test_the_cli_refuses_a_model_the_run_does_not_have(tmp_path):
     r = CliRunner().invoke(cli, ["simulate", str(tmp_path / "r"), "--model", "vertex:7", "-q"])
     assert r.exit_code == 2
     assert r.output.strip().splitlines()[-1].endswith(
-        "simulate.model: expected nominal, random or vertex:0 .. vertex:1, got 'vertex:7'")
+        "simulate.model: expected nominal, random or vertex:0 .. vertex:1 (one per "
+        "system.models entry), got 'vertex:7'")
 
 
 def test_config_round_trip_keeps_the_model_set():
