@@ -133,11 +133,17 @@ def test_the_controller_file_keeps_the_target_size(tmp_path):
     run_config(cfg, tmp_path / "run", simulate_starts=False)
     ctl = load_controller(tmp_path / "run")
     assert np.array_equal(ctl.target_size, cfg.target_size)
-    x = np.array([[0.3, 0.2]])
+    # one state of every cell with an action at step 0, through the file's controller
+    cells = np.flatnonzero(ctl.policy[0] >= 0)
+    assert len(cells) > 100
+    x = ctl.grid.centres(cells) + 0.37 * ctl.grid.width
     res = ctl.input(x, 0)
-    if res.status[0] == 0:
-        mean = ctl.system.step(x, res.u)
-        assert np.all(np.abs(mean - res.reference) <= cfg.target_size / 2 * (1 + 1e-9))
+    assert np.all(res.status == 0)
+    mean = ctl.system.step(x, res.u)
+    assert np.all(np.abs(mean - res.reference) <= cfg.target_size / 2 * (1 + 1e-9))
+    assert np.array_equal(res.reference, ctl.grid.centres(res.target_cell))
+    one = ctl.input(x[0], 0)  # a single state gives that row
+    assert np.array_equal(one.u, res.u[0])
 
 
 def _raw(**system):
