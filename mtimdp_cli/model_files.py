@@ -213,6 +213,7 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
                           tolerance=tolerance or DEFAULT_TOLERANCE, progress=progress)
 
     results, sols = [], []
+    t_solve = time.perf_counter()
     for p in props:
         K = p.bound if horizon_override is None else horizon_override
         check_solve(fm.imdp, 1 if K is None else K, budget, f"{path}: ", backend, "imdp")
@@ -241,6 +242,7 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
         sols.append((sol.lower, sol.upper, policy))
         results.append({**summary(sol, S, is_cell), **reach(p, sol.lower), **fields,
                         "values": sol.value})
+    solve_s = time.perf_counter() - t_solve  # every property: solver and reach counts
     first = results[0]
     result = {**{k: v for k, v in first.items() if k != "values"},
               "horizon_from": horizon_from, "source": str(path), "model_kind": fm.kind,
@@ -255,7 +257,7 @@ def solve_file(path: Path, *, prop: str | None = None, horizon: int | None = Non
     lower, upper, policy = sols[0]
     with marked_files(out) as tmp:
         np.save(tmp / POLICY_FILE, np.asarray(policy, np.int64))
-        result["timings"] = {**fm.timings, "total": time.perf_counter() - t0}
+        result["timings"] = {**fm.timings, "solve": solve_s, "total": time.perf_counter() - t0}
         write_json(tmp / SOLUTION_FILE, {**result, "values": first["values"], "lower": lower,
                                          "upper": upper,
                                          **({"property_values": [r["values"] for r in results]}

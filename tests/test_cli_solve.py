@@ -267,3 +267,14 @@ def test_a_file_without_floors_counts_positive_bounds(tmp_path):
     assert (data["reach_fraction"], data["reach_threshold"]) == (0.5, 0.0)
     assert "as written" not in run("solve", tra, "--property", 'Pmaxmin=? [ F<=3 "goal" ]',
                                    "--force").stdout
+
+
+def test_a_model_file_solve_says_where_its_time_went(tmp_path):
+    tra = write_model(tmp_path / "m", DYNABS_TRA, DYNABS_LAB)
+    res = run("solve", tra, "-K", "4", "--goal", "reached", "--avoid", "failed", "--out",
+              tmp_path / "s", "--json")
+    assert res.exit_code == 0, res.output
+    t = json.loads(res.output)["timings"]
+    assert {"parse", "model", "solve", "total"} <= set(t)
+    assert all(v >= 0 for v in t.values())
+    assert t["parse"] + t["model"] + t["solve"] <= t["total"]
