@@ -146,3 +146,32 @@ def _min_max_inputs(B: np.ndarray, uc: np.ndarray, hw: np.ndarray,
     if res.status != 0:  # pragma: no cover - always feasible: B has full row rank, t is free
         raise AssertionError(f"input LP failed: {res.message}")
     return res.x[: p * P].reshape(P, p)
+
+
+def feasible_inputs(system: LinearSystem, x: np.ndarray, c: np.ndarray,
+                    half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The interval of inputs u in U with ``A x + b u + q`` in ``c +- half`` (one input).
+
+    Parameters
+    ----------
+    system : one-input system (B of shape (n, 1)).
+    x, c : (..., n) states and box centres; half : (n,) half widths.
+
+    Returns
+    -------
+    lo, hi : (...,) the interval's ends (``lo > hi``: no such input).
+    """
+    b = system.B[:, 0]
+    r = np.asarray(x, np.float64) @ system.A.T + system.q
+    lo_box, hi_box = c - half - r, c + half - r  # b u must lie in [lo_box, hi_box] per axis
+    lo = np.full(r.shape[:-1], system.u_lower[0])
+    hi = np.full(r.shape[:-1], system.u_upper[0])
+    for i in range(len(b)):  # n axes
+        if b[i] == 0:
+            bad = (lo_box[..., i] > 0) | (hi_box[..., i] < 0)
+            lo = np.where(bad, np.inf, lo)
+            continue
+        a1, a2 = lo_box[..., i] / b[i], hi_box[..., i] / b[i]
+        lo = np.maximum(lo, np.minimum(a1, a2))
+        hi = np.minimum(hi, np.maximum(a1, a2))
+    return lo, hi

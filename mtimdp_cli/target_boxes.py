@@ -24,42 +24,13 @@ from .arrays import ranges
 from .budget import Budget
 from .enabled_actions import EnabledActions
 from .partition import Grid
-from .system import LinearSystem
+from .system import LinearSystem, feasible_inputs
 
 #: The enabling test asks for the mean in the box shrunk by this fraction of its half width:
 #: float error in the controller's input then never puts the nominal mean outside T_j.
 SHRINK = 1e-9
 #: Candidate pairs tested at once.
 PAIR_BLOCK = 200_000
-
-
-def feasible_inputs(system: LinearSystem, x: np.ndarray, c: np.ndarray,
-                    half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The interval of inputs u in U with ``A x + b u + q`` in ``c +- half`` (one input).
-
-    Parameters
-    ----------
-    system : one-input system (B of shape (n, 1)).
-    x, c : (..., n) states and box centres; half : (n,) half widths.
-
-    Returns
-    -------
-    lo, hi : (...,) the interval's ends (``lo > hi``: no such input).
-    """
-    b = system.B[:, 0]
-    r = np.asarray(x, np.float64) @ system.A.T + system.q
-    lo_box, hi_box = c - half - r, c + half - r  # b u must lie in [lo_box, hi_box] per axis
-    lo = np.full(r.shape[:-1], system.u_lower[0])
-    hi = np.full(r.shape[:-1], system.u_upper[0])
-    for i in range(len(b)):  # n axes
-        if b[i] == 0:
-            bad = (lo_box[..., i] > 0) | (hi_box[..., i] < 0)
-            lo = np.where(bad, np.inf, lo)
-            continue
-        a1, a2 = lo_box[..., i] / b[i], hi_box[..., i] / b[i]
-        lo = np.maximum(lo, np.minimum(a1, a2))
-        hi = np.minimum(hi, np.maximum(a1, a2))
-    return lo, hi
 
 
 def box_input(system: LinearSystem, x: np.ndarray, c: np.ndarray,

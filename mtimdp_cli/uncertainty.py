@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .partition import Grid
-from .system import LinearSystem
+from .system import LinearSystem, feasible_inputs
 
 #: Most lumped vertex sequences (V^T) a build enumerates.
 MAX_SEQUENCES = 4096
@@ -213,9 +213,7 @@ def _target_means(nominal: LinearSystem, xc: np.ndarray, half: np.ndarray, c: np
     lo = np.maximum(c - target_half, reach_lo) - c
     hi = np.minimum(c + target_half, reach_hi) - c
     # the inputs for some x of the cell: those of the cell's centre into the box widened by
-    # the cell's spread (target_boxes.feasible_inputs on that box)
-    from .target_boxes import feasible_inputs  # noqa: PLC0415 - only target boxes need it
-
+    # the cell's spread
     u_lo, u_hi = feasible_inputs(nominal, xc, c, target_half + r_rad)
     return lo, hi, u_lo[:, None], np.maximum(u_hi, u_lo)[:, None]
 
